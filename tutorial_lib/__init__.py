@@ -1,0 +1,27 @@
+"""Companion library of the book *Deep Q-Learning from CartPole to the Swing*.
+
+One module per chapter, each naming the chapter that teaches it:
+
+- :mod:`tutorial_lib.gym_setup` -- Chapter 1, Gymnasium setup
+- :mod:`tutorial_lib.qtable` -- Chapter 2, Q-tables
+- :mod:`tutorial_lib.bellman` -- Chapter 3, the Bellman update
+- :mod:`tutorial_lib.dqn` -- Chapter 4, the Deep Q-Network
+- :mod:`tutorial_lib.swing` -- Chapter 5, the pymunk swing
+
+Importing the package is cheap (torch and pymunk load only with the modules
+that need them) and registers the swing environment with Gymnasium as
+``"tutorial_lib/Swing-v0"``.
+"""
+
+import gymnasium
+
+__version__ = "0.1.0"
+
+SWING_ENV_ID = "tutorial_lib/Swing-v0"
+
+if SWING_ENV_ID not in gymnasium.registry:
+    gymnasium.register(
+        id=SWING_ENV_ID,
+        entry_point="tutorial_lib.swing:SwingEnv",
+        max_episode_steps=1800,
+    )

@@ -1,0 +1,499 @@
+"""Gymnasium setup (Chapter 1 of the book).
+
+Making a seeded CartPole, running an episode with any policy, the random and
+heuristic policies, the observation and action spaces as tables, and turning
+rendered frames into an animation (HTML for notebooks and the built book, GIF
+for files). Later chapters reuse :func:`run_episode`, :func:`frames_to_html`
+and :func:`save_gif`.
+"""
+
+import os
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+CARTPOLE_VERSIONS = ("v0", "v1")
+
+# What each number of CartPole's observation and action means (the bounds come
+# from the live environment, never from this list).
+OBSERVATION_MEANINGS = (
+    ("Cart position", "m", "distance of the cart from the centre of the track"),
+    ("Cart velocity", "m/s", "positive means moving right"),
+    ("Pole angle", "rad", "0 is upright, positive leans right"),
+    ("Pole angular velocity", "rad/s", "how fast the pole is falling (not a tip speed)"),
+)
+ACTION_MEANINGS = ("Push the cart to the left", "Push the cart to the right")
+
+Policy = Callable[[np.ndarray], int]
+
+
+def make_cartpole(version="v1", seed=None, render_mode=None):
+    """Make a CartPole environment of either version, optionally seeded.
+
+    Args:
+        version: ``"v0"`` (200-step episodes, solved at 195) or ``"v1"``
+            (500-step episodes, solved at 475).
+        seed: if given, seeds the action space so that ``action_space.sample()``
+            is reproducible. Episodes are seeded by ``env.reset(seed=...)``.
+        render_mode: ``None``, ``"rgb_array"`` (frames as arrays, works on a
+            machine without a screen) or ``"human"`` (a window).
+
+    Returns:
+        The environment, wrapped by Gymnasium's time limit.
+
+    Raises:
+        ValueError: if ``version`` is not ``"v0"`` or ``"v1"``.
+    """
+    if version not in CARTPOLE_VERSIONS:
+        raise ValueError(f"version must be one of {CARTPOLE_VERSIONS}, got {version!r}")
+    if render_mode == "rgb_array":
+        use_headless_rendering()
+    with warnings.catch_warnings():
+        # v0 is deprecated upstream; the book uses it on purpose to match the guide.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        env = gym.make(f"CartPole-{version}", render_mode=render_mode)
+    if seed is not None:
+        env.action_space.seed(seed)
+    return env
+
+
+def use_headless_rendering():
+    """Let pygame draw frames off-screen (no display needed, no warnings printed).
+
+    Sets ``SDL_VIDEODRIVER=dummy`` unless the user already chose a driver.
+    """
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+
+@dataclass
+class EpisodeResult:
+    """What one episode produced.
+
+    Attributes:
+        total_reward: sum of the rewards (for CartPole, the number of steps the
+            pole stayed up).
+        length: number of steps taken.
+        terminated: True if the episode ended because the task failed or
+            succeeded (the pole fell, the cart left the track).
+        truncated: True if it ended because of the time limit.
+        frames: rendered frames (``(H, W, 3)`` uint8 arrays) if recorded, else empty.
+    """
+
+    total_reward: float
+    length: int
+    terminated: bool
+    truncated: bool
+    frames: list = field(default_factory=list)
+
+
+def run_episode(env, policy, seed=None, record_frames=False, max_steps=None):
+    """Run one episode of ``env`` with ``policy`` and return what happened.
+
+    Args:
+        env: a Gymnasium environment (made with ``render_mode="rgb_array"`` if
+            ``record_frames`` is True).
+        policy: a function from an observation to an action of ``env.action_space``.
+        seed: the seed of ``env.reset``; the same seed gives the same episode.
+        record_frames: keep every rendered frame, first state included.
+        max_steps: stop after this many steps even if the environment has not
+            ended the episode (``None``: run until it does).
+
+    Returns:
+        An :class:`EpisodeResult`.
+
+    Raises:
+        ValueError: if ``policy`` returns an action outside the action space, or
+            ``record_frames`` is asked of an environment that does not render arrays.
+    """
+    if record_frames and env.render_mode != "rgb_array":
+        raise ValueError(
+            "record_frames=True needs an env made with render_mode='rgb_array', "
+            f"got render_mode={env.render_mode!r}"
+        )
+    obs, _ = env.reset(seed=seed)
+    frames = [env.render()] if record_frames else []
+    total_reward, length = 0.0, 0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        if max_steps is not None and length >= max_steps:
+            break
+        action = policy(obs)
+        if not env.action_space.contains(action):
+            raise ValueError(
+                f"policy returned {action!r}, which is not in the action space "
+                f"{env.action_space}; allowed actions are 0 .. {env.action_space.n - 1}"
+                if isinstance(env.action_space, gym.spaces.Discrete)
+                else f"policy returned {action!r}, which is not in {env.action_space}"
+            )
+        obs, reward, terminated, truncated, _ = env.step(action)
+        total_reward += float(reward)
+        length += 1
+        if record_frames:
+            frames.append(env.render())
+    return EpisodeResult(total_reward, length, bool(terminated), bool(truncated), frames)
+
+
+def random_policy(action_space, seed=None):
+    """A policy that ignores the observation and picks a uniformly random action.
+
+    Args:
+        action_space: a ``gymnasium.spaces.Discrete`` space.
+        seed: seed of the policy's own random generator.
+
+    Returns:
+        A function ``policy(obs) -> int``.
+    """
+    if not isinstance(action_space, gym.spaces.Discrete):
+        raise ValueError(f"action_space must be a Discrete space, got {action_space}")
+    rng = np.random.default_rng(seed)
+    n, start = int(action_space.n), int(action_space.start)
+
+    def policy(obs):
+        return start + int(rng.integers(n))
+
+    return policy
+
+
+def heuristic_policy(obs):
+    """Push the cart toward the side the pole leans: right (1) if the angle is positive.
+
+    Args:
+        obs: a CartPole observation ``[x, x_dot, theta, theta_dot]``.
+
+    Returns:
+        The action, 0 (push left) or 1 (push right).
+    """
+    obs = np.asarray(obs)
+    if obs.shape != (4,):
+        raise ValueError(f"obs must be a CartPole observation of shape (4,), got {obs.shape}")
+    return int(obs[2] > 0)
+
+
+def evaluate_policy(policy, env, episodes=100, seed=0):
+    """The total reward of ``episodes`` episodes, seeded ``seed, seed + 1, ...``.
+
+    Args:
+        policy: a function from an observation to an action.
+        env: the environment to run it in.
+        episodes: how many episodes (at least 1).
+        seed: seed of the first episode.
+
+    Returns:
+        A numpy array of the episodes' total rewards.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    return np.array([run_episode(env, policy, seed=seed + i).total_reward for i in range(episodes)])
+
+
+@dataclass
+class Table:
+    """A small table that displays itself as HTML in notebooks and the built book.
+
+    Attributes:
+        headers: the column names.
+        rows: one tuple per row.
+    """
+
+    headers: tuple
+    rows: list
+
+    def _repr_html_(self):
+        head = "".join(f"<th>{h}</th>" for h in self.headers)
+        body = "".join(
+            "<tr>" + "".join(f"<td>{_fmt(v)}</td>" for v in row) + "</tr>" for row in self.rows
+        )
+        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+    def to_markdown(self):
+        """The table as Markdown text."""
+        lines = ["| " + " | ".join(self.headers) + " |", "|" + "---|" * len(self.headers)]
+        lines += ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in self.rows]
+        return "\n".join(lines)
+
+
+def _fmt(value):
+    if isinstance(value, float | np.floating):
+        if not np.isfinite(value):
+            return "-inf" if value < 0 else "inf"
+        if abs(value) > 1e30:
+            return f"{value:.2e}"
+        return f"{value:.4g}"
+    return str(value)
+
+
+def observation_table(env):
+    """CartPole's observation space as a table, bounds read from ``env``.
+
+    Args:
+        env: a CartPole environment (either version).
+
+    Returns:
+        A :class:`Table` with one row per observation number: index, name,
+        unit, low and high bound (from ``env.observation_space``), meaning.
+    """
+    space = env.observation_space
+    if not isinstance(space, gym.spaces.Box) or space.shape != (len(OBSERVATION_MEANINGS),):
+        raise ValueError(f"env must be a CartPole with a Box(4) observation, got {space}")
+    rows = [
+        (i, name, unit, float(space.low[i]), float(space.high[i]), meaning)
+        for i, (name, unit, meaning) in enumerate(OBSERVATION_MEANINGS)
+    ]
+    return Table(("index", "observation", "unit", "low", "high", "meaning"), rows)
+
+
+def action_table(env):
+    """CartPole's action space as a table read from ``env``.
+
+    Args:
+        env: a CartPole environment (either version).
+
+    Returns:
+        A :class:`Table` with one row per action: its number and meaning.
+    """
+    space = env.action_space
+    if not isinstance(space, gym.spaces.Discrete) or space.n != len(ACTION_MEANINGS):
+        raise ValueError(f"env must be a CartPole with a Discrete(2) action space, got {space}")
+    rows = [(int(space.start) + i, m) for i, m in enumerate(ACTION_MEANINGS)]
+    return Table(("action", "meaning"), rows)
+
+
+def termination_limits(env):
+    """The angle (degrees) and cart position (metres) past which CartPole terminates.
+
+    Args:
+        env: a CartPole environment.
+
+    Returns:
+        A dict with ``angle_deg``, ``angle_rad`` and ``x`` read from the environment's
+        own constants, plus ``max_episode_steps`` and ``reward_threshold`` from its spec.
+    """
+    cartpole = env.unwrapped
+    return {
+        "angle_rad": float(cartpole.theta_threshold_radians),
+        "angle_deg": float(np.degrees(cartpole.theta_threshold_radians)),
+        "x": float(cartpole.x_threshold),
+        "max_episode_steps": env.spec.max_episode_steps,
+        "reward_threshold": env.spec.reward_threshold,
+    }
+
+
+def _check_frames(frames):
+    frames = list(frames) if frames is not None else []
+    if not frames:
+        raise ValueError("frames must contain at least one frame, got an empty list")
+    first = np.asarray(frames[0])
+    if first.ndim != 3 or first.shape[2] != 3 or first.dtype != np.uint8:
+        raise ValueError(
+            f"frames must be (height, width, 3) uint8 arrays, got shape {first.shape} "
+            f"and dtype {first.dtype}"
+        )
+    return frames
+
+
+_PLAYER_TEMPLATE = """
+<div class="tl-animation" id="{uid}" data-frames="{n}">
+  <img class="tl-frame" src="{first}" width="{width}" height="{height}" alt="animation frame">
+  <div class="tl-controls">
+    <button type="button" class="tl-play">&#9654; Play</button>
+    <input type="range" class="tl-slider" min="0" max="{last}" value="0" step="1">
+    <span class="tl-counter">frame 1 / {n}</span>
+  </div>
+  <script type="application/json" class="tl-data">{frames_json}</script>
+  <script>
+  (function () {{
+    var root = document.getElementById("{uid}");
+    var frames = JSON.parse(root.querySelector(".tl-data").textContent);
+    var img = root.querySelector(".tl-frame"), slider = root.querySelector(".tl-slider");
+    var button = root.querySelector(".tl-play"), counter = root.querySelector(".tl-counter");
+    var timer = null, i = 0;
+    function show(k) {{
+      i = k; img.src = frames[k]; slider.value = k; root.dataset.current = k;
+      counter.textContent = "frame " + (k + 1) + " / " + frames.length;
+    }}
+    function stop() {{ clearInterval(timer); timer = null; button.innerHTML = "&#9654; Play"; }}
+    button.addEventListener("click", function () {{
+      if (timer) {{ stop(); return; }}
+      button.innerHTML = "&#10074;&#10074; Pause";
+      timer = setInterval(function () {{ show((i + 1) % frames.length); }}, {interval});
+    }});
+    slider.addEventListener("input", function () {{ stop(); show(parseInt(slider.value, 10)); }});
+    root.dataset.current = 0;
+  }})();
+  </script>
+</div>
+"""
+
+
+def frames_to_html(frames, fps=30, scale=0.5, max_frames=300):
+    """Turn rendered frames into an HTML animation with a play button and a slider.
+
+    The frames are embedded in the page as PNG images with a few lines of
+    JavaScript, so the animation plays in a notebook and in the built book
+    without a running kernel.
+
+    Args:
+        frames: a non-empty list of ``(H, W, 3)`` uint8 frames.
+        fps: frames per second of playback.
+        scale: size of the displayed frames relative to the originals, in
+            (0, 1] (smaller pages load faster).
+        max_frames: keep at most this many frames (evenly spaced) so a long
+            episode does not make a huge page.
+
+    Returns:
+        An ``IPython.display.HTML`` object; display it (or make it a cell's last
+        expression) to show the animation.
+    """
+    import base64
+    import io
+    import json
+    import uuid
+
+    from IPython.display import HTML
+    from PIL import Image
+
+    frames = _check_frames(frames)
+    if fps <= 0:
+        raise ValueError(f"fps must be > 0, got {fps!r}")
+    if not 0 < scale <= 1:
+        raise ValueError(f"scale must be in (0, 1], got {scale!r}")
+    if len(frames) > max_frames:
+        keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
+        frames = [frames[i] for i in keep]
+    height, width = np.asarray(frames[0]).shape[:2]
+    size = (max(1, round(width * scale)), max(1, round(height * scale)))
+    uris = []
+    for frame in frames:
+        image = Image.fromarray(np.asarray(frame))
+        if size != (width, height):
+            image = image.resize(size, Image.Resampling.BILINEAR)
+        buffer = io.BytesIO()
+        image.save(buffer, format="PNG", optimize=False)
+        uris.append("data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode())
+    html = _PLAYER_TEMPLATE.format(
+        uid="tl-anim-" + uuid.uuid4().hex[:12],
+        n=len(uris),
+        last=len(uris) - 1,
+        first=uris[0],
+        width=size[0],
+        height=size[1],
+        frames_json=json.dumps(uris),
+        interval=round(1000 / fps),
+    )
+    return HTML(html)
+
+
+def save_gif(frames, path, fps=30):
+    """Write frames to an animated GIF file.
+
+    Args:
+        frames: a non-empty list of ``(H, W, 3)`` uint8 frames.
+        path: where to write the GIF.
+        fps: frames per second.
+
+    Returns:
+        The path written.
+    """
+    from PIL import Image
+
+    frames = _check_frames(frames)
+    if fps <= 0:
+        raise ValueError(f"fps must be > 0, got {fps!r}")
+    images = [Image.fromarray(np.asarray(f)) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    return path
+
+
+class EpisodePlayer:
+    """A notebook widget: choose a policy and a seed, then step through the episode's frames.
+
+    Build it with a dict of named policies; display it as the last expression
+    of a cell. Its controls are attributes, so code (and tests) can drive it:
+    set ``policy_dropdown.value`` or ``seed_box.value`` to replay, and
+    ``frame_slider.value`` to show one frame.
+
+    Args:
+        policies: a dict from a name to a policy (a function obs -> action).
+        version: the CartPole version, ``"v0"`` or ``"v1"``.
+        seed: the episode seed shown first.
+        max_steps: cut long episodes to this many steps so replays stay quick.
+
+    Attributes:
+        policy_dropdown: ``ipywidgets.Dropdown`` of the policy names.
+        seed_box: ``ipywidgets.IntText`` with the episode seed.
+        play: ``ipywidgets.Play`` that advances ``frame_slider``.
+        frame_slider: ``ipywidgets.IntSlider`` over the frame numbers.
+        image: ``ipywidgets.Image`` showing the current frame (PNG bytes).
+        info: ``ipywidgets.HTML`` with the episode's return, length and end reason.
+        result: the :class:`EpisodeResult` of the episode on show.
+    """
+
+    def __init__(self, policies, version="v1", seed=0, max_steps=300):
+        import ipywidgets as widgets
+
+        if not policies:
+            raise ValueError("policies must be a non-empty dict of name -> policy")
+        self.policies = dict(policies)
+        self.env = make_cartpole(version, render_mode="rgb_array")
+        self.max_steps = max_steps
+        self.policy_dropdown = widgets.Dropdown(options=list(self.policies), description="policy")
+        self.seed_box = widgets.IntText(value=seed, description="seed")
+        self.play = widgets.Play(min=0, max=1, step=1, interval=33, description="play")
+        self.frame_slider = widgets.IntSlider(min=0, max=1, description="frame")
+        widgets.jslink((self.play, "value"), (self.frame_slider, "value"))
+        self.image = widgets.Image(format="png")
+        self.info = widgets.HTML()
+        self.policy_dropdown.observe(lambda change: self.replay(), names="value")
+        self.seed_box.observe(lambda change: self.replay(), names="value")
+        self.frame_slider.observe(lambda change: self.show_frame(change["new"]), names="value")
+        self.widget = widgets.VBox(
+            [
+                widgets.HBox([self.policy_dropdown, self.seed_box]),
+                widgets.HBox([self.play, self.frame_slider]),
+                self.image,
+                self.info,
+            ]
+        )
+        self.replay()
+
+    def replay(self):
+        """Run the chosen policy from the chosen seed and show its first frame."""
+        policy = self.policies[self.policy_dropdown.value]
+        self.result = run_episode(
+            self.env, policy, seed=self.seed_box.value, record_frames=True, max_steps=self.max_steps
+        )
+        last = len(self.result.frames) - 1
+        self.frame_slider.max = self.play.max = last
+        reason = (
+            "terminated (pole fell or cart left the track)"
+            if self.result.terminated
+            else "truncated (time limit)"
+            if self.result.truncated
+            else f"cut at {self.max_steps} steps for the replay"
+        )
+        self.info.value = (
+            f"<b>{self.policy_dropdown.value}</b>, seed {self.seed_box.value}: "
+            f"return {self.result.total_reward:.0f} over {self.result.length} steps, {reason}"
+        )
+        if self.frame_slider.value == 0:
+            self.show_frame(0)
+        else:
+            self.frame_slider.value = 0
+
+    def show_frame(self, index):
+        """Show frame ``index`` of the current episode."""
+        import io
+
+        from PIL import Image
+
+        buffer = io.BytesIO()
+        Image.fromarray(self.result.frames[index]).save(buffer, format="PNG")
+        self.image.value = buffer.getvalue()
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)
