@@ -15,6 +15,7 @@ exclude_patterns:
   - .pytest_cache
   - .ruff_cache
   - checkpoints
+  - book/_ext
   - "*.egg-info"
   - "**/.ipynb_checkpoints"
 
@@ -46,6 +47,8 @@ latex:
     targetname: book.tex
 
 sphinx:
+  local_extensions:
+    offline_mathjax: book/_ext
   extra_extensions:
     - sphinx.ext.autodoc
     - sphinx.ext.napoleon
@@ -61,4 +64,5 @@ sphinx:
     suppress_warnings: []
     # No intersphinx and nothing else that needs the network at build time.
     intersphinx_mapping: {}
+    mathjax_path: mathjax/tex-mml-chtml.js
     html_js_files: []
