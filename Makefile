@@ -8,22 +8,25 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: book test unit lint notebooks book-strict install clean
+.PHONY: book test unit lint notebooks book-strict browser browser-deps install clean
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[book,test]"
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[book,test,browser]"
 	touch $(STAMP)
 
 book: $(STAMP)
 	$(BIN)/jupyter-book build .
 
+# The browser test reads the book that book-strict has just built, so it runs after it
+# even under make -j.
 test: unit lint notebooks book-strict
+	$(MAKE) --no-print-directory browser
 
 unit: $(STAMP)
-	$(BIN)/python -m pytest tests
+	$(BIN)/python -m pytest tests --ignore=tests/browser
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -35,6 +38,22 @@ notebooks: $(STAMP)
 # --all rebuilds and re-executes every page, so a stale build never passes.
 book-strict: $(STAMP)
 	$(BIN)/jupyter-book build --all -W --keep-going .
+
+# Open every page of the built book (_build/html, or the directory in BOOK_HTML) in headless Chromium.
+browser: $(STAMP) browser-deps
+	$(BIN)/python -m pytest tests/browser
+
+CHROMIUM_INSTALL := apt-get update && apt-get install -y chromium chromium-driver
+
+browser-deps:
+	@if [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ]; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		$(CHROMIUM_INSTALL); \
+	else \
+		echo "The browser test needs /usr/bin/chromium and /usr/bin/chromedriver. Run as root:" >&2; \
+		echo "  $(CHROMIUM_INSTALL)" >&2; \
+		exit 1; \
+	fi
 
 clean:
 	rm -rf _build

@@ -47,6 +47,8 @@ latex:
     targetname: book.tex
 
 sphinx:
+  # Merge the settings below into Jupyter Book's defaults instead of replacing them.
+  recursive_update: true
   local_extensions:
     offline_mathjax: book/_ext
   extra_extensions:
@@ -65,4 +67,7 @@ sphinx:
     # No intersphinx and nothing else that needs the network at build time.
     intersphinx_mapping: {}
     mathjax_path: mathjax/tex-mml-chtml.js
+    html_context:
+      # A fresh browser profile otherwise logs "Got invalid theme mode" as a console error.
+      default_mode: auto
     html_js_files: []

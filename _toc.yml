@@ -7,10 +7,17 @@ parts:
       - file: book/01_gym_setup
       - file: book/02_qtables
       - file: book/03_bellman
+      - file: book/04_dqn
+      - file: book/05_swing
   - caption: Reference
     chapters:
+      - file: book/reproducing
       - file: book/api/index
         sections:
           - file: book/api/gym_setup
           - file: book/api/qtable
           - file: book/api/bellman
+          - file: book/api/dqn
+          - file: book/api/dqn_batched
+          - file: book/api/swing
+          - file: book/api/cli

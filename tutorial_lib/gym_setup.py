@@ -202,11 +202,16 @@ class Table:
     rows: list
 
     def _repr_html_(self):
-        head = "".join(f"<th>{h}</th>" for h in self.headers)
+        cell = 'style="padding: 0.25em 0.9em; text-align: left"'
+        head = "".join(f"<th {cell}>{h}</th>" for h in self.headers)
         body = "".join(
-            "<tr>" + "".join(f"<td>{_fmt(v)}</td>" for v in row) + "</tr>" for row in self.rows
+            "<tr>" + "".join(f"<td {cell}>{_fmt(v)}</td>" for v in row) + "</tr>"
+            for row in self.rows
         )
-        return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        return (
+            '<table class="table" style="border-collapse: collapse">'
+            f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        )
 
     def to_markdown(self):
         """The table as Markdown text."""

@@ -1,0 +1,150 @@
+"""Chapter 5 benchmark: the swing's speed, the pumping controller, and the DQN.
+
+Prints the figures quoted in the chapter's closing note:
+
+- environment steps per second on one core (the bare ``SwingEnv`` and the
+  registered env with Gymnasium's wrappers), per CPU second and per wall
+  second, target 20 000 (``--no-train`` stops after this and the controller);
+- the largest angle the hand-written pumping controller reaches in 60 s;
+- for each DQN seed (preset ``tutorial_lib.swing.SWING``): training wall time,
+  the wall time until a training episode first swung to 20 and 45 degrees,
+  and the greedy policy's largest angle over evaluation episodes. With
+  ``--jobs`` above 1 the seeds train side by side and share the cores, so
+  their wall times are longer than one seed's alone.
+
+``--save`` also writes the chapter's checkpoint and learning curves::
+
+    python benchmarks/bench_swing.py --seeds 0 1 2 --save --jobs 3
+
+(``checkpoints/swing_dqn.pt``: the network of the seed with the best greedy
+amplitude; ``checkpoints/swing_dqn_runs.npz``: every seed's curves). The
+chapter reads these files and ``tests/test_swing.py`` checks that they are
+reproduced.
+"""
+
+import argparse
+import json
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tutorial_lib.dqn import save_checkpoint
+from tutorial_lib.swing import (
+    SWING,
+    PumpingController,
+    SwingEnv,
+    evaluate_amplitude,
+    greedy_policy,
+    make_swing,
+    train_swing_dqn,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+EVAL_SEEDS = list(range(1000, 1005))
+
+
+def steps_per_second(env, steps=50_000):
+    """Random-action steps per second of wall time and per second of this process's CPU time.
+
+    On a machine shared with other jobs the wall figure drops; the CPU figure
+    is what one core gives this loop (it is what the target refers to).
+    """
+    actions = np.random.default_rng(0).integers(0, 5, steps).tolist()
+    env.reset(seed=0)
+    wall, cpu = time.perf_counter(), time.process_time()
+    for t, a in enumerate(actions):
+        if t % 1800 == 1799:
+            env.reset()
+        env.step(a)
+    return steps / (time.perf_counter() - wall), steps / (time.process_time() - cpu)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
+    parser.add_argument("--save", action="store_true", help="write the checkpoint and curves")
+    parser.add_argument("--jobs", type=int, default=1, help="seeds trained at the same time")
+    parser.add_argument("--no-train", action="store_true", help="speed and controller only")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    (bare, bare_cpu), (wrapped, wrapped_cpu) = (
+        steps_per_second(SwingEnv()),
+        steps_per_second(make_swing()),
+    )
+    print(
+        f"env steps per CPU second (one core): bare SwingEnv {bare_cpu:,.0f}; "
+        f"gymnasium.make {wrapped_cpu:,.0f}. Per wall second: {bare:,.0f}; {wrapped:,.0f}"
+    )
+
+    env = make_swing()
+    controller = PumpingController.for_env(env)
+    pump = evaluate_amplitude(controller, EVAL_SEEDS)
+    print(
+        f"pumping controller, largest angle in 60 s over {len(EVAL_SEEDS)} seeds: "
+        f"{np.round(pump, 1).tolist()} (mean {pump.mean():.1f} deg)"
+    )
+
+    if args.no_train:
+        return
+    runs, best = [], None
+    # One process per seed, a few at a time (each trains on one torch thread).
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=args.jobs, mp_context=context) as pool:
+        trained = list(pool.map(_train, args.seeds))
+    for seed, (run, greedy) in zip(args.seeds, trained, strict=True):
+        t20, t45 = run.time_to_reach(20.0), run.time_to_reach(45.0)
+        print(
+            f"DQN seed {seed}: {run.result.steps} steps in {run.result.wall_time_s:.0f} s; "
+            f"first episode at 20 deg after {_fmt(t20)}, at 45 deg after {_fmt(t45)}; "
+            f"greedy largest angle {np.round(greedy, 1).tolist()} (mean {greedy.mean():.1f} deg, "
+            f"{100 * greedy.mean() / pump.mean():.0f}% of the controller)"
+        )
+        runs.append((seed, run, greedy))
+        if best is None or greedy.mean() > best[2].mean():
+            best = (seed, run, greedy)
+
+    if args.save:
+        seed, run, greedy = best
+        save_checkpoint(ROOT / "checkpoints" / "swing_dqn.pt", run.result.network, SWING)
+        np.savez_compressed(
+            ROOT / "checkpoints" / "swing_dqn_runs.npz",
+            seeds=np.array([s for s, _, _ in runs]),
+            max_angles_deg=np.array([r.max_angles_deg for _, r, _ in runs]),
+            returns=np.array([r.result.returns for _, r, _ in runs]),
+            episode_end_s=np.array([r.episode_end_s for _, r, _ in runs]),
+            greedy_deg=np.array([g for _, _, g in runs]),
+            eval_seeds=np.array(EVAL_SEEDS),
+            controller_deg=pump,
+            checkpoint_seed=seed,
+            info=json.dumps(
+                {
+                    "steps_per_s_bare": bare,
+                    "steps_per_s_make": wrapped,
+                    "steps_per_cpu_s_bare": bare_cpu,
+                    "steps_per_cpu_s_make": wrapped_cpu,
+                    "train_wall_s": [r.result.wall_time_s for _, r, _ in runs],
+                    "time_to_20_s": [r.time_to_reach(20.0) for _, r, _ in runs],
+                    "time_to_45_s": [r.time_to_reach(45.0) for _, r, _ in runs],
+                }
+            ),
+        )
+        print(f"saved checkpoints/swing_dqn.pt (seed {seed}) and checkpoints/swing_dqn_runs.npz")
+
+
+def _train(seed):
+    torch.set_num_threads(1)
+    run = train_swing_dqn(seed)
+    return run, evaluate_amplitude(greedy_policy(run.result.network), EVAL_SEEDS)
+
+
+def _fmt(seconds):
+    return "never" if seconds is None else f"{seconds:.0f} s"
+
+
+if __name__ == "__main__":
+    main()

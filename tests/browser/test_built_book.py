@@ -1,0 +1,438 @@
+"""Open every page of the built book in headless Chromium and check what a reader sees.
+
+The book must be built first (``make book-strict``; ``make test`` runs this after it). The HTML
+directory is ``$BOOK_HTML`` (default ``_build/html``); screenshots go to ``screenshots/`` beside
+it (``_build/screenshots/<page>.png``). It is served over ``http://127.0.0.1`` because the search
+page loads its index with JavaScript, which ``file://`` pages may not do.
+
+The pages are discovered from the built HTML (the sidebar table of contents of every page,
+followed until no new page turns up), never from a hard-coded list. For each page:
+
+* it loads with no browser console message of level SEVERE (JavaScript errors, failed loads);
+* every ``<img>`` has loaded, with a non-zero natural width;
+* every animation made by ``tutorial_lib.gym_setup.frames_to_html`` (``div.tl-animation``)
+  changes frame (``data-current`` and the image source) within a second of clicking Play;
+* every code cell whose output the executed notebook (``jupyter_execute/<page>.ipynb``) says is
+  shown has a non-empty ``div.cell_output``, and no other cell has one;
+* every link to the same site answers HTTP 200 and its ``#fragment`` names an id in the target;
+* every formula (``.math``) has been typeset by MathJax (served from the book's own ``_static``:
+  a CDN could not be reached offline).
+
+The search test searches Chapter 4's term ``replay`` and expects ``book/04_dqn`` among the
+results when that page is in the build; while it is not, it searches Chapter 1's ``terminated``
+and expects ``book/01_gym_setup``.
+
+Nothing here skips: a missing build, browser or driver fails with what to run.
+"""
+
+import functools
+import html.parser
+import json
+import os
+import posixpath
+import re
+import shutil
+import tempfile
+import threading
+import urllib.error
+import urllib.parse
+import urllib.request
+from functools import partial
+from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import pytest
+
+# Never let selenium download a driver or report usage: the build machine is offline.
+os.environ.setdefault("SE_AVOID_STATS", "true")
+os.environ.setdefault("SE_OFFLINE", "true")
+
+from selenium import webdriver  # noqa: E402
+from selenium.common.exceptions import TimeoutException  # noqa: E402
+from selenium.webdriver.chrome.service import Service  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+HTML_DIR = Path(os.environ.get("BOOK_HTML", REPO / "_build" / "html")).resolve()
+SCREENSHOTS = HTML_DIR.parent / "screenshots"
+EXECUTED = HTML_DIR.parent / "jupyter_execute"
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMEDRIVER = "/usr/bin/chromedriver"
+INSTALL = "apt-get update && apt-get install -y chromium chromium-driver"
+
+# (page, term): the Chapter 4 search once its page is built, Chapter 1's until then.
+SEARCHES = [("book/04_dqn", "replay"), ("book/01_gym_setup", "terminated")]
+
+# Console messages of level SEVERE that are not the book's fault, each with its reason. Anything
+# else fails the test.
+IGNORED_CONSOLE = [
+    # sphinx-thebe 0.3.1 registers its inline config script with app.add_js_file(None, body=...)
+    # after the builder started; Sphinx 7.4 then emits it twice (once as filename None, once as
+    # "" from the registry, which its de-duplication sees as different), so the second
+    # `const THEBE_JS_URL` is a redeclaration. The first copy ran; nothing on the page needs
+    # the second. Not fixable from _config.yml; it is a Sphinx / sphinx-thebe bug.
+    r"Uncaught SyntaxError: Identifier 'THEBE_JS_URL' has already been declared",
+    # Chrome asks the server root for /favicon.ico by itself; the book declares no favicon.
+    r"/favicon\.ico - Failed to load resource: the server responded with a status of 404",
+]
+
+
+# ---------------------------------------------------------------- the built book, read as files
+
+
+class _Links(html.parser.HTMLParser):
+    """Collect the ids of a page, its meta refresh target and its sidebar toc links."""
+
+    def __init__(self):
+        super().__init__()
+        self.ids, self.toc, self.refresh = set(), [], None
+        self._nav_depth = 0  # > 0 while inside <nav class="... bd-docs-nav ...">
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if attrs.get("id"):
+            self.ids.add(attrs["id"])
+        if tag == "a" and attrs.get("name"):
+            self.ids.add(attrs["name"])
+        classes = (attrs.get("class") or "").split()
+        if tag == "meta" and (attrs.get("http-equiv") or "").lower() == "refresh":
+            match = re.search(r"url=(\S+)", attrs.get("content") or "", re.IGNORECASE)
+            self.refresh = match and match.group(1).strip("'\"")
+        if tag == "nav":
+            if self._nav_depth or "bd-docs-nav" in classes:
+                self._nav_depth += 1
+        elif tag == "a" and self._nav_depth and "internal" in classes and attrs.get("href"):
+            self.toc.append(attrs["href"])
+
+    def handle_endtag(self, tag):
+        if tag == "nav" and self._nav_depth:
+            self._nav_depth -= 1
+
+
+@functools.cache
+def parse_html(relpath):
+    """Parse ``HTML_DIR / relpath`` (a posix path) once."""
+    parser = _Links()
+    parser.feed((HTML_DIR / relpath).read_text(encoding="utf-8"))
+    return parser
+
+
+def discover_pages():
+    """Return the toc's pages as posix paths without ``.html``, root first.
+
+    Raises:
+        FileNotFoundError: when there is no built book at ``HTML_DIR``.
+    """
+    index = HTML_DIR / "index.html"
+    if not index.is_file():
+        raise FileNotFoundError(
+            f"no built book at {HTML_DIR} (no index.html): build it first with "
+            "`make book-strict`, or point BOOK_HTML at a build's _build/html"
+        )
+    root = parse_html("index.html").refresh or "index.html"
+    pages, todo = [], [posixpath.normpath(root)]
+    while todo:
+        page = todo.pop(0)
+        if page in pages:
+            continue
+        pages.append(page)
+        for href in parse_html(page).toc:
+            target = urllib.parse.urlsplit(href).path
+            if target:  # "#" is the page itself
+                todo.append(posixpath.normpath(posixpath.join(posixpath.dirname(page), target)))
+    return [p.removesuffix(".html") for p in pages]
+
+
+def pytest_generate_tests(metafunc):
+    if "page" in metafunc.fixturenames:
+        try:
+            pages = discover_pages()
+        except FileNotFoundError as error:
+            # A parameter that fails, so a missing build is a failure and never an empty skip.
+            pages = [pytest.param(str(error), id="no-built-book")]
+        metafunc.parametrize("page", pages)
+
+
+def expected_outputs(page):
+    """For each code cell the page shows, whether it shows an output (from the executed notebook).
+
+    Pages that are not notebooks (plain Markdown) have no executed notebook and no code cells.
+    """
+    path = EXECUTED / f"{page}.ipynb"
+    if not path.is_file():
+        return []
+    shown = []
+    for cell in json.loads(path.read_text(encoding="utf-8"))["cells"]:
+        if cell["cell_type"] != "code":
+            continue
+        tags = set(cell.get("metadata", {}).get("tags", []))
+        if "remove-cell" in tags:
+            continue
+        outputs = []
+        for out in cell.get("outputs", []):
+            if "scrapbook" in out.get("metadata", {}):  # a glue(..., display=False) record
+                continue
+            if out["output_type"] == "stream" and f"remove-{out['name']}" in tags:
+                continue
+            outputs.append(out)
+        shown.append(bool(outputs) and "remove-output" not in tags)
+    return shown
+
+
+# ---------------------------------------------------------------- server and browser
+
+
+@pytest.fixture(scope="session")
+def site():
+    """Serve ``HTML_DIR`` on a free localhost port; yield its base URL."""
+    if not (HTML_DIR / "index.html").is_file():
+        pytest.fail(f"no built book at {HTML_DIR}: run `make book-strict` first", pytrace=False)
+
+    class Quiet(SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), partial(Quiet, directory=str(HTML_DIR)))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{server.server_address[1]}/"
+    server.shutdown()
+    server.server_close()
+
+
+@pytest.fixture(scope="session")
+def driver():
+    """Headless Chromium with a fresh profile, driven by Debian's chromedriver."""
+    missing = [p for p in (CHROMIUM, CHROMEDRIVER) if not shutil.which(p)]
+    if missing:
+        pytest.fail(
+            f"the browser test needs {' and '.join(missing)}; install them as root with:\n"
+            f"    {INSTALL}\n(or run `make browser`, which does it when it can)",
+            pytrace=False,
+        )
+    profile = tempfile.mkdtemp(prefix="book-chromium-")
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for arg in (
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--window-size=1280,900",
+        f"--user-data-dir={profile}",
+    ):
+        options.add_argument(arg)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    browser = webdriver.Chrome(options=options, service=Service(CHROMEDRIVER))
+    browser.set_page_load_timeout(60)
+    yield browser
+    browser.quit()
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+def severe_console(browser):
+    """Console messages of level SEVERE since the last call (reading the log empties it)."""
+    return [
+        entry["message"]
+        for entry in browser.get_log("browser")
+        if entry["level"] == "SEVERE"
+        and not any(re.search(pattern, entry["message"]) for pattern in IGNORED_CONSOLE)
+    ]
+
+
+def wait_for(browser, script, timeout, *args):
+    """Poll a JavaScript expression until it returns something truthy; return it (or None)."""
+    try:
+        return WebDriverWait(browser, timeout, poll_frequency=0.05).until(
+            lambda b: b.execute_script(script, *args)
+        )
+    except TimeoutException:
+        return None
+
+
+def screenshot(browser, page):
+    """Save the whole page (up to 12000 px tall) as ``SCREENSHOTS/<page>.png``."""
+    path = SCREENSHOTS / f"{page}.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    height = browser.execute_script("return document.documentElement.scrollHeight")
+    browser.set_window_size(1280, min(max(height, 900), 12000))
+    try:
+        browser.save_screenshot(str(path))
+    finally:
+        browser.set_window_size(1280, 900)
+    return path
+
+
+# ---------------------------------------------------------------- link checking
+
+
+@functools.cache
+def fetch_status(url):
+    """HTTP status of a same-site URL (without fragment)."""
+    try:
+        with urllib.request.urlopen(url, timeout=30) as response:
+            return response.status
+    except urllib.error.HTTPError as error:
+        return error.code
+
+
+def broken_links(base, hrefs):
+    """Return a description of each same-site link in ``hrefs`` that does not resolve."""
+    problems = []
+    for href in sorted(set(hrefs)):
+        if not href.startswith(base):
+            continue  # another site, or mailto:/javascript:
+        url, _, fragment = href.partition("#")
+        status = fetch_status(url)
+        if status != 200:
+            problems.append(f"{href}: HTTP {status}")
+            continue
+        if not fragment:
+            continue
+        relpath = urllib.parse.unquote(urllib.parse.urlsplit(url).path).lstrip("/")
+        if not relpath or relpath.endswith("/"):
+            relpath += "index.html"
+        if not relpath.endswith(".html"):
+            problems.append(f"{href}: a #fragment on a file that is not a page")
+        elif urllib.parse.unquote(fragment) not in parse_html(relpath).ids:
+            problems.append(f"{href}: no element with id {urllib.parse.unquote(fragment)!r}")
+    return problems
+
+
+# ---------------------------------------------------------------- the tests
+
+
+def test_toc_lists_the_chapters():
+    pages = discover_pages()
+    assert pages[0] == "book/index", pages
+    assert "book/01_gym_setup" in pages, pages
+    assert len(pages) == len(set(pages))
+
+
+PAGE_STATE = """
+const imgs = Array.from(document.images);
+return {
+  images: imgs.map(i => ({src: i.src.slice(0, 80), complete: i.complete, width: i.naturalWidth})),
+  animations: document.querySelectorAll("div.tl-animation").length,
+  cells: Array.from(document.querySelectorAll("div.cell")).map(c => {
+    const out = c.querySelector("div.cell_output");
+    return out !== null && out.innerHTML.trim().length > 0;
+  }),
+  links: Array.from(document.querySelectorAll("a[href]")).map(a => a.href),
+};
+"""
+
+IMAGES_LOADED = "return Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)"
+
+FRAME_CHANGED = """
+const [root, before, src] = arguments;
+return root.dataset.current !== before && root.querySelector("img.tl-frame").src !== src;
+"""
+
+
+UNTYPESET_MATH = """
+return Array.from(document.querySelectorAll(".math"))
+  .filter(m => m.querySelector("mjx-container") === null).length;
+"""
+
+
+def untypeset_math(browser):
+    """How many formulas MathJax has not typeset (after waiting up to 15 s for it).
+
+    Returns:
+        0 when all are typeset, else their number (a string saying so when MathJax never loaded).
+    """
+    if browser.execute_script(UNTYPESET_MATH) == 0:
+        return 0
+    if not browser.execute_script("return Boolean(window.MathJax && window.MathJax.startup)"):
+        return f"{browser.execute_script(UNTYPESET_MATH)} (MathJax itself did not load)"
+    wait_for(browser, UNTYPESET_MATH.replace("return", "return 0 ==", 1), 15)
+    return browser.execute_script(UNTYPESET_MATH)
+
+
+def check_animations(browser):
+    """Click Play on each animation; return the ones that did not advance within a second."""
+    problems = []
+    animations = browser.find_elements("css selector", "div.tl-animation")
+    for k, root in enumerate(animations):
+        browser.execute_script("arguments[0].scrollIntoView({block: 'center'})", root)
+        frames = int(root.get_attribute("data-frames") or 0)
+        before = root.get_attribute("data-current")
+        src = root.find_element("css selector", "img.tl-frame").get_attribute("src")
+        if frames < 2:
+            problems.append(f"animation {k}: {frames} frame(s), nothing to play")
+            continue
+        if before is None:
+            problems.append(f"animation {k}: its script never ran (no data-current)")
+            continue
+        play = root.find_element("css selector", ".tl-play")
+        play.click()
+        advanced = wait_for(browser, FRAME_CHANGED, 1.0, root, before, src)
+        play.click()  # pause again, so the page is still while the screenshot is taken
+        if not advanced:
+            problems.append(
+                f"animation {k}: still on frame {before} one second after clicking Play"
+            )
+    return problems
+
+
+def test_page(page, site, driver):
+    """Load one page and check its console, images, animations, code outputs and links."""
+    if page.startswith("no built book"):
+        pytest.fail(page, pytrace=False)
+    driver.get_log("browser")  # drop messages from the previous page
+    driver.get(site + page + ".html")
+    images_ok = wait_for(driver, IMAGES_LOADED, 10)
+    state = driver.execute_script(PAGE_STATE)
+    problems = []
+
+    if not images_ok:
+        bad = [i for i in state["images"] if not (i["complete"] and i["width"] > 0)]
+        problems += [f"image not loaded after 10 s: {i['src']}" for i in bad]
+
+    expected = expected_outputs(page)
+    if state["cells"] != expected:
+        problems.append(
+            "code cells with an output, in page order: "
+            f"page shows {state['cells']}, executed notebook has {expected}"
+        )
+    if any(expected) and not driver.find_elements("css selector", "div.cell_output"):
+        problems.append("no div.cell_output at all on a page whose cells have outputs")
+
+    problems += check_animations(driver)
+    problems += broken_links(site, state["links"])
+    untypeset = untypeset_math(driver)
+    if untypeset:
+        problems.append(f"{untypeset} formula(s) (.math) not typeset by MathJax")
+    problems += [f"console SEVERE: {m}" for m in severe_console(driver)]
+
+    shot = screenshot(driver, page)
+    assert shot.stat().st_size > 10_000, f"{shot} is suspiciously small: a blank page?"
+    assert not problems, f"{page}.html:\n  " + "\n  ".join(problems)
+
+
+def test_search_finds_the_chapter(site, driver):
+    """The built search finds Chapter 4 by "replay" (Chapter 1 by "terminated" until then)."""
+    pages = discover_pages()
+    choices = [(p, t) for p, t in SEARCHES if p in pages]
+    assert choices, f"none of the search pages {[p for p, _ in SEARCHES]} is in the toc {pages}"
+    page, term = choices[0]
+    driver.get_log("browser")
+    driver.get(f"{site}search.html?q={urllib.parse.quote(term)}")
+    found = wait_for(
+        driver,
+        """const links = document.querySelectorAll("#search-results ul.search li a");
+           const done = document.querySelector("#search-results .search-summary");
+           // an object, so that "finished with no result" is not mistaken for "not finished"
+           return done && done.textContent.trim() ? {links: Array.from(links).map(a => a.href)}
+                                                  : null;""",
+        30,
+    )
+    assert found is not None, f"search for {term!r} never finished (30 s)"
+    targets = {urllib.parse.urlsplit(href).path.lstrip("/") for href in found["links"]}
+    assert f"{page}.html" in targets, f"search for {term!r} lists {sorted(targets)}, not {page}"
+    assert severe_console(driver) == []

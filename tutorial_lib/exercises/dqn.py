@@ -1,0 +1,255 @@
+"""Check functions and the training widget of the Chapter 4 lab (the Deep Q-Network).
+
+Each ``check_*`` runs the student's answer on concrete cases and raises
+:class:`~tutorial_lib.exercises.ExerciseFailed` saying what was expected and
+what came back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+
+from tutorial_lib.bellman import bellman_target
+from tutorial_lib.dqn import GUIDE, DQNConfig, TrainResult, train_dqn
+from tutorial_lib.exercises import ExerciseFailed, passed
+
+__all__ = [
+    "TrainingWidget",
+    "check_guide_network",
+    "check_one_change",
+    "check_replay_targets",
+    "check_seed_study",
+]
+
+
+def check_replay_targets(replay_targets):
+    """Check ``replay_targets(rewards, next_q, terminated, gamma)`` on fixed batches.
+
+    The function gets torch tensors (``rewards`` and ``terminated`` of shape
+    ``(B,)``, ``next_q`` of shape ``(B, n_actions)``) and must return the
+    Bellman targets of shape ``(B,)`` in one vectorised computation.
+    """
+    g = torch.Generator().manual_seed(0)
+    cases = [
+        (torch.tensor([1.0, 1.0, 0.5]), torch.tensor([[1.0, 3.0], [2.0, -1.0], [0.0, 0.0]]),
+         torch.tensor([False, True, False]), 0.9),
+        (torch.ones(64), torch.randn(64, 2, generator=g), torch.rand(64, generator=g) < 0.2, 1.0),
+        (torch.zeros(8), torch.randn(8, 5, generator=g), torch.zeros(8, dtype=torch.bool), 0.0),
+    ]  # fmt: skip
+    for rewards, next_q, terminated, gamma in cases:
+        expected = bellman_target(rewards, next_q, terminated, gamma)
+        got = replay_targets(rewards.clone(), next_q.clone(), terminated.clone(), gamma)
+        if not torch.is_tensor(got):
+            got = torch.as_tensor(np.asarray(got), dtype=torch.float32)
+        if tuple(got.shape) != tuple(expected.shape):
+            raise ExerciseFailed(
+                f"expected targets of shape {tuple(expected.shape)} (one per transition), "
+                f"got shape {tuple(got.shape)}"
+            )
+        wrong = ~torch.isclose(got.float(), expected, atol=1e-5)
+        if wrong.any():
+            i = int(wrong.nonzero()[0])
+            hint = (
+                "a terminated transition's target is its reward alone"
+                if terminated[i]
+                else "the target is reward + gamma * (largest next Q-value)"
+            )
+            raise ExerciseFailed(
+                f"transition {i} (reward {float(rewards[i])}, next Q {next_q[i].tolist()}, "
+                f"terminated {bool(terminated[i])}, gamma {gamma}): expected "
+                f"{float(expected[i]):.4f}, got {float(got[i]):.4f}; {hint}"
+            )
+    return passed("replay targets")
+
+
+def check_guide_network(network):
+    """Check a torch module is the guide's network: 4 -> 24 tanh -> 48 tanh -> 2 linear."""
+    if not isinstance(network, torch.nn.Module):
+        raise ExerciseFailed(f"expected a torch.nn.Module, got {type(network).__name__}")
+    linears = [m for m in network.modules() if isinstance(m, torch.nn.Linear)]
+    shapes = [(m.in_features, m.out_features) for m in linears]
+    if shapes != [(4, 24), (24, 48), (48, 2)]:
+        raise ExerciseFailed(
+            f"expected Linear layers (in, out) = [(4, 24), (24, 48), (48, 2)], got {shapes}"
+        )
+    x = torch.linspace(-3, 3, 40).reshape(10, 4)
+    with torch.no_grad():
+        out = network(x)
+    if tuple(out.shape) != (10, 2):
+        raise ExerciseFailed(
+            f"expected output shape (10, 2) for 10 observations, got {tuple(out.shape)}"
+        )
+    kinds = [type(m).__name__ for m in network.modules() if type(m).__name__ in _ACTIVATION_NAMES]
+    if kinds != ["Tanh", "Tanh"]:
+        raise ExerciseFailed(
+            f"expected a Tanh after each hidden layer and nothing after the output, "
+            f"got activations {kinds}"
+        )
+    if _output_clamped(network, linears):
+        raise ExerciseFailed("expected a linear output layer: Q-values must be able to go negative")
+    return passed("the guide's network")
+
+
+_ACTIVATION_NAMES = {"Tanh", "ReLU", "Sigmoid", "ELU", "LeakyReLU", "Softplus", "GELU"}
+
+
+def _output_clamped(network, linears):
+    """True if the network's output cannot be negative (a ReLU/Sigmoid on the output)."""
+    with torch.no_grad():
+        last = linears[-1]
+        saved = last.bias.clone()
+        last.bias.fill_(-100.0)
+        out = network(torch.zeros(1, 4))
+        last.bias.copy_(saved)
+    return bool((out >= -1e-6).all())
+
+
+def check_one_change(config, baseline=GUIDE):
+    """Check ``config`` is the guide's recipe with exactly one hyperparameter changed.
+
+    The budget (``max_episodes``, ``max_steps``) may also differ, to keep runs short.
+    """
+    if not isinstance(config, DQNConfig):
+        raise ExerciseFailed(
+            f"expected a DQNConfig (e.g. GUIDE.replace(...)), got {type(config).__name__}"
+        )
+    ignore = {"max_episodes", "max_steps"}
+    changed = [
+        f.name
+        for f in dataclasses.fields(DQNConfig)
+        if f.name not in ignore and getattr(config, f.name) != getattr(baseline, f.name)
+    ]
+    if len(changed) != 1:
+        raise ExerciseFailed(
+            f"expected exactly one hyperparameter changed from GUIDE (besides the budget), "
+            f"got {len(changed)}: {changed}"
+        )
+    return passed(f"one change ({changed[0]}: {getattr(baseline, changed[0])!r} -> "
+                  f"{getattr(config, changed[0])!r})")  # fmt: skip
+
+
+def check_seed_study(baseline_results, changed_results, min_seeds=3):
+    """Check a two-arm study: lists of TrainResult, same seeds, same budget, at least 3 seeds.
+
+    Returns the message with the two arms' median final 100-episode means.
+    """
+    for name, arm in (("baseline_results", baseline_results), ("changed_results", changed_results)):
+        if not isinstance(arm, list | tuple) or not all(isinstance(r, TrainResult) for r in arm):
+            raise ExerciseFailed(
+                f"expected {name} to be a list of TrainResult, got {type(arm).__name__}"
+            )
+        if len(arm) < min_seeds:
+            raise ExerciseFailed(f"expected at least {min_seeds} seeds in {name}, got {len(arm)}")
+    seeds_a = [r.seed for r in baseline_results]
+    seeds_b = [r.seed for r in changed_results]
+    if len(set(seeds_a)) != len(seeds_a):
+        raise ExerciseFailed(f"expected distinct seeds, got {seeds_a}")
+    if sorted(seeds_a) != sorted(seeds_b):
+        raise ExerciseFailed(f"expected the same seeds in both arms, got {seeds_a} and {seeds_b}")
+    lengths = {len(r.returns) for r in list(baseline_results) + list(changed_results)}
+    if len(lengths) != 1:
+        raise ExerciseFailed(
+            f"expected the same number of episodes in every run, got {sorted(lengths)}"
+        )
+    a = float(np.median([r.running_mean()[-1] for r in baseline_results]))
+    b = float(np.median([r.running_mean()[-1] for r in changed_results]))
+    message = passed("seed study")
+    summary = f"median last-100 mean: baseline {a:.1f}, changed {b:.1f} over {len(seeds_a)} seeds"
+    print(summary)
+    return message + " " + summary
+
+
+class TrainingWidget:
+    """Pick a few hyperparameters, train a short DQN, watch the learning curve live.
+
+    The controls are attributes (``lr``, ``gamma``, ``activation``,
+    ``target_network``, ``episodes``, ``seed``, ``button``) so tests and
+    notebooks can set them and call :meth:`run` directly.
+
+    Args:
+        env_id: Gymnasium id to train on.
+        base: the :class:`~tutorial_lib.dqn.DQNConfig` the controls modify
+            (default: the guide's recipe).
+        update_every: redraw the curve every this many episodes.
+    """
+
+    def __init__(self, env_id="CartPole-v1", base=None, update_every=10):
+        import ipywidgets as w
+
+        base = GUIDE.replace(env_id=env_id) if base is None else base
+        self.env_id, self.base, self.update_every = env_id, base, update_every
+        self.lr = w.FloatLogSlider(value=base.lr, base=10, min=-4, max=-1, description="lr")
+        self.gamma = w.FloatSlider(value=min(base.gamma, 1.0), min=0.8, max=1.0, step=0.01,
+                                   description="gamma")  # fmt: skip
+        self.activation = w.Dropdown(options=["tanh", "relu"], value=base.activation,
+                                     description="hidden")  # fmt: skip
+        self.target_network = w.Checkbox(value=base.target_update_every > 0,
+                                         description="target network")  # fmt: skip
+        self.episodes = w.IntSlider(value=100, min=10, max=500, step=10, description="episodes")
+        self.seed = w.IntText(value=0, description="seed")
+        self.button = w.Button(description="Train")
+        self.status = w.Label(value="")
+        self.output = w.Output()
+        self.button.on_click(lambda _: self.run())
+        self.result = None
+        self.curve_points = []  # (episode, running mean) as last drawn
+        controls = w.VBox([self.lr, self.gamma, self.activation, self.target_network,
+                           self.episodes, self.seed, self.button, self.status])  # fmt: skip
+        self.widget = w.HBox([controls, self.output])
+
+    def config(self):
+        """The :class:`~tutorial_lib.dqn.DQNConfig` the controls describe."""
+        return self.base.replace(
+            lr=float(self.lr.value),
+            gamma=float(self.gamma.value),
+            activation=self.activation.value,
+            target_update_every=10 if self.target_network.value else 0,
+            max_episodes=int(self.episodes.value),
+        )
+
+    def _draw(self, returns):
+        import matplotlib.pyplot as plt
+
+        returns = np.asarray(returns, dtype=float)
+        mean = np.array([returns[max(0, i - 99) : i + 1].mean() for i in range(len(returns))])
+        self.curve_points = list(enumerate(mean.tolist()))
+        with self.output:
+            self.output.clear_output(wait=True)
+            fig, ax = plt.subplots(figsize=(5, 3))
+            ax.plot(returns, color="0.7", lw=0.8, label="episode return")
+            ax.plot(mean, color="C0", label="mean of last 100")
+            ax.set(xlabel="episode", ylabel="return", xlim=(0, int(self.episodes.value)))
+            ax.legend(loc="upper left")
+            plt.show()
+            plt.close(fig)
+
+    def run(self):
+        """Train with the current settings; returns the :class:`~tutorial_lib.dqn.TrainResult`."""
+        self.button.disabled = True
+        self.status.value = "training..."
+
+        def live(episode, returns):
+            if (episode + 1) % self.update_every == 0:
+                self._draw(returns)
+                self.status.value = f"episode {episode + 1}: return {returns[-1]:.0f}"
+
+        try:
+            self.result = train_dqn(self.env_id, self.config(), int(self.seed.value),
+                                    progress=False, callback=live)  # fmt: skip
+        finally:
+            self.button.disabled = False
+        self._draw(self.result.returns)
+        r = self.result
+        self.status.value = (
+            f"done: {len(r.returns)} episodes in {r.wall_time_s:.1f} s, "
+            f"last-100 mean {r.running_mean()[-1]:.1f}"
+        )
+        return self.result
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)
