@@ -22,7 +22,7 @@ book: $(STAMP)
 
 # The browser test reads the book that book-strict has just built, so it runs after it
 # even under make -j.
-test: unit lint notebooks book-strict
+test: browser-deps unit lint notebooks book-strict
 	$(MAKE) --no-print-directory browser
 
 unit: $(STAMP)
@@ -43,7 +43,7 @@ book-strict: $(STAMP)
 browser: $(STAMP) browser-deps
 	$(BIN)/python -m pytest tests/browser
 
-CHROMIUM_INSTALL := apt-get update && apt-get install -y chromium chromium-driver
+CHROMIUM_INSTALL := apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver
 
 browser-deps:
 	@if [ -x /usr/bin/chromium ] && [ -x /usr/bin/chromedriver ]; then exit 0; fi; \
