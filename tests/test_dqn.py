@@ -59,6 +59,21 @@ def test_qnetwork_relu_output_cannot_go_negative():
     assert q.shape == (100, 3) and (q >= 0).all()
 
 
+@pytest.mark.parametrize(
+    "activation, output", [("tanh", None), ("relu", "relu"), ("sigmoid", "linear"), ("elu", "tanh")]
+)
+def test_qnetwork_fast_forward_is_exactly_its_layers(activation, output):
+    # forward skips nn.Module's call machinery; it must compute what self.layers does
+    net = QNetwork(4, 2, (24, 48), activation, output)
+    x = torch.randn(64, 4, generator=torch.Generator().manual_seed(0))
+    assert torch.equal(net(x), net.layers(x))
+    net(x).sum().backward()
+    grads = [p.grad.clone() for p in net.parameters()]
+    net.zero_grad()
+    net.layers(x).sum().backward()
+    assert all(torch.equal(g, p.grad) for g, p in zip(grads, net.parameters(), strict=True))
+
+
 def test_make_network_is_seeded_and_leaves_global_rng_alone():
     torch.manual_seed(123)
     before = torch.rand(1)

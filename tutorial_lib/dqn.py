@@ -55,6 +55,10 @@ __all__ = [
 #: Activation names accepted by :class:`QNetwork` (``"linear"`` means none).
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "sigmoid": nn.Sigmoid, "elu": nn.ELU}
 
+# The functions the activation modules apply (for QNetwork.forward's fast path).
+_FUNCTIONS = {"tanh": torch.tanh, "relu": torch.relu, "sigmoid": torch.sigmoid,
+              "elu": nn.functional.elu}  # fmt: skip
+
 _LOSSES = ("mse", "huber")
 _EPSILON_SCHEDULES = ("guide", "linear")
 _TRAIN_UNITS = ("episode", "step")
@@ -313,10 +317,21 @@ class QNetwork(nn.Module):
             width = size
         layers += [nn.Linear(width, self.n_actions), _activation(output_activation)]
         self.layers = nn.Sequential(*layers)
+        linears = [m for m in self.layers if isinstance(m, nn.Linear)]
+        names = [activation] * len(self.hidden) + [output_activation]
+        self._plan = [(lin, _FUNCTIONS.get(name)) for lin, name in zip(linears, names, strict=True)]
 
     def forward(self, obs):
         """Q-values, shape ``(batch, n_actions)`` for obs of shape ``(batch, obs_dim)``."""
-        return self.layers(obs)
+        # The same arithmetic as ``self.layers(obs)``, with the same torch
+        # functions on the same parameters, but without nn.Module's call
+        # machinery, which for layers this small costs about as much as the
+        # maths (one greedy action took ~1.3x as long through ``self.layers``).
+        for linear, activation in self._plan:
+            obs = nn.functional.linear(obs, linear.weight, linear.bias)
+            if activation is not None:
+                obs = activation(obs)
+        return obs
 
     def architecture(self):
         """The constructor arguments, enough to rebuild this network."""
@@ -782,7 +797,10 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
     target_network = make_network(obs_dim, n_actions, config, seed) if use_target else network
     if use_target:
         target_network.load_state_dict(network.state_dict())
-    optimizer = torch.optim.Adam(network.parameters(), lr=config.lr, eps=config.adam_eps)
+    # (foreach: one fused call per update instead of one per tensor; same arithmetic)
+    optimizer = torch.optim.Adam(
+        network.parameters(), lr=config.lr, eps=config.adam_eps, foreach=True
+    )
     buffer = ReplayBuffer(config.buffer_capacity, obs_dim)
     explore_seq, replay_rng = seed_streams(seed)
     noise = ExplorationNoise(explore_seq, n_actions, _max_episode_steps(env) or 1000)

@@ -176,11 +176,12 @@ class _CartPoles:
         self.state = np.zeros((4, n))  # rows: x, x_dot, theta, theta_dot
         self.steps = np.zeros(n, dtype=np.int32)
         self.reward = np.ones(n, dtype=np.float32)  # CartPole pays 1 per step
+        self.forces = np.array([-self.env.force_mag, self.env.force_mag])
 
     def step(self, action):
         e = self.env
         x, x_dot, theta, theta_dot = self.state
-        force = np.sign(action - 0.5) * e.force_mag
+        force = self.forces[action]  # = np.sign(action - 0.5) * e.force_mag, exactly
         costheta = np.cos(theta)
         sintheta = np.sin(theta)
         temp = (force + e.polemass_length * np.square(theta_dot) * sintheta) / e.total_mass
@@ -188,24 +189,20 @@ class _CartPoles:
             e.length * (4.0 / 3.0 - e.masspole * np.square(costheta) / e.total_mass)
         )
         xacc = temp - e.polemass_length * thetaacc * costheta / e.total_mass
-        # Euler integration, as CartPoleVectorEnv's default "euler" integrator
-        self.state = np.stack(
-            (x + e.tau * x_dot, x_dot + e.tau * xacc, theta + e.tau * theta_dot,
-             theta_dot + e.tau * thetaacc)
-        )  # fmt: skip
-        x, theta = self.state[0], self.state[2]
-        terminated = (
-            (x < -e.x_threshold)
-            | (x > e.x_threshold)
-            | (theta < -e.theta_threshold_radians)
-            | (theta > e.theta_threshold_radians)
-        )
+        # Euler integration, CartPoleVectorEnv's default: x + tau * x_dot and so
+        # on, as one (4, n) operation (elementwise, so the same roundings)
+        self.state = self.state + e.tau * np.stack((x_dot, xacc, theta_dot, thetaacc))
+        obs = self.state.T.astype(np.float32)
+        # |x| > limit is exactly (x < -limit) | (x > limit)
+        terminated = np.abs(self.state[0]) > e.x_threshold
+        terminated |= np.abs(self.state[2]) > e.theta_threshold_radians
         self.steps += 1
         truncated = self.steps >= e.max_episode_steps
-        obs = self.state.T.astype(np.float32)
-        # park a finished cart upright until its agent restarts it (an idle
-        # agent's cart would otherwise fall for ever, towards overflow)
-        self.state[:, terminated | truncated] = 0.0
+        ended = terminated | truncated
+        if ended.any():
+            # park a finished cart upright until its agent restarts it (an idle
+            # agent's cart would otherwise fall for ever, towards overflow)
+            self.state[:, ended] = 0.0
         return obs, self.reward, terminated, truncated
 
     def close(self):
@@ -422,6 +419,49 @@ def _run(env_id, spec, cfg, agents, progress):
             return False
         return len(returns[i]) < max_episodes and steps[i] < max_steps
 
+    # Episode mode, epsilon fixed per episode, no step budget (the guide's recipe):
+    # a faster loop, play_round.
+    fast_rounds = (
+        cfg.train_unit == "episode" and cfg.epsilon_schedule == "guide" and cfg.max_steps is None
+    )
+    width = buf.shape[2]
+    round_rows = np.zeros((block, n, width), dtype=np.float32) if fast_rounds else None
+
+    def play_round():
+        """Episode mode: every alive agent plays one episode, then the round ends.
+
+        Why a second loop: in episode mode the agents replay only between
+        rounds, so nothing but the carts changes within a round. The steps'
+        transitions go into a round-local array (one cheap slice per step) and
+        into each agent's memory when the round ends; the general loop below
+        writes into every agent's memory, and updates every counter, at every
+        step, several times more numpy calls per step than this loop. The
+        transitions, and so the runs, are the same.
+        """
+        nonlocal obs
+        playing = alive.copy()
+        ep_length[:] = 0
+        for k in range(block):  # an episode is at most ``block`` steps
+            greedy = online.act_numpy(obs, views)
+            actions = np.where(coins[:, k] < eps_now, rand_actions[:, k], greedy)
+            next_obs, reward, terminated, truncated = venv.step(actions)
+            rows = round_rows[k]
+            rows[:, :obs_dim], rows[:, obs_dim : 2 * obs_dim] = obs, next_obs
+            rows[:, 2 * obs_dim], rows[:, 2 * obs_dim + 1] = reward, actions
+            rows[:, 2 * obs_dim + 2] = terminated | (truncated & cfg.truncation_is_terminal)
+            ep_length[:] += playing
+            playing &= ~(terminated | truncated)
+            obs = next_obs  # (idle agents' observations are not used)
+            if not playing.any():
+                break
+        for i in np.flatnonzero(alive):
+            length = int(ep_length[i])
+            buf[i, (buf_ptr[i] + np.arange(length)) % cap] = round_rows[:length, i]
+            buf_ptr[i] = (buf_ptr[i] + length) % cap
+            buf_size[i] = min(buf_size[i] + length, cap)
+            steps[i] += length
+            ep_return[i] = float(round_rows[:length, i, 2 * obs_dim].sum(dtype=np.float64))
+
     episode_mode = cfg.train_unit == "episode"
     by_episode = cfg.max_episodes is not None
     linear = cfg.epsilon_schedule == "linear"
@@ -433,59 +473,69 @@ def _run(env_id, spec, cfg, agents, progress):
         running = alive.copy()  # playing an episode now
         finished = np.zeros(n, dtype=bool)  # episode mode: finished this round
         while running.any():
-            # ALGO: epsilon-greedy for every agent at once
-            if linear:  # linear_epsilon, vectorised (same float arithmetic)
-                fraction = np.minimum(1.0, steps / cfg.exploration_steps)
-                eps_now = cfg.epsilon_start + fraction * (cfg.epsilon_end - cfg.epsilon_start)
-            greedy = online.act_numpy(obs, views)
-            t = np.minimum(ep_length, block - 1)
-            explore = coins[arange, t] < eps_now
-            actions = np.where(explore, rand_actions[arange, t], greedy)
-            next_obs, reward, terminated, truncated = venv.step(actions)
-            end_future = terminated | (truncated & cfg.truncation_is_terminal)
-            # store the transitions of the agents that are playing
-            slot = np.where(running, buf_ptr, cap)
-            row[:, :obs_dim], row[:, obs_dim : 2 * obs_dim] = obs, next_obs
-            row[:, 2 * obs_dim], row[:, 2 * obs_dim + 1], row[:, 2 * obs_dim + 2] = (
-                reward, actions, end_future
-            )  # fmt: skip
-            buf[arange, slot] = row
-            buf_ptr += running  # (< cap before, so the modulo only wraps the end)
-            buf_ptr %= cap
-            np.minimum(buf_size + running, cap, out=buf_size)
-            steps += running
-            ep_return += reward * running
-            ep_length += running
-            np.copyto(obs, next_obs, where=running[:, None])
-            done = (terminated | truncated) & running
-            if not episode_mode:
-                train = running & (steps % cfg.train_every == 0) & (buf_size >= cfg.learning_starts)
-                if train.any():
-                    replay(train)
-            # a step budget that ends mid-episode: that episode is not counted
-            if cfg.max_steps is not None:
-                cut = running & ~done & (steps >= max_steps)
-                alive[cut] = running[cut] = False
-            if not by_episode:
-                bar.update(1)
-            if not episode_mode:
+            if fast_rounds:
+                play_round()
+                for i in np.flatnonzero(alive):
+                    record_episode(i)
+                finished[:] = alive
+                running[:] = False
+            else:
+                # the general loop: one step of every agent at a time
+                # ALGO: epsilon-greedy for every agent at once
+                if linear:  # linear_epsilon, vectorised (same float arithmetic)
+                    fraction = np.minimum(1.0, steps / cfg.exploration_steps)
+                    eps_now = cfg.epsilon_start + fraction * (cfg.epsilon_end - cfg.epsilon_start)
+                greedy = online.act_numpy(obs, views)
+                t = np.minimum(ep_length, block - 1)
+                explore = coins[arange, t] < eps_now
+                actions = np.where(explore, rand_actions[arange, t], greedy)
+                next_obs, reward, terminated, truncated = venv.step(actions)
+                end_future = terminated | (truncated & cfg.truncation_is_terminal)
+                # store the transitions of the agents that are playing
+                slot = np.where(running, buf_ptr, cap)
+                row[:, :obs_dim], row[:, obs_dim : 2 * obs_dim] = obs, next_obs
+                row[:, 2 * obs_dim], row[:, 2 * obs_dim + 1], row[:, 2 * obs_dim + 2] = (
+                    reward, actions, end_future
+                )  # fmt: skip
+                buf[arange, slot] = row
+                buf_ptr += running  # (< cap before, so the modulo only wraps the end)
+                buf_ptr %= cap
+                np.minimum(buf_size + running, cap, out=buf_size)
+                steps += running
+                ep_return += reward * running
+                ep_length += running
+                np.copyto(obs, next_obs, where=running[:, None])
+                done = (terminated | truncated) & running
+                if not episode_mode:
+                    train = (
+                        running & (steps % cfg.train_every == 0) & (buf_size >= cfg.learning_starts)
+                    )
+                    if train.any():
+                        replay(train)
+                # a step budget that ends mid-episode: that episode is not counted
+                if cfg.max_steps is not None:
+                    cut = running & ~done & (steps >= max_steps)
+                    alive[cut] = running[cut] = False
+                if not by_episode:
+                    bar.update(1)
+                if not episode_mode:
+                    for i in np.flatnonzero(done):
+                        record_episode(i)
+                        if keeps_training(i):
+                            start_episode(i)
+                        else:
+                            alive[i] = running[i] = False
+                    if by_episode and done.any():
+                        bar.n = min(len(r) for r in returns)
+                        bar.refresh()
+                    continue
+                # episode mode: agents wait for the round to end, then replay together
                 for i in np.flatnonzero(done):
                     record_episode(i)
-                    if keeps_training(i):
-                        start_episode(i)
-                    else:
-                        alive[i] = running[i] = False
-                if by_episode and done.any():
-                    bar.n = min(len(r) for r in returns)
-                    bar.refresh()
-                continue
-            # episode mode: agents wait for the round to end, then replay together
-            for i in np.flatnonzero(done):
-                record_episode(i)
-            finished |= done
-            running &= ~done
-            if running.any():
-                continue
+                finished |= done
+                running &= ~done
+                if running.any():
+                    continue
             counts = np.array([len(r) for r in returns])
             train = finished & (counts % cfg.train_every == 0) & (buf_size >= cfg.learning_starts)
             if train.any():
