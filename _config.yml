@@ -51,6 +51,7 @@ sphinx:
   recursive_update: true
   local_extensions:
     offline_mathjax: book/_ext
+    notebook_buttons: book/_ext
   extra_extensions:
     - sphinx.ext.autodoc
     - sphinx.ext.napoleon

@@ -20,4 +20,5 @@ parts:
           - file: book/api/dqn
           - file: book/api/dqn_batched
           - file: book/api/swing
+          - file: book/api/figures
           - file: book/api/cli

@@ -460,3 +460,48 @@ def test_bellman_target_is_what_the_replay_uses():
         expected = bellman_target(batch.rewards, net(batch.next_obs), batch.terminated, 0.95)
     assert torch.equal(dqn_targets(batch, net, 0.95), expected)
     assert math.isclose(float(expected[0]), float(dqn_targets(batch, net, 0.95)[0]))
+
+
+@pytest.mark.parametrize(
+    "activation, output",
+    [("tanh", None), ("relu", None), ("sigmoid", "tanh"), ("elu", "sigmoid"), ("linear", "elu")],
+)
+def test_act_is_the_argmax_of_forward(activation, output):
+    torch.manual_seed(0)
+    net = QNetwork(6, 5, hidden=(16, 8), activation=activation, output_activation=output)
+    with torch.no_grad():
+        for p in net.parameters():  # large weights, so that every action wins somewhere
+            p.normal_()
+    obs = np.random.default_rng(0).normal(size=(200, 6)).astype(np.float32)
+    with torch.no_grad():
+        q = net(torch.from_numpy(obs))
+    expected = q.argmax(dim=1).numpy()
+    assert [net.act(o) for o in obs] == expected.tolist()
+    assert len(set(expected.tolist())) > 1  # the check covers more than one action
+    # act reads the live weights: after an in-place change it follows
+    last = [m for m in net.layers if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([0, 0, 0, 5.0, 0]))
+    assert net.act(obs[0]) == 3
+    with pytest.raises(ValueError, match=r"obs must have shape \(6,\)"):
+        net.act(np.zeros(4))
+
+
+def test_clip_gradient_norm_matches_torch():
+    from tutorial_lib.dqn import clip_gradient_norm
+
+    for max_norm in (0.05, 1e6):  # clipped, and left alone
+        a = QNetwork(4, 2, hidden=(8,))
+        b = QNetwork(4, 2, hidden=(8,))
+        b.load_state_dict(a.state_dict())
+        x = torch.randn(16, 4, generator=torch.Generator().manual_seed(1))
+        for net in (a, b):
+            net(x).pow(2).sum().backward()
+        norm = clip_gradient_norm(a.parameters(), max_norm)
+        torch_norm = torch.nn.utils.clip_grad_norm_(b.parameters(), max_norm)
+        assert norm == pytest.approx(float(torch_norm), rel=1e-6)
+        for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
+            torch.testing.assert_close(pa.grad, pb.grad, rtol=1e-6, atol=1e-8)
+        total = torch.linalg.vector_norm(torch.cat([p.grad.flatten() for p in a.parameters()]))
+        assert float(total) == pytest.approx(min(norm, max_norm), rel=1e-4)

@@ -1,28 +1,58 @@
-"""The ``tutorial-lib`` command: train the book's agents and evaluate them from a shell.
+"""The ``tutorial-lib`` command: train the book's agents, evaluate them, redraw the book's figures.
 
 Not a chapter of the book: a thin layer over the chapters' functions, so that a run does not need
 a notebook::
 
-    tutorial-lib train tabular --episodes 600 --out qtable.npz      # Chapter 2
-    tutorial-lib train dqn --recipe tuned --out cartpole.pt          # Chapter 4
-    tutorial-lib train swing --max-steps 90000 --out swing.pt        # Chapter 5
-    tutorial-lib evaluate cartpole.pt --episodes 100
+    tutorial-lib train tabular --episodes 600 --out runs/tabular     # Chapter 2
+    tutorial-lib train dqn --recipe tuned --out runs/dqn              # Chapter 4
+    tutorial-lib train swing --max-steps 90000 --out runs/swing       # Chapter 5
+    tutorial-lib evaluate runs/dqn --episodes 100 --gif cartpole.gif
+    tutorial-lib figures --chapter 2 --out figures/
+
+``train`` shows a progress bar and writes three files into its ``--out`` folder (created if
+missing): the agent (``checkpoint.npz`` for a Q-table, ``checkpoint.pt`` for a DQN), the
+metrics with one row per finished training episode (``metrics.csv``: ``episode``, ``return``,
+``length``, ``epsilon`` at the start of the episode, plus ``alpha`` for the Q-table and
+``max_angle_deg`` and ``wall_time_s`` for the swing) and ``learning_curve.png`` (the returns,
+their 100-episode running mean and the solved threshold). ``evaluate`` reads such a folder (or
+the checkpoint file itself) and can save one greedy episode as an animated GIF. ``figures``
+redraws every figure of the book (or of one chapter) with the functions the pages call
+(:mod:`tutorial_lib.figures`) and prints the numbers the pages quote.
 
 ``python -m tutorial_lib`` is the same command. Every subcommand has ``--help``. A bad argument
-stops with one line saying what is wrong (exit status 2), never a traceback. The heavy modules
-(torch, pymunk) are imported only by the subcommand that needs them, so ``--help`` answers quickly.
+(an unknown recipe, a missing or corrupt checkpoint, a folder that cannot be written, a count
+below 1) stops with one line saying what is wrong (exit status 2), never a traceback. The heavy
+modules (torch, pymunk) are imported only by the subcommand that needs them, so ``--help``
+answers quickly.
 """
 
 import argparse
+import csv
+import math
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
+
+from tutorial_lib.figures import CHAPTERS
 
 PROG = "tutorial-lib"
 
 # The format tag of a tabular checkpoint (.npz); DQN checkpoints carry their own.
 TABULAR_FORMAT = "tutorial_lib.qtable/1"
+TABULAR_KEYS = ("format", "env_id", "q_table", "low", "high", "bins")
+
+# The files `train` writes into its --out folder.
+TABULAR_CHECKPOINT = "checkpoint.npz"
+DQN_CHECKPOINT = "checkpoint.pt"
+METRICS = "metrics.csv"
+LEARNING_CURVE = "learning_curve.png"
+
+# An evaluation GIF keeps at most this many frames (one every few steps), so that a 60 s swing
+# episode stays a small file that is written in seconds.
+GIF_MAX_FRAMES = 300
 
 
 class UsageError(Exception):
@@ -61,11 +91,105 @@ def seed_int(text):
     return value
 
 
+# ---------------------------------------------------------------- output files
+
+
+def prepare_out_dir(path, created=None):
+    """Create the folder ``path`` if needed and check that a file can be written in it.
+
+    Checked before any training starts, so a long run never ends in a folder it cannot write.
+
+    Args:
+        path: the folder.
+        created: if given, a list to which the folders made here are added (deepest first),
+            so that they can be removed again if the command fails.
+
+    Raises:
+        UsageError: ``path`` is a file, or the folder cannot be created or written.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"the output folder {path} is a file, not a folder")
+    new = [folder for folder in (path, *path.parents) if not folder.exists()]
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        if created is not None:
+            created.extend(new)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as error:
+        reason = error.strerror or str(error)
+        raise UsageError(f"cannot write into the output folder {path}: {reason}") from None
+    return path
+
+
+def write_metrics(path, columns):
+    """Write ``columns`` (a dict: column name -> one value per episode) as a CSV file.
+
+    Raises:
+        ValueError: if the columns do not all have the same length.
+    """
+    lengths = {name: len(values) for name, values in columns.items()}
+    if len(set(lengths.values())) > 1:
+        raise ValueError(f"metrics columns must have one value per episode, got lengths {lengths}")
+    with open(path, "w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(list(columns))
+        for row in zip(*columns.values(), strict=True):
+            writer.writerow([_csv_value(value) for value in row])
+
+
+def _csv_value(value):
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    return format(float(value), ".10g")
+
+
+def save_learning_curve(path, returns, threshold, title, window=100, angles_deg=None):
+    """Draw :func:`tutorial_lib.figures.common.plot_learning_curve` into the PNG file ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, no window
+    import matplotlib.pyplot as plt
+
+    from tutorial_lib.figures.common import plot_learning_curve
+
+    fig = plot_learning_curve(
+        returns, threshold=threshold, window=window, title=title, angles_deg=angles_deg
+    )
+    try:
+        fig.savefig(path, dpi=100)
+    finally:
+        plt.close(fig)
+
+
+def _train_out_dir(args):
+    if args.out.suffix in (".npz", ".pt"):
+        raise UsageError(
+            f"--out names a folder (it receives the checkpoint, {METRICS} and {LEARNING_CURVE}), "
+            f"not a file: got {args.out}"
+        )
+    return prepare_out_dir(args.out, args.created)
+
+
+def _remove_if_empty(folders):
+    """Remove the folders (deepest first) a failed command created, while they are empty."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
+
+
+def _report_written(out, names):
+    print(f"wrote {', '.join(str(out / name) for name in names)}")
+
+
 # ---------------------------------------------------------------- train tabular (Chapter 2)
 
 
 def train_tabular(args):
-    """Train a Q-table on CartPole and save it as an ``.npz`` file."""
+    """Train a Q-table on CartPole; write its checkpoint, metrics and learning curve."""
     import gymnasium as gym
 
     from tutorial_lib.qtable import (
@@ -75,6 +199,7 @@ def train_tabular(args):
         train_q_learning,
     )
 
+    out = _train_out_dir(args)
     config = {"tuned": TUNED_CONFIG, "chan": CHAN_CONFIG}[args.recipe]
     env = gym.make(args.env)
     try:
@@ -90,7 +215,7 @@ def train_tabular(args):
         env.close()
     d = result.discretizer
     np.savez(
-        args.out,
+        out / TABULAR_CHECKPOINT,
         format=TABULAR_FORMAT,
         env_id=args.env,
         q_table=result.q_table,
@@ -98,14 +223,31 @@ def train_tabular(args):
         high=d.high,
         bins=np.asarray(d.bins),
     )
+    n = len(result.returns)
+    write_metrics(
+        out / METRICS,
+        {
+            "episode": range(1, n + 1),
+            "return": result.returns,
+            "length": result.lengths,
+            "epsilon": result.epsilons[:n],
+            "alpha": result.alphas[:n],
+        },
+    )
+    save_learning_curve(
+        out / LEARNING_CURVE,
+        result.returns,
+        result.reward_threshold,
+        f"tabular Q-learning ({args.recipe}) on {args.env}, seed {args.seed}",
+    )
     tail = result.returns[-100:]
     solved = f"after {result.solved_episode} episodes" if result.solved else "not solved"
     print(
-        f"tabular Q-learning on {args.env}, seed {args.seed}: {len(result.returns)} episodes, "
+        f"tabular Q-learning on {args.env}, seed {args.seed}: {n} episodes, "
         f"mean return of the last {len(tail)} {tail.mean():.1f}, {solved}, "
         f"{result.wall_time_s:.1f} s"
     )
-    print(f"saved {args.out}")
+    _report_written(out, [TABULAR_CHECKPOINT, METRICS, LEARNING_CURVE])
 
 
 # ---------------------------------------------------------------- train dqn / swing (Ch. 4, 5)
@@ -121,7 +263,7 @@ def _budget(config, args):
     return config.replace(**changes) if changes else config
 
 
-def _report(kind, env_id, seed, result, out):
+def _report(kind, env_id, seed, result):
     tail = np.asarray(result.returns)[-100:]
     mean = f"{tail.mean():.1f}" if len(tail) else "n/a (no episode finished)"
     solved = f"solved at step {result.solved_step}" if result.solved else "not solved"
@@ -131,47 +273,109 @@ def _report(kind, env_id, seed, result, out):
         f"mean return of the last {len(tail)} {mean}, {solved}, "
         f"{result.wall_time_s:.1f} s{stopped}"
     )
-    print(f"saved {out}")
+
+
+def _dqn_columns(result, n):
+    """The metrics columns every DQN run has, for its first ``n`` finished episodes."""
+    return {
+        "episode": range(1, n + 1),
+        "return": result.returns[:n],
+        "length": result.lengths[:n],
+        "epsilon": result.epsilons[:n],  # (it has one more entry if the budget cut an episode)
+    }
 
 
 def train_dqn_command(args):
-    """Train a DQN on CartPole (or another discrete-action env) and save a checkpoint."""
+    """Train a DQN on CartPole (or another discrete-action env); write checkpoint, metrics, plot."""
+    import gymnasium as gym
+
     from tutorial_lib.dqn import GUIDE, TUNED, save_checkpoint, train_dqn
 
     config = _budget({"tuned": TUNED, "guide": GUIDE}[args.recipe], args)
+    out = _train_out_dir(args)
     result = train_dqn(config.env_id, config, seed=args.seed, progress=args.progress)
-    save_checkpoint(args.out, result.network, config)
-    _report("DQN", config.env_id, args.seed, result, args.out)
+    save_checkpoint(out / DQN_CHECKPOINT, result.network, config)
+    write_metrics(out / METRICS, _dqn_columns(result, len(result.returns)))
+    threshold = config.solved_threshold
+    if threshold is None:
+        threshold = gym.spec(config.env_id).reward_threshold
+    save_learning_curve(
+        out / LEARNING_CURVE,
+        result.returns,
+        threshold,
+        f"DQN ({args.recipe}) on {config.env_id}, seed {args.seed}",
+    )
+    _report("DQN", config.env_id, args.seed, result)
+    _report_written(out, [DQN_CHECKPOINT, METRICS, LEARNING_CURVE])
 
 
 def train_swing_command(args):
-    """Train the swing's DQN and save a checkpoint."""
+    """Train the swing's DQN; write its checkpoint, metrics (with the angles) and plot."""
     from tutorial_lib.dqn import save_checkpoint
     from tutorial_lib.swing import SWING, train_swing_dqn
 
     config = _budget(SWING, args)
+    out = _train_out_dir(args)
     run = train_swing_dqn(args.seed, config, progress=args.progress, reward=args.reward)
-    save_checkpoint(args.out, run.result.network, config)
-    _report(f"DQN (reward {args.reward})", config.env_id, args.seed, run.result, args.out)
-    if len(run.max_angles_deg):
+    result = run.result
+    save_checkpoint(out / DQN_CHECKPOINT, result.network, config)
+    n = min(len(result.returns), len(run.max_angles_deg))
+    columns = _dqn_columns(result, n)
+    columns["max_angle_deg"] = run.max_angles_deg[:n]
+    columns["wall_time_s"] = run.episode_end_s[:n]
+    write_metrics(out / METRICS, columns)
+    save_learning_curve(
+        out / LEARNING_CURVE,
+        result.returns[:n],
+        None,  # the swing has no "solved" return
+        f"DQN on the swing (reward {args.reward}), seed {args.seed}",
+        window=10,  # a swing run has tens of episodes (60 s each), not hundreds
+        angles_deg=run.max_angles_deg[:n],
+    )
+    _report(f"DQN (reward {args.reward})", config.env_id, args.seed, result)
+    if n:
         print(f"largest swing angle of a training episode: {run.max_angles_deg.max():.1f} deg")
+    _report_written(out, [DQN_CHECKPOINT, METRICS, LEARNING_CURVE])
 
 
 # ---------------------------------------------------------------- evaluate
 
 
-def _load(path):
-    """Return ``("tabular", npz)`` or ``("dqn", (network, config))`` for a checkpoint file."""
+def find_checkpoint(path):
+    """The checkpoint file ``path`` names: the file itself, or the one in a ``train`` folder.
+
+    Raises:
+        UsageError: nothing is there, or the folder holds no checkpoint (or two).
+    """
     path = Path(path)
+    if path.is_dir():
+        found = [path / name for name in (TABULAR_CHECKPOINT, DQN_CHECKPOINT)]
+        found = [file for file in found if file.is_file()]
+        if not found:
+            raise UsageError(
+                f"the folder {path} holds no {TABULAR_CHECKPOINT} or {DQN_CHECKPOINT} "
+                "(the folders written by `tutorial-lib train --out` do)"
+            )
+        if len(found) > 1:
+            raise UsageError(f"the folder {path} holds two checkpoints: name one of them")
+        return found[0]
     if not path.is_file():
         raise UsageError(f"checkpoint {str(path)!r} does not exist")
+    return path
+
+
+def _load(path):
+    """Return ``("tabular", arrays)`` or ``("dqn", (network, config))`` for a checkpoint file."""
     try:
         with np.load(path, allow_pickle=False) as data:
             if "format" in data.files and str(data["format"]) == TABULAR_FORMAT:
-                return "tabular", {k: data[k] for k in data.files}
-    except ValueError:
-        pass  # not an .npz: try a DQN checkpoint
-    except OSError:
+                missing = [key for key in TABULAR_KEYS if key not in data.files]
+                if missing:
+                    raise UsageError(f"{path} is a Q-table file without {', '.join(missing)}")
+                return "tabular", {key: data[key] for key in TABULAR_KEYS}
+    except UsageError:
+        raise
+    except Exception:  # not a readable .npz: try a DQN checkpoint
         pass
     from tutorial_lib.dqn import load_checkpoint
 
@@ -179,8 +383,8 @@ def _load(path):
         return "dqn", load_checkpoint(path)
     except ValueError as error:
         raise UsageError(
-            f"{path} is neither a Q-table (.npz from `train tabular`) nor a DQN checkpoint "
-            f"(from `train dqn` / `train swing`)"
+            f"{path} is neither a Q-table (checkpoint.npz from `train tabular`) nor a DQN "
+            f"checkpoint (checkpoint.pt from `train dqn` / `train swing`), or it is damaged"
         ) from error
 
 
@@ -202,37 +406,171 @@ def _check_fits(env_id, obs_dim, n_actions):
         )
 
 
+def _check_gif_path(path, created):
+    """Raise UsageError unless ``path`` ends in ``.gif`` and its folder can be written."""
+    if path.suffix.lower() != ".gif":
+        raise UsageError(f"--gif must name a .gif file, got {path}")
+    if path.is_dir():
+        raise UsageError(f"--gif names a folder, not a file: {path}")
+    prepare_out_dir(path.parent, created)
+
+
+def _make_render_env(env_id):
+    """``env_id`` made to render RGB frames without a screen."""
+    import gymnasium as gym
+
+    import tutorial_lib
+    from tutorial_lib.gym_setup import make_cartpole
+    from tutorial_lib.swing import make_swing
+
+    if env_id in ("CartPole-v0", "CartPole-v1"):
+        return make_cartpole(env_id.removeprefix("CartPole-"), render_mode="rgb_array")
+    if env_id == tutorial_lib.SWING_ENV_ID:
+        return make_swing(render_mode="rgb_array")
+    return gym.make(env_id, render_mode="rgb_array")
+
+
+def save_episode_gif(env_id, policy, seed, path):
+    """Run one episode of ``policy`` on ``env_id`` from ``reset(seed=seed)``; save it as a GIF.
+
+    One frame every few steps is kept, so that the GIF has about :data:`GIF_MAX_FRAMES`
+    frames at most; it plays in real time.
+
+    Returns:
+        tuple: ``(episode return, number of frames, largest swing angle in degrees or None)``.
+    """
+    from tutorial_lib.gym_setup import run_episode, save_gif
+    from tutorial_lib.swing import SwingEnv, run_swing_episode
+
+    env = _make_render_env(env_id)
+    try:
+        max_steps = env.spec.max_episode_steps if env.spec is not None else None
+        every = max(1, math.ceil((max_steps or GIF_MAX_FRAMES) / GIF_MAX_FRAMES))
+        fps = env.metadata.get("render_fps") or 30
+        if isinstance(env.unwrapped, SwingEnv):
+            episode = run_swing_episode(
+                env, policy, seed=seed, record_frames=True, frame_every=every
+            )
+            frames, total, angle = episode.frames, episode.total_reward, episode.max_amplitude_deg
+        else:
+            episode = run_episode(env, policy, seed=seed, record_frames=True)
+            frames, total, angle = episode.frames[::every], episode.total_reward, None
+    finally:
+        env.close()
+    save_gif(frames, path, fps=fps / every)
+    return total, len(frames), angle
+
+
 def evaluate_command(args):
-    """Greedy returns of a saved agent over fresh episodes."""
-    kind, loaded = _load(args.checkpoint)
+    """Greedy returns of a saved agent over fresh episodes (and, on request, a GIF of one)."""
+    if args.gif is not None:
+        _check_gif_path(args.gif, args.created)
+    checkpoint = find_checkpoint(args.checkpoint)
+    kind, loaded = _load(checkpoint)
+    angles = None
     if kind == "tabular":
         import gymnasium as gym
 
-        from tutorial_lib.qtable import Discretizer, evaluate_greedy
+        from tutorial_lib.qtable import Discretizer, evaluate_greedy, greedy_policy
 
         env_id = args.env or str(loaded["env_id"])
+        q_table = loaded["q_table"]
         discretizer = Discretizer(loaded["low"], loaded["high"], loaded["bins"].tolist())
-        _check_fits(env_id, discretizer.n_dims, loaded["q_table"].shape[1])
+        if q_table.ndim != 2 or q_table.shape[0] != discretizer.n_states:
+            raise UsageError(
+                f"{checkpoint}: its Q-table has shape {q_table.shape}, but its discretizer has "
+                f"{discretizer.n_states} states"
+            )
+        _check_fits(env_id, discretizer.n_dims, q_table.shape[1])
         env = gym.make(env_id)
         try:
             returns = evaluate_greedy(
-                env, loaded["q_table"], discretizer, episodes=args.episodes, seed=args.seed
+                env, q_table, discretizer, episodes=args.episodes, seed=args.seed
             )
         finally:
             env.close()
+        policy = greedy_policy(q_table, discretizer)
     else:
+        import tutorial_lib
         from tutorial_lib.dqn import evaluate
+        from tutorial_lib.swing import greedy_policy, make_swing, run_swing_episode
 
         network, config = loaded
         env_id = args.env or config.env_id
         if env_id is None:
             raise UsageError("the checkpoint names no environment: pass --env")
         _check_fits(env_id, network.obs_dim, network.n_actions)
-        returns = evaluate(network, env_id, args.episodes, args.seed)
+        policy = greedy_policy(network)
+        if env_id == tutorial_lib.SWING_ENV_ID:
+            # The same episodes as dqn.evaluate (reset(seed=seed + i)), with their angles.
+            env = make_swing()
+            try:
+                episodes = [
+                    run_swing_episode(env, policy, seed=args.seed + i) for i in range(args.episodes)
+                ]
+            finally:
+                env.close()
+            returns = np.array([episode.total_reward for episode in episodes])
+            angles = np.array([episode.max_amplitude_deg for episode in episodes])
+        else:
+            returns = evaluate(network, env_id, args.episodes, args.seed)
     print(
-        f"{kind} agent {args.checkpoint} on {env_id}, {args.episodes} greedy episodes "
+        f"{kind} agent {checkpoint} on {env_id}, {args.episodes} greedy episodes "
         f"from seed {args.seed}: mean return {returns.mean():.1f} "
         f"(std {returns.std():.1f}, min {returns.min():.1f}, max {returns.max():.1f})"
+    )
+    if angles is not None:
+        print(
+            f"largest swing angle of an episode: mean {angles.mean():.1f} deg "
+            f"(min {angles.min():.1f}, max {angles.max():.1f})"
+        )
+    if args.gif is not None:
+        total, frames, angle = save_episode_gif(env_id, policy, args.seed, args.gif)
+        reached = f", largest swing angle {angle:.1f} deg" if angle is not None else ""
+        print(
+            f"wrote {args.gif}: one greedy episode from seed {args.seed}, return {total:.1f}"
+            f"{reached}, {frames} frames"
+        )
+
+
+# ---------------------------------------------------------------- figures
+
+
+def _files_of(folder, chapter):
+    """``{name: modification time}`` of the files of ``chapter`` in ``folder``."""
+    return {path.name: path.stat().st_mtime_ns for path in folder.glob(f"ch{chapter}_*")}
+
+
+def figures_command(args):
+    """Redraw the book's figures (all chapters or one) and print the numbers the pages quote."""
+    from tutorial_lib.figures import save_items
+
+    out = prepare_out_dir(args.out, args.created)
+    chapters = [args.chapter] if args.chapter is not None else sorted(CHAPTERS)
+    budgets = "quick budgets, not the book's numbers" if args.quick else "the book's budgets"
+    n_files = n_numbers = 0
+    start = time.perf_counter()
+    for chapter in chapters:
+        print(f"== Chapter {chapter} ({budgets})", flush=True)
+        before = _files_of(out, chapter)
+        chapter_start = time.perf_counter()
+        try:
+            numbers = save_items(chapter, out, quick=args.quick, report=print)
+        except ModuleNotFoundError as error:
+            raise UsageError(f"the figures of chapter {chapter} cannot be made: {error}") from None
+        after = _files_of(out, chapter)
+        written = sorted(name for name, mtime in after.items() if before.get(name) != mtime)
+        n_files += len(written)
+        n_numbers += len(numbers)
+        print(
+            f"chapter {chapter}: {len(written)} files and {len(numbers)} numbers "
+            f"in {time.perf_counter() - chapter_start:.1f} s",
+            flush=True,
+        )
+    print(
+        f"done: {n_files} files in {out}, {n_numbers} numbers in {out / 'numbers.json'} "
+        f"({len(chapters)} chapter{'s' if len(chapters) > 1 else ''}, "
+        f"{time.perf_counter() - start:.1f} s)"
     )
 
 
@@ -243,14 +581,21 @@ def build_parser():
     """The argument parser of ``tutorial-lib`` (with its subcommands)."""
     parser = Parser(
         prog=PROG,
-        description="Train and evaluate the agents of 'Deep Q-Learning from CartPole to the Swing'.",
+        description=(
+            "Train and evaluate the agents of 'Deep Q-Learning from CartPole to the Swing', "
+            "and redraw its figures."
+        ),
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     train = commands.add_parser(
         "train",
-        help="train an agent and save it",
-        description=("Train one of the book's agents and save it to a file that `evaluate` reads."),
+        help="train an agent; write its checkpoint, metrics and learning curve",
+        description=(
+            "Train one of the book's agents with a progress bar. The --out folder (created if "
+            f"missing) receives the agent ({TABULAR_CHECKPOINT} or {DQN_CHECKPOINT}, which "
+            f"`evaluate` reads), {METRICS} (one row per training episode) and {LEARNING_CURVE}."
+        ),
     )
     kinds = train.add_subparsers(dest="kind", required=True, metavar="AGENT")
 
@@ -260,7 +605,8 @@ def build_parser():
             "--out",
             type=Path,
             default=Path(default_out),
-            help=f"file to save the agent to (default {default_out})",
+            metavar="DIR",
+            help=f"folder to write the checkpoint, metrics and plot into (default {default_out})",
         )
         sub.add_argument(
             "--no-progress",
@@ -292,7 +638,7 @@ def build_parser():
         default=600,
         help="most training episodes (default 600; stops early when solved)",
     )
-    common(tabular, "qtable.npz")
+    common(tabular, "runs/tabular")
     tabular.set_defaults(run=train_tabular)
 
     budget_help = "budget in environment steps (default: the recipe's)"
@@ -319,13 +665,16 @@ def build_parser():
         default=None,
         help="budget in episodes (default: the recipe's)",
     )
-    common(dqn, "dqn.pt")
+    common(dqn, "runs/dqn")
     dqn.set_defaults(run=train_dqn_command)
 
     swing = kinds.add_parser(
         "swing",
         help="a DQN that pumps the swing (Chapter 5)",
-        description="Train the swing's DQN (Chapter 5).",
+        description=(
+            f"Train the swing's DQN (Chapter 5). {METRICS} also holds the largest swing angle "
+            "of every episode."
+        ),
     )
     swing.add_argument(
         "--reward",
@@ -340,16 +689,22 @@ def build_parser():
         default=None,
         help="budget in episodes (default: the recipe's)",
     )
-    common(swing, "swing.pt")
+    common(swing, "runs/swing")
     swing.set_defaults(run=train_swing_command)
 
     evaluate = commands.add_parser(
         "evaluate",
-        help="greedy returns of a saved agent",
-        description="Run a saved agent greedily and print its returns.",
+        help="greedy returns of a saved agent (and a GIF of one episode)",
+        description=(
+            "Run a saved agent greedily and print its returns; with --gif, also save one "
+            "greedy episode as an animated GIF."
+        ),
     )
     evaluate.add_argument(
-        "checkpoint", type=Path, metavar="CHECKPOINT", help="a file written by `train`"
+        "checkpoint",
+        type=Path,
+        metavar="CHECKPOINT",
+        help="a folder written by `train` (or the checkpoint file in it)",
     )
     evaluate.add_argument(
         "--episodes", type=positive_int, default=20, help="number of episodes (default 20)"
@@ -360,7 +715,48 @@ def build_parser():
     evaluate.add_argument(
         "--env", default=None, help="environment (default: the one the agent was trained on)"
     )
+    evaluate.add_argument(
+        "--gif",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help=(
+            "also save the greedy episode from --seed as an animated GIF "
+            f"(about {GIF_MAX_FRAMES} frames at most)"
+        ),
+    )
     evaluate.set_defaults(run=evaluate_command)
+
+    figures = commands.add_parser(
+        "figures",
+        help="redraw the book's figures and print the numbers it quotes",
+        description=(
+            "Run the functions the book's pages call (tutorial_lib.figures) and save every "
+            "figure as chN_<name>.png, every animation as chN_<name>.gif, and the numbers the "
+            "pages quote in numbers.json. With the book's budgets some chapters take minutes."
+        ),
+    )
+    figures.add_argument(
+        "--chapter",
+        type=int,
+        choices=sorted(CHAPTERS),
+        default=None,
+        help="only this chapter (default: all of them)",
+    )
+    figures.add_argument(
+        "--out",
+        type=Path,
+        default=Path("figures"),
+        metavar="DIR",
+        help="folder to write into (default figures)",
+    )
+    figures.add_argument(
+        "--quick",
+        action="store_true",
+        help="tiny budgets (as TUTORIAL_QUICK_BUILD=1), to check that everything runs; "
+        "the numbers are not the book's",
+    )
+    figures.set_defaults(run=figures_command)
     return parser
 
 
@@ -372,17 +768,24 @@ def main(argv=None):
 
     Returns:
         int: the exit status, 0 on success. Argument errors exit with status 2
-        (``SystemExit``) after one line on stderr.
+        (``SystemExit``) after one line on stderr; Ctrl-C outside training
+        exits with status 130.
     """
     parser = build_parser()
     args = parser.parse_args(argv)  # exits with status 2 and a usage line on a bad argument
     import gymnasium  # after parsing, so that --help does not wait for it
 
+    args.created = []  # output folders made by the command, removed again if it fails
     try:
         args.run(args)
-    except (UsageError, ValueError, FileNotFoundError, gymnasium.error.Error) as error:
+    except (UsageError, ValueError, OSError, gymnasium.error.Error) as error:
+        _remove_if_empty(args.created)
         # The library's errors name the argument and its allowed range: show only that line.
-        parser.exit(2, f"{PROG}: error: {error}\n")
+        message = " ".join(str(error).split())  # one line, whatever the message
+        parser.exit(2, f"{PROG}: error: {message}\n")
+    except KeyboardInterrupt:
+        _remove_if_empty(args.created)
+        parser.exit(130, f"{PROG}: interrupted\n")
     return 0
 
 

@@ -38,6 +38,7 @@ __all__ = [
     "QNetwork",
     "ReplayBuffer",
     "TrainResult",
+    "clip_gradient_norm",
     "dqn_targets",
     "epsilon_at",
     "evaluate",
@@ -58,6 +59,14 @@ ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "sigmoid": nn.Sigmoid, "elu": n
 # The functions the activation modules apply (for QNetwork.forward's fast path).
 _FUNCTIONS = {"tanh": torch.tanh, "relu": torch.relu, "sigmoid": torch.sigmoid,
               "elu": nn.functional.elu}  # fmt: skip
+
+# The same functions in numpy (for QNetwork.act, one observation at a time).
+NUMPY_ACTIVATIONS = {
+    "tanh": np.tanh,
+    "relu": lambda x: np.maximum(x, 0.0),
+    "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
+    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+}
 
 _LOSSES = ("mse", "huber")
 _EPSILON_SCHEDULES = ("guide", "linear")
@@ -320,6 +329,9 @@ class QNetwork(nn.Module):
         linears = [m for m in self.layers if isinstance(m, nn.Linear)]
         names = [activation] * len(self.hidden) + [output_activation]
         self._plan = [(lin, _FUNCTIONS.get(name)) for lin, name in zip(linears, names, strict=True)]
+        self._numpy_plan = [
+            (lin, NUMPY_ACTIVATIONS.get(name)) for lin, name in zip(linears, names, strict=True)
+        ]
 
     def forward(self, obs):
         """Q-values, shape ``(batch, n_actions)`` for obs of shape ``(batch, obs_dim)``."""
@@ -332,6 +344,30 @@ class QNetwork(nn.Module):
             if activation is not None:
                 obs = activation(obs)
         return obs
+
+    def act(self, obs):
+        """The greedy action for one observation: the index of its largest Q-value.
+
+        The same maths as :meth:`forward`, done in numpy on the network's own
+        weights (``weight.detach().numpy()`` shares their memory, so it always
+        sees the latest training step). For a single observation, torch's
+        per-call overhead costs several times the arithmetic itself: this is
+        about 6x faster than ``int(network(obs[None]).argmax())``.
+
+        Args:
+            obs: one observation, an array of shape ``(obs_dim,)``.
+
+        Returns:
+            int: the greedy action (the first one if several tie).
+        """
+        x = np.asarray(obs, dtype=np.float32)
+        if x.shape != (self.obs_dim,):
+            raise ValueError(f"obs must have shape ({self.obs_dim},), got {x.shape}")
+        for linear, activation in self._numpy_plan:
+            x = linear.weight.detach().numpy() @ x + linear.bias.detach().numpy()
+            if activation is not None:
+                x = activation(x)
+        return int(np.argmax(x))
 
     def architecture(self):
         """The constructor arguments, enough to rebuild this network."""
@@ -551,9 +587,35 @@ def replay_step(network, target_network, optimizer, batch, config):
     optimizer.zero_grad()
     loss.backward()
     if config.max_grad_norm is not None:
-        nn.utils.clip_grad_norm_(network.parameters(), config.max_grad_norm)
+        clip_gradient_norm(network.parameters(), config.max_grad_norm)
     optimizer.step()
     return loss.item()
+
+
+def clip_gradient_norm(parameters, max_norm):
+    """Scale the gradients down, if needed, so that their total norm is at most ``max_norm``.
+
+    The same rule as ``torch.nn.utils.clip_grad_norm_`` (the norm of all the
+    gradients together, a factor ``max_norm / (norm + 1e-6)`` when it is too
+    large), written out because for a network this small torch's general
+    version takes about three times as long.
+
+    Args:
+        parameters: the network's parameters (after ``backward()``).
+        max_norm: the largest total gradient norm allowed.
+
+    Returns:
+        float: the total norm before clipping.
+    """
+    grads = [p.grad for p in parameters if p.grad is not None]
+    norm = float(
+        torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+    )
+    scale = max_norm / (norm + 1e-6)
+    if scale < 1.0:
+        for g in grads:
+            g.mul_(scale)
+    return norm
 
 
 def _update_target(target_network, network, tau):
@@ -797,9 +859,9 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
     target_network = make_network(obs_dim, n_actions, config, seed) if use_target else network
     if use_target:
         target_network.load_state_dict(network.state_dict())
-    # (foreach: one fused call per update instead of one per tensor; same arithmetic)
+    # (fused: the whole update in one call instead of several per tensor)
     optimizer = torch.optim.Adam(
-        network.parameters(), lr=config.lr, eps=config.adam_eps, foreach=True
+        network.parameters(), lr=config.lr, eps=config.adam_eps, fused=True
     )
     buffer = ReplayBuffer(config.buffer_capacity, obs_dim)
     explore_seq, replay_rng = seed_streams(seed)
@@ -844,9 +906,7 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
                     if coin < epsilon:
                         action = random_action
                     else:
-                        with torch.no_grad():
-                            q = network(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))
-                        action = int(q.argmax())
+                        action = network.act(obs)
                     next_obs, reward, terminated, truncated, _ = env.step(action)
                     # ALGO: only a real ending cuts the future; a time limit does not
                     end_of_future = terminated or (truncated and config.truncation_is_terminal)

@@ -16,7 +16,13 @@ followed until no new page turns up), never from a hard-coded list. For each pag
   shown has a non-empty ``div.cell_output``, and no other cell has one;
 * every link to the same site answers HTTP 200 and its ``#fragment`` names an id in the target;
 * every formula (``.math``) has been typeset by MathJax (served from the book's own ``_static``:
-  a CDN could not be reached offline).
+  a CDN could not be reached offline);
+* the download menu of every executed page offers its notebook (``_sources/<page>.ipynb``, the
+  executed notebook itself), and the Colab button of a chapter page opens the chapter's lab
+  notebook (``notebooks/0N_*_lab.ipynb``); other pages have no Colab button
+  (``book/_ext/notebook_buttons.py``).
+
+Each page is saved whole, however tall, as a screenshot.
 
 The search test searches Chapter 4's term ``replay`` and expects ``book/04_dqn`` among the
 results when that page is in the build; while it is not, it searches Chapter 1's ``terminated``
@@ -25,9 +31,11 @@ and expects ``book/01_gym_setup``.
 Nothing here skips: a missing build, browser or driver fails with what to run.
 """
 
+import base64
 import functools
 import html.parser
 import json
+import math
 import os
 import posixpath
 import re
@@ -254,16 +262,36 @@ def wait_for(browser, script, timeout, *args):
         return None
 
 
+def content_height(browser):
+    """The height of the page's content in CSS pixels (Chrome DevTools' layout metrics)."""
+    metrics = browser.execute_cdp_cmd("Page.getLayoutMetrics", {})
+    return math.ceil((metrics.get("cssContentSize") or metrics["contentSize"])["height"])
+
+
 def screenshot(browser, page):
-    """Save the whole page (up to 12000 px tall) as ``SCREENSHOTS/<page>.png``."""
+    """Save the whole page, however tall, as ``SCREENSHOTS/<page>.png``.
+
+    The page is laid out in a viewport 1280 pixels wide and as tall as its content (Chrome
+    DevTools' device metrics override: the sticky sidebars and the footer then sit where a
+    reader scrolling down would see them), captured, and given back its 1280 x 900 window.
+    """
     path = SCREENSHOTS / f"{page}.png"
     path.parent.mkdir(parents=True, exist_ok=True)
-    height = browser.execute_script("return document.documentElement.scrollHeight")
-    browser.set_window_size(1280, min(max(height, 900), 12000))
+    height = content_height(browser)
     try:
-        browser.save_screenshot(str(path))
+        for _ in range(3):  # a taller viewport can lengthen the layout: grow until it fits
+            browser.execute_cdp_cmd(
+                "Emulation.setDeviceMetricsOverride",
+                {"width": 1280, "height": height, "deviceScaleFactor": 1, "mobile": False},
+            )
+            grown = content_height(browser)
+            if grown <= height:
+                break
+            height = grown
+        shot = browser.execute_cdp_cmd("Page.captureScreenshot", {"format": "png"})
     finally:
-        browser.set_window_size(1280, 900)
+        browser.execute_cdp_cmd("Emulation.clearDeviceMetricsOverride", {})
+    path.write_bytes(base64.b64decode(shot["data"]))
     return path
 
 
@@ -354,6 +382,59 @@ def untypeset_math(browser):
     return browser.execute_script(UNTYPESET_MATH)
 
 
+HEADER_BUTTONS = """
+const links = selector => Array.from(document.querySelectorAll(selector + " a[href]")).map(a => ({
+  href: a.href,
+  text: a.textContent.trim(),
+  tooltip: a.getAttribute("data-bs-original-title") || a.getAttribute("title") || "",
+}));
+return {downloads: links(".dropdown-download-buttons"), launches: links(".dropdown-launch-buttons")};
+"""
+
+CHAPTER_PAGE = re.compile(r"^book/(\d\d)_")
+COLAB_LAB = re.compile(
+    r"^https://colab\.research\.google\.com/github/[^/]+/[^/]+/blob/[^/]+/notebooks/([^/]+)$"
+)
+
+
+@functools.cache
+def fetch_bytes(url):
+    """The body of a same-site URL."""
+    with urllib.request.urlopen(url, timeout=30) as response:
+        return response.read()
+
+
+def check_header_buttons(browser, page):
+    """The download menu's notebook and the Colab button; return the problems found."""
+    buttons = browser.execute_script(HEADER_BUTTONS)
+    problems = []
+    executed = EXECUTED / f"{page}.ipynb"
+    if executed.is_file():
+        notebooks = [b["href"] for b in buttons["downloads"] if b["href"].endswith(".ipynb")]
+        wanted = f"_sources/{page}.ipynb"
+        if [urllib.parse.urlsplit(href).path.lstrip("/") for href in notebooks] != [wanted]:
+            problems.append(f"download menu offers {notebooks}, not the notebook {wanted}")
+        elif fetch_status(notebooks[0]) != 200:
+            problems.append(f"download {notebooks[0]}: HTTP {fetch_status(notebooks[0])}")
+        elif fetch_bytes(notebooks[0]) != executed.read_bytes():
+            problems.append(f"download {notebooks[0]} is not the executed notebook {executed}")
+    colab = [b for b in buttons["launches"] if "colab.research.google.com" in b["href"]]
+    chapter = CHAPTER_PAGE.match(page)
+    if not chapter:
+        if colab:
+            problems.append(f"a page without a lab has a Colab button: {colab}")
+        return problems
+    labs = sorted(p.name for p in (REPO / "notebooks").glob(f"{chapter.group(1)}_*_lab.ipynb"))
+    if len(colab) != 1:
+        return problems + [f"{len(colab)} Colab buttons, expected one opening {labs}"]
+    match = COLAB_LAB.match(colab[0]["href"])
+    if not match or [match.group(1)] != labs:
+        problems.append(f"the Colab button opens {colab[0]['href']}, not the lab {labs}")
+    if "lab" not in (colab[0]["text"] + colab[0]["tooltip"]).lower():
+        problems.append(f"the Colab button does not say it opens the lab: {colab[0]}")
+    return problems
+
+
 def check_animations(browser):
     """Click Play on each animation; return the ones that did not advance within a second."""
     problems = []
@@ -403,6 +484,7 @@ def test_page(page, site, driver):
     if any(expected) and not driver.find_elements("css selector", "div.cell_output"):
         problems.append("no div.cell_output at all on a page whose cells have outputs")
 
+    problems += check_header_buttons(driver, page)
     problems += check_animations(driver)
     problems += broken_links(site, state["links"])
     untypeset = untypeset_math(driver)

@@ -1,0 +1,119 @@
+"""The header buttons of an executed page: its notebook to download, its lab to open in Colab.
+
+Two fixes to what sphinx-book-theme puts in the header of a MyST (``.md``) page:
+
+* Download: the menu should offer the executed notebook (``.ipynb``) beside the ``.md`` and
+  ``.pdf``. The theme's launch-button handler copies ``jupyter_execute/<page>.ipynb`` to
+  ``_sources/`` and sets ``ipynb_source``, but only when launch buttons are configured, and the
+  download menu only shows it if that handler ran first. Here every executed page gets the
+  copy and the menu entry, whatever ran before.
+* Colab: the theme's Colab button opens ``book/<page>.md`` on GitHub, which Colab cannot read.
+  A chapter page (``book/0N_*.md``) gets a Colab button that opens the chapter's lab notebook
+  (``notebooks/0N_*_lab.ipynb``) instead, saying so; other pages (the index, Reproducing, the
+  API reference) get no Colab button. The Binder button is left as it is.
+
+Both run on ``html-page-context`` after the theme's handlers (priority 501), so the buttons
+exist and the download menu is built.
+"""
+
+import re
+import shutil
+from pathlib import Path
+
+from sphinx.util import logging
+
+LOGGER = logging.getLogger(__name__)
+
+# After sphinx-book-theme's add_launch_buttons / add_header_buttons (priority 501).
+PRIORITY = 600
+
+CHAPTER_PAGE = re.compile(r"^book/(\d\d)_[^/]+$")
+
+
+def lab_notebook(srcdir, pagename):
+    """The lab notebook of a chapter page, as a path relative to ``srcdir``, or None.
+
+    ``book/02_qtables`` -> ``notebooks/02_qtable_lab.ipynb``: the lab whose name starts with
+    the chapter's two digits.
+    """
+    match = CHAPTER_PAGE.match(pagename)
+    if not match:
+        return None
+    labs = sorted(Path(srcdir, "notebooks").glob(f"{match.group(1)}_*_lab.ipynb"))
+    if len(labs) != 1:
+        LOGGER.warning(
+            f"{pagename}: expected one notebooks/{match.group(1)}_*_lab.ipynb for its Colab "
+            f"button, found {[lab.name for lab in labs]}",
+            location=pagename,
+        )
+        return None
+    return labs[0].relative_to(srcdir).as_posix()
+
+
+def _group(context, label):
+    for button in context.get("header_buttons", []):
+        if button.get("type") == "group" and button.get("label") == label:
+            return button
+    return None
+
+
+def add_notebook_download(app, pagename, templatename, context, doctree):
+    """Copy the page's executed notebook into ``_sources`` and list it in the download menu."""
+    if app.builder.format != "html":
+        return
+    executed = Path(app.outdir).parent / "jupyter_execute" / f"{pagename}.ipynb"
+    downloads = _group(context, "download-buttons")
+    if downloads is None or not executed.is_file():
+        return
+    target = Path(app.outdir) / "_sources" / f"{pagename}.ipynb"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(executed, target)
+    context["ipynb_source"] = f"{pagename}.ipynb"
+    buttons = downloads["buttons"]
+    if any(button.get("label") == "download-notebook-button" for button in buttons):
+        return
+    buttons.insert(
+        0,
+        {
+            "type": "link",
+            "url": f"{context['pathto']('_sources', 1)}/{pagename}.ipynb",
+            "text": ".ipynb",
+            "icon": "fas fa-code",
+            "tooltip": "Download notebook file (executed, with its outputs)",
+            "label": "download-notebook-button",
+        },
+    )
+
+
+def point_colab_at_the_lab(app, pagename, templatename, context, doctree):
+    """A chapter page's Colab button opens its lab notebook; other pages get none."""
+    launch = _group(context, "launch-buttons")
+    if launch is None:
+        return
+    buttons = launch["buttons"]
+    colab = [button for button in buttons if button.get("text") == "Colab"]
+    if not colab:
+        return
+    lab = lab_notebook(app.srcdir, pagename)
+    if lab is None:
+        for button in colab:
+            buttons.remove(button)
+        if not buttons:
+            context["header_buttons"].remove(launch)
+        return
+    options = app.config.html_theme_options
+    colab_url = options.get("launch_buttons", {}).get("colab_url", "").strip("/")
+    org, repo = options["repository_url"].strip("/").split("/")[-2:]
+    branch = options.get("repository_branch") or "main"
+    prefix = options.get("path_to_docs", "").strip("/")
+    path = f"{prefix}/{lab}" if prefix else lab
+    for button in colab:
+        button["url"] = f"{colab_url}/github/{org}/{repo}/blob/{branch}/{path}"
+        button["text"] = "Colab: lab notebook"
+        button["tooltip"] = f"Open this chapter's lab notebook ({lab}) in Colab"
+
+
+def setup(app):
+    app.connect("html-page-context", add_notebook_download, priority=PRIORITY)
+    app.connect("html-page-context", point_colab_at_the_lab, priority=PRIORITY)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}

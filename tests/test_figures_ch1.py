@@ -1,0 +1,116 @@
+"""Tests of tutorial_lib.figures.ch1 (Chapter 1's figures and numbers)."""
+
+import re
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from tutorial_lib.figures import ch1
+from tutorial_lib.gym_setup import evaluate_policy, make_cartpole
+
+PAGE = Path(__file__).resolve().parents[1] / "book" / "01_gym_setup.md"
+
+
+def glued_names(page):
+    """The names of every ``{glue:text}`` role of a page."""
+    return set(re.findall(r"\{glue:text\}`(\w+)", page.read_text()))
+
+
+@pytest.fixture(scope="module")
+def items():
+    result = list(ch1.items(quick=True))
+    yield result
+    plt.close("all")
+
+
+def test_items_in_page_order(items):
+    assert [item.name for item in items] == [
+        "observation_bounds",
+        "termination_limits",
+        "random_episode",
+        "random_returns",
+        "two_policies",
+        "heuristic_episode",
+        "lookahead",
+    ]
+
+
+def test_items_give_every_number_the_page_quotes(items):
+    numbers = {}
+    for item in items:
+        assert not set(item.numbers) & set(numbers), f"{item.name} repeats a number"
+        numbers.update(item.numbers)
+    assert set(numbers) == glued_names(PAGE)
+    # The environment's own constants.
+    assert numbers["ch1_angle_deg"] == pytest.approx(12.0)
+    assert numbers["ch1_angle_bound_deg"] == pytest.approx(24.0)
+    assert numbers["ch1_x_limit"] == pytest.approx(2.4)
+    assert numbers["ch1_x_bound"] == pytest.approx(4.8)
+    assert (numbers["ch1_v0_steps"], numbers["ch1_v1_steps"]) == (200, 500)
+    assert (numbers["ch1_v0_threshold"], numbers["ch1_v1_threshold"]) == (195.0, 475.0)
+    # Measured on seeds 0-99 (as tests/test_gym_setup.py does for the random policy).
+    assert numbers["ch1_random_mean"] == pytest.approx(23.68)
+    assert numbers["ch1_random_max"] == 63.0
+    assert numbers["ch1_heuristic_mean"] == pytest.approx(41.04)
+    assert numbers["ch1_heuristic_ratio"] == pytest.approx(41.04 / 23.68)
+    assert numbers["ch1_lookahead_mean"] == 500.0
+
+
+def test_items_figures_and_animations(items):
+    by_name = {item.name: item for item in items}
+    for name in ("random_returns", "two_policies"):
+        fig = by_name[name].figure
+        assert isinstance(fig, Figure)
+        (ax,) = fig.axes
+        assert len(ax.patches) > 0  # the histogram bars
+    assert by_name["random_returns"].figure.axes[0].get_title() == (
+        "Random policy, 100 episodes of CartPole-v1"
+    )
+    for name in ("random_episode", "heuristic_episode"):
+        frames = by_name[name].frames
+        assert len(frames) > 10
+        assert all(f.shape == (400, 600, 3) and f.dtype == np.uint8 for f in frames)
+    # The random episode of seed 1 lasts 29 steps: 30 frames, the first state included.
+    assert len(by_name["random_episode"].frames) == 30
+
+
+def test_cap_frames_keeps_first_and_last_evenly():
+    frames = list(range(10))
+    assert ch1.cap_frames(frames, 4) == [0, 3, 6, 9]
+    assert ch1.cap_frames(frames, 10) is frames
+    with pytest.raises(ValueError, match="max_frames must be an integer >= 2, got 1"):
+        ch1.cap_frames(frames, 1)
+
+
+def test_lookahead_policy_uses_the_angular_velocity():
+    # Leaning right (0.1 rad) but falling left fast: push left.
+    assert ch1.lookahead_policy(np.array([0.0, 0.0, 0.1, -0.3])) == 0
+    assert ch1.lookahead_policy(np.array([0.0, 0.0, 0.1, 0.0])) == 1
+    assert ch1.lookahead_policy(np.array([0.0, 0.0, -0.1, 0.3])) == 1
+
+
+def test_policy_returns_by_name_and_function():
+    env = make_cartpole("v1")
+    got = ch1.policy_returns(ch1.lookahead_policy, episodes=3, seed=5)
+    np.testing.assert_array_equal(got, evaluate_policy(ch1.lookahead_policy, env, 3, seed=5))
+    np.testing.assert_array_equal(ch1.policy_returns("lookahead", episodes=3, seed=5), got)
+    with pytest.raises(ValueError, match=r"policy must be one of \('random', 'heuristic'"):
+        ch1.policy_returns("greedy")
+
+
+def test_number_functions_on_small_inputs():
+    assert ch1.random_numbers(np.array([10.0, 20.0, 36.0])) == {
+        "ch1_random_mean": 22.0,
+        "ch1_random_max": 36.0,
+    }
+    numbers = ch1.heuristic_numbers(np.array([40.0, 50.0]), np.array([15.0, 15.0]))
+    assert numbers == {"ch1_heuristic_mean": 45.0, "ch1_heuristic_ratio": 3.0}
+    assert ch1.lookahead_numbers([500.0, 498.0]) == {"ch1_lookahead_mean": 499.0}
+
+
+def test_versions_table():
+    table = ch1.versions_table(ch1.version_limits())
+    assert table.rows == [("CartPole-v0", 200, 195.0), ("CartPole-v1", 500, 475.0)]

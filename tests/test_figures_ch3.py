@@ -1,0 +1,117 @@
+"""Tests of tutorial_lib.figures.ch3 (Chapter 3's figures and numbers)."""
+
+import re
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from tutorial_lib.bellman import corridor
+from tutorial_lib.figures import ch3
+
+PAGE = Path(__file__).resolve().parents[1] / "book" / "03_bellman.md"
+
+
+@pytest.fixture(scope="module")
+def items():
+    result = list(ch3.items(quick=True))
+    yield result
+    plt.close("all")
+
+
+def test_items_in_page_order_with_figures(items):
+    assert [item.name for item in items] == [
+        "worked_example",
+        "corridor",
+        "corridor_errors",
+        "alpha",
+        "gamma",
+        "schedules",
+    ]
+    for item in items[1:]:
+        assert isinstance(item.figure, Figure)
+    assert [len(ax.get_lines()) for ax in items[4].figure.axes] == [4, 3]  # 4 gammas, 3 gammas
+    assert len(items[3].figure.axes[0].get_lines()) == 4  # one median curve per alpha
+    assert len(items[1].figure.axes[0].patches) == 7  # 5 cells, the goal and the fall
+
+
+def test_items_give_every_number_the_page_quotes(items):
+    numbers = {}
+    for item in items:
+        numbers.update(item.numbers)
+    assert set(numbers) == set(re.findall(r"\{glue:text\}`(\w+)", PAGE.read_text()))
+    assert numbers["ch3_gamma1_sweeps"] == 7
+    assert numbers["ch3_endless_099"] == pytest.approx(100.0)
+    assert numbers["ch3_final_err_max"] < 1e-12
+    assert 100 < numbers["ch3_updates_1e3_median"] < 3000
+    # A bigger alpha converges faster on this deterministic corridor.
+    assert numbers["ch3_alpha_one"] < numbers["ch3_updates_1e3_median"] < numbers["ch3_alpha_02"]
+    assert 1e-3 < numbers["ch3_alpha_small_final"] < 0.1
+
+
+def test_worked_example_by_hand():
+    # 1 + 0.9 * max(3, 5) = 5.5; TD error 5.5 - 2 = 3.5; 2 + 0.1 * 3.5 = 2.35.
+    assert ch3.worked_example_numbers() == {
+        "ch3_target": pytest.approx(5.5),
+        "ch3_new_q": pytest.approx(2.35),
+        "ch3_td": pytest.approx(3.5),
+    }
+    assert ch3.worked_example_numbers(alpha=1.0)["ch3_new_q"] == pytest.approx(5.5)
+
+
+def test_first_below_and_convergence_numbers():
+    assert ch3.first_below([1.0, 0.5, 1e-4, 1e-5]) == 2
+    assert ch3.first_below([1.0, 0.5]) is None
+    curves = np.array([[1.0, 1e-4, 0.0], [1.0, 0.5, 1e-5], [1.0, 0.5, 2e-6]])
+    assert ch3.convergence_numbers(curves) == {
+        "ch3_updates_1e3_median": 2.0,
+        "ch3_final_err_max": 1e-5,
+    }
+    never = np.array([[1.0, 0.5], [1.0, 1e-4]])
+    assert ch3.convergence_numbers(never)["ch3_updates_1e3_median"] is None
+
+
+def test_error_curve_starts_at_the_largest_q_star():
+    curve = ch3.error_curve(corridor(5), gamma=0.9, alpha=0.5, seed=0, n_updates=50)
+    assert curve.shape == (51,)
+    assert curve[0] == pytest.approx(1.0)  # Q starts at 0; the largest Q* is 1, next to the goal
+    assert np.all(curve <= 1.0 + 1e-12)
+
+
+def test_alpha_numbers_of_hand_made_curves():
+    reached = np.array([[1.0, 1e-4], [1.0, 1e-4]])
+    study = {
+        0.1: np.array([[1.0, 0.2], [1.0, 0.4]]),
+        0.2: np.array([[1.0, 0.5], [1.0, 1e-4]]),
+        1.0: reached,
+    }
+    assert ch3.alpha_numbers(study) == {
+        "ch3_alpha_small_final": pytest.approx(0.3),
+        "ch3_alpha_02": None,  # one seed never got within 0.001
+        "ch3_alpha_one": 1.0,
+    }
+
+
+def test_schedules_and_their_floors():
+    schedules = ch3.exploration_schedules(episodes=500)
+    assert len(schedules) == 5 and all(len(v) == 500 for v in schedules.values())
+    numbers = ch3.schedule_numbers(schedules)
+    assert numbers == {
+        "ch3_guide_floor": 9,
+        "ch3_guide_eps8": pytest.approx(1 - np.log10(9 * 0.995)),
+        "ch3_chan_floor": 244,
+        "ch3_book_floor": 97,
+    }
+    floors = ch3.floor_episodes(schedules)
+    assert floors["linear over 300 episodes"] == 300
+    assert floors["exponential, x0.99 per episode"] == 459  # 0.99 ** 459 < 0.01 < 0.99 ** 458
+    assert ch3.floor_episodes(ch3.exploration_schedules(episodes=300))[ch3.CHAN] == 244
+    assert ch3.floor_episodes({"never": [1.0, 0.5]}) == {"never": None}
+
+
+def test_gamma_numbers_of_a_longer_corridor():
+    numbers = ch3.gamma_numbers(corridor(8))
+    assert numbers["ch3_gamma1_sweeps"] == 10  # 8 cells to fill, then two unchanged sweeps
+    assert numbers["ch3_endless_099"] == pytest.approx(100.0)

@@ -1,0 +1,296 @@
+"""Tests of tutorial_lib.figures.ch4: Chapter 4's figures and quoted numbers."""
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from tutorial_lib.dqn import GUIDE, TUNED, TrainResult, make_network  # noqa: E402
+from tutorial_lib.figures import Item, ch4  # noqa: E402
+
+PAGE = Path(__file__).resolve().parents[1] / "book" / "04_dqn.md"
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def fake_run(returns, solved_step=None, eval_mean=None, seed=0):
+    """A TrainResult with only the fields the summaries read."""
+    returns = np.asarray(returns, dtype=float)
+    return TrainResult(
+        returns=returns,
+        lengths=returns.astype(int),
+        epsilons=np.zeros(len(returns)),
+        losses=np.ones(len(returns)),
+        solved_episode=None if solved_step is None else len(returns) - 1,
+        solved_step=solved_step,
+        wall_time_s=0.0,
+        solved_wall_time_s=None,
+        steps=int(returns.sum()),
+        network=None,
+        config=TUNED,
+        seed=seed,
+        eval_returns=None if eval_mean is None else np.full(100, float(eval_mean)),
+    )
+
+
+def page_glue_names():
+    """Every glue name the page's prose quotes."""
+    return set(re.findall(r"\{glue:text\}`(ch4_\w+)", PAGE.read_text()))
+
+
+@pytest.fixture(scope="module")
+def tiny_study():
+    return ch4.guide_study(episodes=20, seeds=[0, 1])
+
+
+def test_budgets_quick_and_full():
+    assert ch4.budgets(quick=True) == {
+        "study_episodes": 60,
+        "ladder_budget": 1_000,
+        "tuned_budget": 1_500,
+    }
+    full = ch4.budgets()
+    assert full["study_episodes"] == 2000
+    assert full["ladder_budget"] == 20_000
+    assert full["tuned_budget"] == TUNED.max_steps
+
+
+def test_network_numbers_counts_the_guides_weights():
+    net = make_network(obs_dim=4, n_actions=2, config=GUIDE, seed=0)
+    # (4*24 + 24) + (24*48 + 48) + (48*2 + 2)
+    assert ch4.network_numbers(net) == {"ch4_n_params": 1418}
+
+
+def test_replay_targets_demo_agrees_and_is_faster():
+    demo = ch4.replay_targets_demo(repeat=2)
+    assert demo["looped"].shape == demo["batched"].shape == (64,)
+    assert demo["max_diff"] < 1e-4
+    numbers = ch4.target_numbers(demo)
+    assert set(numbers) == {"ch4_target_diff", "ch4_target_speedup", "ch4_n_terminal"}
+    assert numbers["ch4_n_terminal"] == 2  # seed 0, 300 random steps, batch seed 1
+    assert numbers["ch4_target_speedup"] > 1  # 128 forward passes against 1
+
+
+def test_epsilon_floor_and_figure():
+    assert ch4.epsilon_floor_episode() == 9
+    assert ch4.epsilon_floor_episode(episodes=5) is None
+    assert ch4.epsilon_numbers() == {"ch4_eps_floor_episode": 9}
+    fig = ch4.plot_epsilon_schedules()
+    left, right = fig.axes
+    assert left.lines[0].get_ydata()[0] == 1.0
+    assert len(left.lines[0].get_xdata()) == 30
+    tuned_eps = right.lines[0].get_ydata()
+    assert tuned_eps[0] == 1.0 and tuned_eps[-1] == pytest.approx(TUNED.epsilon_end)
+
+
+def test_study_summary_on_synthetic_runs():
+    good = fake_run(np.full(300, 200.0))  # mean 200 from the start: first full window
+    late = fake_run(np.r_[np.zeros(150), np.full(150, 200.0)])  # 2 * (i - 149) >= 195 at 247
+    bad = fake_run(np.full(300, 10.0))
+    s = ch4.study_summary([good, late, bad])
+    assert s == {
+        "reached": 2,
+        "first": 99,
+        "final_median": 200.0,
+        "best_max": 200.0,
+        "below_75": 1,
+    }
+    assert ch4.study_summary([late])["first"] == 247
+    never = ch4.study_summary([bad, bad])
+    assert never["reached"] == 0 and never["first"] is None
+
+
+def test_study_numbers_and_figure_on_a_tiny_study(tiny_study):
+    assert list(tiny_study["runs"]) == list(ch4.STUDY_KEYS)
+    assert all(len(runs) == 2 for runs in tiny_study["runs"].values())
+    numbers = ch4.study_numbers(tiny_study)
+    expected = {"ch4_study_time"} | {
+        f"ch4_{key}_{what}"
+        for key in ("rr", "rl", "tl")
+        for what in ("reached", "final_median", "best", "below75", "first")
+    }
+    assert set(numbers) == expected
+    # 20 episodes: the 100-episode window is never full, so nothing reaches 195
+    assert numbers["ch4_tl_reached"] == 0 and numbers["ch4_tl_first"] == "never"
+    tl = tiny_study["runs"]["tanh / linear (Figure 10)"]
+    assert numbers["ch4_tl_final_median"] == pytest.approx(
+        np.median([r.returns.mean() for r in tl])
+    )
+    fig = ch4.plot_guide_study(tiny_study)
+    assert len(fig.axes) == 3
+    for ax in fig.axes:
+        assert len(ax.lines) == 2 + 2  # two seeds, the median, the 195 line
+        assert len(ax.lines[0].get_ydata()) == 20
+
+
+def test_count_collapses():
+    rise_and_fall = fake_run(np.r_[np.full(200, 200.0), np.zeros(200)])
+    steady = fake_run(np.full(300, 200.0))
+    weak = fake_run(np.full(300, 50.0))
+    assert ch4.count_collapses([rise_and_fall, steady, weak]) == (2, 1)
+    assert ch4.count_collapses([weak]) == (0, 0)
+
+
+def test_diagnosis_on_a_tiny_study(tiny_study):
+    diagnosis = ch4.diagnose_study(tiny_study)
+    tl = tiny_study["runs"]["tanh / linear (Figure 10)"]
+    # the guide replays once after each episode: 20 updates per run
+    assert all(len(r.losses) == 20 for r in tl)
+    assert diagnosis["steps_per_update"] == pytest.approx(np.median([r.steps / 20 for r in tl]))
+    assert diagnosis["random_steps"] == np.median([r.lengths[:9].sum() for r in tl])
+    numbers = ch4.diagnosis_numbers(diagnosis)
+    assert set(numbers) == {
+        "ch4_steps_per_update",
+        "ch4_random_steps",
+        "ch4_n_peaked",
+        "ch4_n_collapsed",
+        "ch4_q_ratio_median",
+        "ch4_dead_relu",
+    }
+    assert 0 <= numbers["ch4_n_collapsed"] <= numbers["ch4_n_peaked"] <= 6
+    assert 0 <= numbers["ch4_dead_relu"] <= 2
+    assert np.all(diagnosis["greedy_return"] >= 8)  # a CartPole episode lasts 8 steps at least
+    fig = ch4.plot_diagnosis(diagnosis)
+    assert len(fig.axes) == 2
+    assert len(fig.axes[0].lines) == 2  # one loss curve per tanh/linear seed
+    assert len(fig.axes[1].collections[0].get_offsets()) == 2
+
+
+def test_ladder_configs_add_one_fix_at_a_time():
+    ladder = ch4.ladder_configs(budget=1234)
+    assert list(ladder) == [
+        "start",
+        "+ target network",
+        "+ Huber loss",
+        "+ more updates",
+        "+ Double DQN, clipping (= TUNED)",
+    ]
+    assert all(c.max_steps == 1234 and not c.stop_when_solved for c in ladder.values())
+    assert ladder["+ Double DQN, clipping (= TUNED)"] == TUNED.replace(
+        max_steps=1234, stop_when_solved=False
+    )
+    start = ladder["start"]
+    assert start.target_update_every == 0 and start.loss == "mse"
+    assert not start.double_dqn and start.max_grad_norm is None
+    assert start.train_every == 2 * TUNED.train_every
+
+    def changed(a, b):
+        return {f.name for f in dataclasses.fields(a) if getattr(a, f.name) != getattr(b, f.name)}
+
+    configs = list(ladder.values())
+    steps = [changed(a, b) for a, b in zip(configs, configs[1:], strict=False)]
+    assert steps == [
+        {"target_update_every"},
+        {"loss"},
+        {"train_every"},
+        {"double_dqn", "max_grad_norm"},
+    ]
+
+
+def synthetic_ladder():
+    finals = [[100.0, 200.0, 300.0], [500.0, 500.0, 20.0], [10.0, 30.0, 20.0]]
+    names = ["start", "+ target network", "+ Huber loss"]
+    stages = {
+        name: {"solved": k, "final": final, "runs": []}
+        for k, (name, final) in enumerate(zip(names, finals, strict=True))
+    }
+    return {"budget": 20_000, "seeds": [0, 1, 2], "stages": stages}
+
+
+def test_ladder_numbers_lines_and_figure():
+    ladder = synthetic_ladder()
+    numbers = ch4.ladder_numbers(ladder)
+    assert numbers["ch4_ladder_seeds"] == 3
+    assert numbers["ch4_ladder_budget"] == "20 000"
+    assert numbers["ch4_explore_steps"] == TUNED.exploration_steps
+    assert numbers["ch4_start_train_every"] == 2 * TUNED.train_every
+    assert numbers["ch4_tuned_train_every"] == TUNED.train_every
+    assert [numbers[f"ch4_ladder_{k}_median"] for k in range(3)] == [200.0, 500.0, 20.0]
+    assert [numbers[f"ch4_ladder_{k}_solved"] for k in range(3)] == [0, 1, 2]
+    lines = ch4.ladder_lines(ladder)
+    assert lines[1] == (
+        f"{'+ target network':34s} solved 1/3; greedy mean after 20000 steps: [500, 500, 20]"
+    )
+    fig = ch4.plot_ladder(ladder)
+    (ax,) = fig.axes
+    assert len(ax.collections) == 3 + 3  # a scatter and a median bar per stage
+    assert [t.get_text() for t in ax.get_xticklabels()] == list(ladder["stages"])
+
+
+def test_tuned_numbers_and_lines():
+    runs = [
+        fake_run([500.0], solved_step=1000, eval_mean=480.0, seed=0),
+        fake_run([500.0], solved_step=3000, eval_mean=500.0, seed=1),
+        fake_run([20.0], seed=2),
+    ]
+    assert ch4.tuned_numbers(runs) == {
+        "ch4_tuned_solved": 2,
+        "ch4_tuned_seeds": 3,
+        "ch4_tuned_median_steps": 2000.0,
+        "ch4_tuned_max_steps": 3000,
+        "ch4_tuned_eval_min": 480.0,
+    }
+    none = ch4.tuned_numbers(runs[2:])
+    assert none["ch4_tuned_solved"] == 0 and none["ch4_tuned_max_steps"] == 0
+    assert math.isnan(none["ch4_tuned_median_steps"]) and math.isnan(none["ch4_tuned_eval_min"])
+    assert ch4.tuned_lines(runs) == [
+        "seed 0: solved after 1000 steps; greedy mean 480.0",
+        "seed 1: solved after 3000 steps; greedy mean 500.0",
+        "seed 2: NOT solved; greedy mean nan",
+    ]
+
+
+def test_greedy_episode_records_every_frame():
+    net = make_network(obs_dim=4, n_actions=2, config=TUNED, seed=0)
+    episode = ch4.greedy_episode(net, seed=2024)
+    assert len(episode.frames) == episode.length + 1  # the first state too
+    frame = episode.frames[0]
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    kept = ch4._even_frames(list(range(600)), 250)
+    assert len(kept) == 250 and kept[0] == 0 and kept[-1] == 599
+
+
+def test_items_cover_every_figure_and_glued_number(monkeypatch):
+    # the page's order and names, on budgets far smaller than even the quick build's
+    tiny = {"study_episodes": 20, "ladder_budget": 600, "tuned_budget": 600}
+    monkeypatch.setattr(ch4, "budgets", lambda quick=False: tiny)
+    items = list(ch4.items(quick=True))
+    assert all(isinstance(item, Item) for item in items)
+    assert [item.name for item in items] == [
+        "network",
+        "replay_targets",
+        "epsilon_schedules",
+        "guide_study",
+        "why_unreliable",
+        "fixes_ladder",
+        "tuned",
+        "tuned_agent",
+        "page_time",
+    ]
+    figures = [item.figure for item in items if item.figure is not None]
+    assert len(figures) == 4
+    for fig in figures:
+        assert isinstance(fig, Figure)
+        assert all(ax.has_data() for ax in fig.axes)
+    (agent,) = [item for item in items if item.frames is not None]
+    assert 9 <= len(agent.frames) <= 250
+    numbers = {}
+    for item in items:
+        assert not set(item.numbers) & set(numbers), "a glue name comes twice"
+        numbers.update(item.numbers)
+    assert page_glue_names() <= set(numbers)
+    assert numbers["ch4_ladder_budget"] == "600"
+    assert numbers["ch4_tuned_seeds"] == 10 and numbers["ch4_ladder_seeds"] == 5

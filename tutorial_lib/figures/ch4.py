@@ -1,0 +1,671 @@
+"""Chapter 4 (the Deep Q-Network): its figures and the numbers its page quotes.
+
+In page order: the size of the guide's network, the looped and batched replay
+targets side by side (:func:`replay_targets_demo`), the two epsilon schedules
+(:func:`plot_epsilon_schedules`), the guide's activation study over ten seeds
+(:func:`guide_study`, :func:`plot_guide_study`), why its recipe is unreliable
+(:func:`diagnose_study`, :func:`plot_diagnosis`), the fixes added one at a time
+(:func:`fixes_ladder`, :func:`plot_ladder`), the tuned preset over ten seeds
+(:func:`tuned_runs`) and one episode of the tuned agent (:func:`greedy_episode`).
+
+Each ``*_numbers`` function returns the numbers the page glues, keyed by their
+glue names. :func:`items` yields all of it, as ``tutorial-lib figures`` wants.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from contextlib import contextmanager
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+from tutorial_lib.dqn import (
+    GUIDE,
+    TUNED,
+    ReplayBuffer,
+    dqn_targets,
+    evaluate,
+    guide_epsilon,
+    guide_replay_targets,
+    linear_epsilon,
+    make_network,
+    train_dqn,
+)
+from tutorial_lib.dqn_batched import train_dqn_batched
+from tutorial_lib.figures import Item
+from tutorial_lib.gym_setup import make_cartpole, run_episode, use_headless_rendering
+
+__all__ = [
+    "STUDY_KEYS",
+    "budgets",
+    "count_collapses",
+    "diagnose_study",
+    "diagnosis_numbers",
+    "epsilon_floor_episode",
+    "epsilon_numbers",
+    "fixes_ladder",
+    "greedy_episode",
+    "guide_study",
+    "items",
+    "ladder_configs",
+    "ladder_lines",
+    "ladder_numbers",
+    "network_numbers",
+    "plot_diagnosis",
+    "plot_epsilon_schedules",
+    "plot_guide_study",
+    "plot_ladder",
+    "replay_targets_demo",
+    "study_configs",
+    "study_numbers",
+    "study_summary",
+    "target_numbers",
+    "tuned_lines",
+    "tuned_numbers",
+    "tuned_runs",
+]
+
+#: Short glue key of each configuration of the guide's study, in page order.
+STUDY_KEYS = {
+    "relu / relu (Figure 8)": "rr",
+    "relu / linear (Figure 9)": "rl",
+    "tanh / linear (Figure 10)": "tl",
+}
+
+SOLVED_V0 = 195  # CartPole-v0 is solved at a 100-episode mean of 195
+SOLVED_V1 = 475  # CartPole-v1 at 475
+
+
+@contextmanager
+def _quiet_v0():
+    """Silence Gymnasium's "CartPole-v0 is out of date" warning (we use v0 on purpose)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*CartPole-v0 is out of date")
+        yield
+
+
+def budgets(quick=False):
+    """The page's training budgets (``quick=True``: the ``TUTORIAL_QUICK_BUILD`` ones).
+
+    Returns:
+        dict: ``study_episodes`` (episodes of each run of the guide's study),
+        ``ladder_budget`` (environment steps of each run of the fixes ladder)
+        and ``tuned_budget`` (step budget of the tuned runs: the preset's own
+        ``max_steps`` in a full build).
+    """
+    return {
+        "study_episodes": 60 if quick else 2000,
+        "ladder_budget": 1_000 if quick else 20_000,
+        "tuned_budget": 1_500 if quick else TUNED.max_steps,
+    }
+
+
+# ---------------------------------------------------------------------------
+# The network and one replay
+# ---------------------------------------------------------------------------
+
+
+def network_numbers(network):
+    """``ch4_n_params``: the number of weights and biases of ``network``."""
+    return {"ch4_n_params": sum(p.numel() for p in network.parameters())}
+
+
+def _best_time(f, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def replay_targets_demo(repeat=20):
+    """The guide's looped replay targets against the batched ones, on a real batch.
+
+    The network is the guide's recipe after 20 episodes of CartPole-v0 (seed
+    0); the batch is 64 transitions drawn from 300 random steps. Both ways of
+    computing the targets run ``repeat`` times on one thread and the best time
+    of each is kept.
+
+    Returns:
+        dict: ``network``, ``batch``, ``looped`` and ``batched`` (the two
+        target tensors), ``max_diff`` (their largest difference), ``loop_s``
+        and ``batch_s`` (best times in seconds).
+    """
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # timings are for one core
+    try:
+        with _quiet_v0():
+            short = train_dqn("CartPole-v0", GUIDE.replace(max_episodes=20), seed=0, progress=False)
+            env = make_cartpole("v0", seed=0)
+        network = short.network
+        memory = ReplayBuffer(1000, 4)
+        obs, _ = env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        for _ in range(300):
+            action = int(rng.integers(2))
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            memory.add(obs, action, reward, next_obs, terminated)
+            obs = env.reset()[0] if terminated or truncated else next_obs
+        env.close()
+        batch = memory.sample(64, np.random.default_rng(1))
+        looped = guide_replay_targets(network, batch, gamma=1.0)
+        batched = dqn_targets(batch, network, gamma=1.0)
+        loop_s = _best_time(lambda: guide_replay_targets(network, batch, gamma=1.0), repeat)
+        batch_s = _best_time(lambda: dqn_targets(batch, network, gamma=1.0), repeat)
+    finally:
+        torch.set_num_threads(threads)
+    return {
+        "network": network,
+        "batch": batch,
+        "looped": looped,
+        "batched": batched,
+        "max_diff": float((looped - batched).abs().max()),
+        "loop_s": loop_s,
+        "batch_s": batch_s,
+    }
+
+
+def target_numbers(demo):
+    """The glued numbers of :func:`replay_targets_demo`.
+
+    Returns:
+        dict: ``ch4_target_diff`` (largest difference), ``ch4_target_speedup``
+        (looped time / batched time) and ``ch4_n_terminal`` (transitions of
+        the batch that end an episode).
+    """
+    return {
+        "ch4_target_diff": demo["max_diff"],
+        "ch4_target_speedup": demo["loop_s"] / demo["batch_s"],
+        "ch4_n_terminal": int(demo["batch"].terminated.sum()),
+    }
+
+
+# ---------------------------------------------------------------------------
+# Exploration
+# ---------------------------------------------------------------------------
+
+
+def epsilon_floor_episode(episodes=30):
+    """The first episode (0-based) at which the guide's epsilon is at its floor.
+
+    Args:
+        episodes: how many episodes to look through.
+
+    Returns:
+        int: the episode, or None if the floor is not reached in ``episodes``.
+    """
+    for episode in range(episodes):
+        if guide_epsilon(episode) <= GUIDE.epsilon_end:
+            return episode
+    return None
+
+
+def epsilon_numbers():
+    """``ch4_eps_floor_episode``: see :func:`epsilon_floor_episode`."""
+    return {"ch4_eps_floor_episode": epsilon_floor_episode()}
+
+
+def plot_epsilon_schedules():
+    """The guide's per-episode schedule beside the tuned preset's per-step one."""
+    episodes = np.arange(30)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3))
+    axes[0].step(episodes, [guide_epsilon(e) for e in episodes], where="post")
+    axes[0].set(xlabel="episode", ylabel="epsilon", title="the guide: per episode, log decay")
+    steps = np.arange(0, 20_000, 100)
+    eps = [linear_epsilon(s, 1.0, TUNED.epsilon_end, TUNED.exploration_steps) for s in steps]
+    axes[1].plot(steps, eps)
+    axes[1].set(xlabel="environment step", title="tuned: per step, linear")
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# The guide's study (its Figures 8 to 10)
+# ---------------------------------------------------------------------------
+
+
+def study_configs(episodes=2000):
+    """The three activation choices of the guide's study, each with ``episodes`` episodes.
+
+    Returns:
+        dict: name -> :class:`~tutorial_lib.dqn.DQNConfig`, in the order of
+        :data:`STUDY_KEYS`.
+    """
+    guide = GUIDE.replace(max_episodes=episodes)
+    return {
+        "relu / relu (Figure 8)": guide.replace(activation="relu", output_activation="relu"),
+        "relu / linear (Figure 9)": guide.replace(activation="relu"),
+        "tanh / linear (Figure 10)": guide,
+    }
+
+
+def guide_study(episodes=2000, seeds=range(10)):
+    """Rerun the guide's study: every config of :func:`study_configs` on every seed.
+
+    All runs train at once with :func:`~tutorial_lib.dqn_batched.train_dqn_batched`
+    on CartPole-v0.
+
+    Args:
+        episodes: episodes of each run (2000 in the guide).
+        seeds: the seeds.
+
+    Returns:
+        dict: ``runs`` (config name -> list of
+        :class:`~tutorial_lib.dqn.TrainResult`, one per seed), ``seconds``
+        (wall time of the whole study), ``episodes`` and ``seeds``.
+    """
+    configs = study_configs(episodes)
+    seeds = list(seeds)
+    t0 = time.perf_counter()
+    results = train_dqn_batched("CartPole-v0", list(configs.values()), seeds)
+    seconds = time.perf_counter() - t0
+    runs = dict(zip(configs, results, strict=True))
+    return {"runs": runs, "seconds": seconds, "episodes": episodes, "seeds": seeds}
+
+
+def _curves(runs):
+    return np.array([r.running_mean(100) for r in runs])
+
+
+def study_summary(runs, threshold=SOLVED_V0):
+    """What the page's table reports of the runs of one configuration.
+
+    Args:
+        runs: list of :class:`~tutorial_lib.dqn.TrainResult` (anything with
+            ``running_mean(100)``), all of the same length.
+        threshold: the return that counts as solved.
+
+    Returns:
+        dict: ``reached`` (runs whose 100-episode mean ever reaches
+        ``threshold``, counted from episode 99, when the window is full),
+        ``first`` (earliest such episode, or None), ``final_median`` (median of
+        the final 100-episode means), ``best_max`` (highest 100-episode mean of
+        any run) and ``below_75`` (runs whose final mean is below 75).
+    """
+    curves = _curves(runs)
+    full = curves[:, 99:]  # from episode 99 on, the mean is over a full window
+    reached = [int(np.argmax(c >= threshold)) for c in full if (c >= threshold).any()]
+    return {
+        "reached": len(reached),
+        "first": min(reached) + 99 if reached else None,
+        "final_median": float(np.median(curves[:, -1])),
+        "best_max": float(curves.max()),
+        "below_75": int((curves[:, -1] < 75).sum()),
+    }
+
+
+def study_numbers(study):
+    """The glued numbers of the guide's study.
+
+    ``ch4_study_time``, and for each configuration key ``k`` of
+    :data:`STUDY_KEYS`: ``ch4_k_reached``, ``ch4_k_final_median``,
+    ``ch4_k_best``, ``ch4_k_below75`` and ``ch4_k_first`` (``"never"`` if no
+    run reached 195), from :func:`study_summary`.
+    """
+    numbers = {"ch4_study_time": study["seconds"]}
+    for name, runs in study["runs"].items():
+        key = STUDY_KEYS[name]
+        s = study_summary(runs)
+        numbers[f"ch4_{key}_reached"] = s["reached"]
+        numbers[f"ch4_{key}_final_median"] = s["final_median"]
+        numbers[f"ch4_{key}_best"] = s["best_max"]
+        numbers[f"ch4_{key}_below75"] = s["below_75"]
+        numbers[f"ch4_{key}_first"] = s["first"] if s["first"] is not None else "never"
+    return numbers
+
+
+def plot_guide_study(study):
+    """One panel per configuration: the 100-episode mean of every seed and their median."""
+    runs = study["runs"]
+    fig, axes = plt.subplots(1, len(runs), figsize=(12, 3.6), sharey=True)
+    for ax, (name, config_runs) in zip(axes, runs.items(), strict=True):
+        curves = _curves(config_runs)
+        for curve in curves:
+            ax.plot(curve, lw=0.7, alpha=0.6)
+        label = f"median of {len(curves)} seeds"
+        ax.plot(np.median(curves, axis=0), color="k", lw=2, label=label)
+        ax.axhline(SOLVED_V0, color="C3", ls="--", lw=1, label="195: solved")
+        ax.set(title=name, xlabel="episode")
+    axes[0].set_ylabel("mean return of the last 100 episodes")
+    axes[0].legend(loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# Why the guide's recipe is unreliable
+# ---------------------------------------------------------------------------
+
+
+def count_collapses(runs, peak=150, floor=100):
+    """How many runs got good and how many of those later fell back.
+
+    Args:
+        runs: list of :class:`~tutorial_lib.dqn.TrainResult`.
+        peak: a run "got good" when its 100-episode mean reaches this.
+        floor: it "collapsed" when its mean later falls below this.
+
+    Returns:
+        tuple: ``(peaked, collapsed)``, two counts.
+    """
+    peaked = collapsed = 0
+    for r in runs:
+        mean = r.running_mean()
+        if mean.max() >= peak:
+            peaked += 1
+            first_good = int(np.argmax(mean >= peak))
+            collapsed += bool((mean[first_good:] < floor).any())
+    return peaked, collapsed
+
+
+def diagnose_study(study, floor_episode=None):
+    """The diagnostics of the page's "why unreliable" section, from a :func:`guide_study`.
+
+    Args:
+        study: what :func:`guide_study` returned.
+        floor_episode: episode at which epsilon reaches its floor (None:
+            :func:`epsilon_floor_episode`).
+
+    Returns:
+        dict: ``losses`` (the loss of each replay of each tanh/linear run),
+        ``q_start`` and ``greedy_return`` (per tanh/linear run: mean over 100
+        start states of the largest predicted Q-value, and mean greedy return
+        of 20 episodes), ``steps_per_update`` (median over the tanh/linear runs
+        of environment steps per gradient step), ``random_steps`` (their median
+        number of steps before epsilon reaches its floor), ``n_peaked`` and
+        ``n_collapsed`` (:func:`count_collapses` over all runs), ``dead_relu``
+        (relu/relu runs where some action's Q-value is exactly 0 on every
+        start state).
+    """
+    if floor_episode is None:
+        floor_episode = epsilon_floor_episode()
+    tl = study["runs"]["tanh / linear (Figure 10)"]
+    rr = study["runs"]["relu / relu (Figure 8)"]
+    steps_per_run = np.array([r.steps for r in tl])
+    updates_per_run = np.array([len(r.losses) for r in tl])
+    all_runs = [r for runs in study["runs"].values() for r in runs]
+    peaked, collapsed = count_collapses(all_runs)
+    with _quiet_v0():
+        env = make_cartpole("v0")
+    start_obs = torch.tensor(np.array([env.reset(seed=s)[0] for s in range(100)]))
+    env.close()
+    with torch.no_grad():
+        q_start = np.array([float(r.network(start_obs).max(dim=1).values.mean()) for r in tl])
+        greedy_return = np.array(
+            [evaluate(r.network, "CartPole-v0", 20, seed=0).mean() for r in tl]
+        )
+        dead = sum(bool((r.network(start_obs) == 0).all(dim=0).any()) for r in rr)
+    return {
+        "losses": [np.asarray(r.losses) for r in tl],
+        "q_start": q_start,
+        "greedy_return": greedy_return,
+        "steps_per_update": float(np.median(steps_per_run / updates_per_run)),
+        "random_steps": float(np.median([r.lengths[:floor_episode].sum() for r in tl])),
+        "n_peaked": peaked,
+        "n_collapsed": collapsed,
+        "dead_relu": dead,
+    }
+
+
+def diagnosis_numbers(diagnosis):
+    """The glued numbers of :func:`diagnose_study`.
+
+    ``ch4_steps_per_update``, ``ch4_random_steps``, ``ch4_n_peaked``,
+    ``ch4_n_collapsed``, ``ch4_q_ratio_median`` (median over the tanh/linear
+    runs of predicted start Q / greedy return) and ``ch4_dead_relu``.
+    """
+    ratio = diagnosis["q_start"] / diagnosis["greedy_return"]
+    return {
+        "ch4_steps_per_update": diagnosis["steps_per_update"],
+        "ch4_random_steps": diagnosis["random_steps"],
+        "ch4_n_peaked": diagnosis["n_peaked"],
+        "ch4_n_collapsed": diagnosis["n_collapsed"],
+        "ch4_q_ratio_median": float(np.median(ratio)),
+        "ch4_dead_relu": diagnosis["dead_relu"],
+    }
+
+
+def plot_diagnosis(diagnosis):
+    """Left: the loss of each tanh/linear run; right: predicted start Q against greedy return."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+    for losses in diagnosis["losses"]:
+        axes[0].semilogy(np.convolve(losses, np.ones(20) / 20, mode="valid"), lw=0.7)
+    axes[0].set(
+        xlabel="replay (one per episode)",
+        ylabel="loss (20-replay mean)",
+        title="tanh / linear: loss of each replay",
+    )
+    greedy_return, q_start = diagnosis["greedy_return"], diagnosis["q_start"]
+    axes[1].scatter(greedy_return, q_start)
+    lim = max(greedy_return.max(), q_start.max()) * 1.1
+    axes[1].plot([0, lim], [0, lim], "k--", lw=0.8)
+    axes[1].set(
+        xlabel="greedy return actually obtained",
+        ylabel="max Q at the start state",
+        title="what the network predicts vs gets",
+    )
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# The fixes, one at a time
+# ---------------------------------------------------------------------------
+
+
+def ladder_configs(budget=20_000):
+    """The five stages of the fixes ladder, each with a budget of ``budget`` steps.
+
+    The start is :data:`~tutorial_lib.dqn.TUNED` without its target network,
+    Huber loss, Double DQN and clipping, updating half as often; each stage
+    adds one fix, and the last is TUNED itself. No stage stops when solved.
+
+    Returns:
+        dict: stage name -> :class:`~tutorial_lib.dqn.DQNConfig`.
+    """
+    start = TUNED.replace(
+        target_update_every=0,
+        loss="mse",
+        double_dqn=False,
+        max_grad_norm=None,
+        train_every=2 * TUNED.train_every,
+        max_steps=budget,
+        stop_when_solved=False,
+    )
+    ladder = {
+        "start": start,
+        "+ target network": start.replace(target_update_every=TUNED.target_update_every),
+    }
+    ladder["+ Huber loss"] = ladder["+ target network"].replace(loss="huber")
+    ladder["+ more updates"] = ladder["+ Huber loss"].replace(train_every=TUNED.train_every)
+    ladder["+ Double DQN, clipping (= TUNED)"] = TUNED.replace(
+        max_steps=budget, stop_when_solved=False
+    )
+    return ladder
+
+
+def fixes_ladder(budget=20_000, seeds=range(5), eval_seed=123):
+    """Train every stage of :func:`ladder_configs` on CartPole-v1 and evaluate it.
+
+    Args:
+        budget: environment steps of each run.
+        seeds: the seeds (the same for every stage).
+        eval_seed: seed of the first of the 100 greedy episodes that evaluate
+            each run at the end of its budget.
+
+    Returns:
+        dict: ``budget``, ``seeds``, and ``stages``: stage name -> dict of
+        ``solved`` (runs solved during training), ``final`` (greedy mean of
+        each run at the end) and ``runs`` (the
+        :class:`~tutorial_lib.dqn.TrainResult` objects).
+    """
+    seeds = list(seeds)
+    stages = {}
+    for name, config in ladder_configs(budget).items():
+        runs = train_dqn_batched("CartPole-v1", config, seeds)[0]
+        final = [evaluate(r.network, "CartPole-v1", 100, seed=eval_seed).mean() for r in runs]
+        stages[name] = {"solved": sum(r.solved for r in runs), "final": final, "runs": runs}
+    return {"budget": budget, "seeds": seeds, "stages": stages}
+
+
+def ladder_lines(ladder):
+    """One line of text per stage: runs solved and the greedy mean of each run."""
+    lines = []
+    for name, stage in ladder["stages"].items():
+        lines.append(
+            f"{name:34s} solved {stage['solved']}/{len(stage['final'])};"
+            f" greedy mean after {ladder['budget']} steps:"
+            f" {np.round(stage['final']).astype(int).tolist()}"
+        )
+    return lines
+
+
+def ladder_numbers(ladder):
+    """The glued numbers of the fixes ladder.
+
+    ``ch4_ladder_seeds``, ``ch4_ladder_budget`` (as text, ``"20 000"``), the
+    preset's ``ch4_explore_steps`` and ``ch4_tuned_train_every``, the start's
+    ``ch4_start_train_every``, and per stage ``k`` (0 to 4):
+    ``ch4_ladder_k_solved`` and ``ch4_ladder_k_median`` (median final greedy
+    mean).
+    """
+    numbers = {
+        "ch4_ladder_seeds": len(ladder["seeds"]),
+        "ch4_ladder_budget": f"{ladder['budget']:,}".replace(",", " "),
+        "ch4_explore_steps": TUNED.exploration_steps,
+        "ch4_start_train_every": ladder_configs(ladder["budget"])["start"].train_every,
+        "ch4_tuned_train_every": TUNED.train_every,
+    }
+    for k, stage in enumerate(ladder["stages"].values()):
+        numbers[f"ch4_ladder_{k}_solved"] = stage["solved"]
+        numbers[f"ch4_ladder_{k}_median"] = float(np.median(stage["final"]))
+    return numbers
+
+
+def plot_ladder(ladder):
+    """Each stage's final greedy mean, one dot per seed, with the median as a bar."""
+    stages = ladder["stages"]
+    fig, ax = plt.subplots(figsize=(8, 3.4))
+    for k, stage in enumerate(stages.values()):
+        final = stage["final"]
+        ax.scatter(np.full(len(final), k) + np.linspace(-0.15, 0.15, len(final)), final, s=18)
+        ax.hlines(np.median(final), k - 0.3, k + 0.3, color="k")
+    ax.axhline(SOLVED_V1, color="C3", ls="--", lw=1)
+    ax.set_xticks(range(len(stages)), list(stages), rotation=15, fontsize=8)
+    ax.set(
+        ylabel="greedy mean of 100 episodes",
+        title=f"after {ladder['budget']} steps, each dot a seed",
+    )
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# The tuned preset
+# ---------------------------------------------------------------------------
+
+
+def tuned_runs(budget=None, seeds=range(10)):
+    """:data:`~tutorial_lib.dqn.TUNED` on CartPole-v1, one run per seed.
+
+    Args:
+        budget: step budget of each run (None: the preset's ``max_steps``).
+        seeds: the seeds.
+
+    Returns:
+        list: a :class:`~tutorial_lib.dqn.TrainResult` per seed.
+    """
+    config = TUNED if budget is None else TUNED.replace(max_steps=budget)
+    return train_dqn_batched("CartPole-v1", config, list(seeds))[0]
+
+
+def tuned_numbers(runs):
+    """The glued numbers of :func:`tuned_runs`.
+
+    ``ch4_tuned_solved`` (runs solved), ``ch4_tuned_seeds`` (runs),
+    ``ch4_tuned_median_steps`` and ``ch4_tuned_max_steps`` (median and largest
+    environment steps to solve, NaN and 0 if none solved) and
+    ``ch4_tuned_eval_min`` (lowest greedy mean of a solved run, NaN if none).
+    """
+    solved_steps = [r.solved_step for r in runs if r.solved]
+    eval_means = [float(r.eval_returns.mean()) for r in runs if r.solved]
+    return {
+        "ch4_tuned_solved": sum(r.solved for r in runs),
+        "ch4_tuned_seeds": len(runs),
+        "ch4_tuned_median_steps": float(np.median(solved_steps)) if solved_steps else float("nan"),
+        "ch4_tuned_max_steps": max(solved_steps) if solved_steps else 0,
+        "ch4_tuned_eval_min": min(eval_means, default=float("nan")),
+    }
+
+
+def tuned_lines(runs):
+    """One line of text per run: when it was solved and its greedy mean."""
+    lines = []
+    for r in runs:
+        status = f"solved after {r.solved_step} steps" if r.solved else "NOT solved"
+        mean = r.eval_returns.mean() if r.solved else float("nan")
+        lines.append(f"seed {r.seed}: {status}; greedy mean {mean:.1f}")
+    return lines
+
+
+def greedy_episode(network, seed=2024):
+    """One greedy episode of ``network`` on CartPole-v1, every frame rendered.
+
+    Returns:
+        :class:`~tutorial_lib.gym_setup.EpisodeResult`: with its ``frames``.
+    """
+    use_headless_rendering()
+    env = make_cartpole("v1", render_mode="rgb_array")
+
+    def greedy(obs):
+        with torch.no_grad():
+            return int(network(torch.as_tensor(obs)[None]).argmax())
+
+    try:
+        return run_episode(env, greedy, seed=seed, record_frames=True)
+    finally:
+        env.close()
+
+
+def _even_frames(frames, max_frames):
+    """At most ``max_frames`` evenly spaced frames (as ``frames_to_html`` keeps)."""
+    if len(frames) <= max_frames:
+        return list(frames)
+    keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
+    return [frames[i] for i in keep]
+
+
+# ---------------------------------------------------------------------------
+# Everything, in page order
+# ---------------------------------------------------------------------------
+
+
+def items(quick=False):
+    """Yield the chapter's figures and numbers, in page order, as Item objects.
+
+    The last item, ``page_time``, is the time since the first item started
+    (the page glues its own execution time under the same name).
+    """
+    t0 = time.perf_counter()
+    budget = budgets(quick)
+    net = make_network(obs_dim=4, n_actions=2, config=GUIDE, seed=0)
+    yield Item("network", numbers=network_numbers(net))
+    yield Item("replay_targets", numbers=target_numbers(replay_targets_demo()))
+    yield Item("epsilon_schedules", figure=plot_epsilon_schedules(), numbers=epsilon_numbers())
+    study = guide_study(episodes=budget["study_episodes"])
+    yield Item("guide_study", figure=plot_guide_study(study), numbers=study_numbers(study))
+    diagnosis = diagnose_study(study)
+    yield Item(
+        "why_unreliable", figure=plot_diagnosis(diagnosis), numbers=diagnosis_numbers(diagnosis)
+    )
+    ladder = fixes_ladder(budget=budget["ladder_budget"])
+    yield Item("fixes_ladder", figure=plot_ladder(ladder), numbers=ladder_numbers(ladder))
+    tuned = tuned_runs(budget=budget["tuned_budget"])
+    yield Item("tuned", numbers=tuned_numbers(tuned))
+    episode = greedy_episode(tuned[0].network)
+    yield Item("tuned_agent", frames=_even_frames(episode.frames, 250))
+    yield Item("page_time", numbers={"ch4_page_time": time.perf_counter() - t0})
