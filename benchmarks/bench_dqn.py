@@ -13,7 +13,8 @@ Prints three measurements (nothing here is a unit test):
 3. The guide's study (3 activation configs x 10 seeds x 2 000 episodes of
    CartPole-v0) with the batched trainer.
 
-Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--sb3-seeds 3] [--skip-sb3] [--skip-study]``
+Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 3]
+[--skip-sb3] [--skip-study]``
 """
 
 import argparse
@@ -47,10 +48,14 @@ ZOO_CARTPOLE = dict(
 ZOO_TIMESTEPS = 50_000
 
 
-def bench_tuned(n_seeds):
-    print(f"== tuned preset (tutorial_lib.dqn.TUNED), CartPole-v1, {n_seeds} seeds, 1 thread")
+def bench_tuned(n_seeds, first_seed):
+    seeds = range(first_seed, first_seed + n_seeds)
+    print(
+        f"== tuned preset (tutorial_lib.dqn.TUNED), CartPole-v1, seeds {seeds.start}-"
+        f"{seeds.stop - 1}, 1 thread"
+    )
     times, steps, solved, cpu = [], [], 0, []
-    for seed in range(n_seeds):
+    for seed in seeds:
         c0 = time.process_time()
         r = train_dqn("CartPole-v1", TUNED, seed=seed, progress=False)
         cpu.append(time.process_time() - c0)  # CPU seconds: less affected by a busy machine
@@ -152,6 +157,8 @@ def bench_study():
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
+    # TUNED was chosen on seeds 0-9 (the chapter's); measure it on seeds it was not tuned on.
+    parser.add_argument("--first-seed", type=int, default=100)
     parser.add_argument("--sb3-seeds", type=int, default=3)
     parser.add_argument("--skip-sb3", action="store_true")
     parser.add_argument("--skip-study", action="store_true")
@@ -159,7 +166,7 @@ def main():
     torch.set_num_threads(1)  # the targets are for one core; the trainers set this too
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "
           f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
-    solved, times = bench_tuned(args.seeds)
+    solved, times = bench_tuned(args.seeds, args.first_seed)
     if not args.skip_sb3:
         sb3_solved, sb3_times = bench_sb3(args.sb3_seeds)
         if times and sb3_times:

@@ -14,7 +14,7 @@ Prints the figures quoted in the chapter's closing note:
 
 ``--save`` also writes the chapter's checkpoint and learning curves::
 
-    python benchmarks/bench_swing.py --seeds 0 1 2 --save --jobs 3
+    python benchmarks/bench_swing.py --seeds 0 1 2 3 --save --jobs 2
 
 (``checkpoints/swing_dqn.pt``: the network of the seed with the best greedy
 amplitude; ``checkpoints/swing_dqn_runs.npz``: every seed's curves). The

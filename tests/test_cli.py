@@ -179,14 +179,14 @@ def test_train_swing_then_evaluate(tmp_path, capsys, monkeypatch):
     status, text, _ = run(capsys, "train", "swing", "--max-episodes", "1", "--reward", "apex",
                           "--out", out, "--no-progress")  # fmt: skip
     assert status == 0
-    assert "reward apex" in text and "tutorial_lib/Swing-v0" in text and "1800 steps" in text
+    assert "reward apex" in text and "tutorial_lib/Swing-v0" in text and "600 steps" in text
     network, config = load_checkpoint(out / "checkpoint.pt")
     assert (network.obs_dim, network.n_actions) == (6, 5)
     assert config.env_id == "tutorial_lib/Swing-v0"
 
     rows, columns = read_metrics(out / "metrics.csv")
     assert columns == ["episode", "return", "length", "epsilon", "max_angle_deg", "wall_time_s"]
-    assert len(rows) == 1 and rows[0]["length"] == 1800  # one 60 s episode
+    assert len(rows) == 1 and rows[0]["length"] == 600  # one 20 s training episode
     largest = float(re.search(r"training episode: ([\d.]+) deg", text).group(1))
     assert rows[0]["max_angle_deg"] == pytest.approx(largest, abs=0.051)
     assert 0 < largest < 90

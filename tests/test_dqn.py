@@ -505,3 +505,13 @@ def test_clip_gradient_norm_matches_torch():
             torch.testing.assert_close(pa.grad, pb.grad, rtol=1e-6, atol=1e-8)
         total = torch.linalg.vector_norm(torch.cat([p.grad.flatten() for p in a.parameters()]))
         assert float(total) == pytest.approx(min(norm, max_norm), rel=1e-4)
+
+
+def test_network_pickles_and_acts_the_same():
+    import pickle
+
+    net = QNetwork(4, 2, hidden=(8, 8), activation="elu")
+    copy = pickle.loads(pickle.dumps(net))
+    obs = np.array([0.1, -0.2, 0.03, 0.4], dtype=np.float32)
+    assert copy.act(obs) == net.act(obs)
+    torch.testing.assert_close(copy(torch.from_numpy(obs)[None]), net(torch.from_numpy(obs)[None]))

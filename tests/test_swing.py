@@ -340,18 +340,27 @@ def test_swing_preset_is_a_valid_dqn_config_for_this_env():
 
 
 def test_shipped_runs_are_reproduced():
-    """The first two episodes of the shipped checkpoint's seed, re-trained, match the shipped
+    """The first three episodes of the shipped checkpoint's seed, re-trained, match the shipped
     curves exactly, and the shipped network scores what the runs file says."""
     from tutorial_lib.dqn import load_checkpoint
-    from tutorial_lib.swing import SWING, evaluate_amplitude, greedy_policy, train_swing_dqn
+    from tutorial_lib.swing import (
+        SWING,
+        TRAIN_EPISODE_STEPS,
+        evaluate_amplitude,
+        greedy_policy,
+        train_swing_dqn,
+    )
 
     runs = np.load(CHECKPOINTS / "swing_dqn_runs.npz")
     seed = int(runs["checkpoint_seed"])
     row = list(runs["seeds"]).index(seed)
-    # Same seed and same schedule, a budget of two episodes (3 600 steps).
-    replay = train_swing_dqn(seed, SWING.replace(max_steps=3600))
-    np.testing.assert_allclose(replay.max_angles_deg, runs["max_angles_deg"][row][:2], rtol=1e-6)
-    np.testing.assert_allclose(replay.result.returns, runs["returns"][row][:2], rtol=1e-6)
+    # Same seed and same schedule, a budget of three training episodes (1 800 steps; the
+    # gradient steps start after 1 000).
+    steps = 3 * TRAIN_EPISODE_STEPS
+    replay = train_swing_dqn(seed, SWING.replace(max_steps=steps))
+    assert len(replay.max_angles_deg) == 3
+    np.testing.assert_allclose(replay.max_angles_deg, runs["max_angles_deg"][row][:3], rtol=1e-6)
+    np.testing.assert_allclose(replay.result.returns, runs["returns"][row][:3], rtol=1e-6)
 
     network, config = load_checkpoint(CHECKPOINTS / "swing_dqn.pt")
     assert config == SWING

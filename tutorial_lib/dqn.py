@@ -60,13 +60,23 @@ ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "sigmoid": nn.Sigmoid, "elu": n
 _FUNCTIONS = {"tanh": torch.tanh, "relu": torch.relu, "sigmoid": torch.sigmoid,
               "elu": nn.functional.elu}  # fmt: skip
 
-# The same functions in numpy (for QNetwork.act, one observation at a time).
-NUMPY_ACTIVATIONS = {
-    "tanh": np.tanh,
-    "relu": lambda x: np.maximum(x, 0.0),
-    "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
-    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
-}
+
+# The same functions in numpy (for QNetwork.act, one observation at a time). Named
+# functions, not lambdas, so that a QNetwork can be pickled (e.g. sent between processes).
+def _numpy_relu(x):
+    return np.maximum(x, 0.0)
+
+
+def _numpy_sigmoid(x):
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def _numpy_elu(x):
+    return np.where(x > 0, x, np.expm1(np.minimum(x, 0.0)))
+
+
+NUMPY_ACTIVATIONS = {"tanh": np.tanh, "relu": _numpy_relu, "sigmoid": _numpy_sigmoid,
+                     "elu": _numpy_elu}  # fmt: skip
 
 _LOSSES = ("mse", "huber")
 _EPSILON_SCHEDULES = ("guide", "linear")
@@ -256,22 +266,24 @@ GUIDE = DQNConfig(
 
 #: A tuned recipe for CartPole-v1: target network, Huber loss, Double DQN,
 #: several updates per step of experience, linear epsilon, clipped gradients.
+#: Chosen by comparing variants over seeds 0-9 (median steps to solved, and no
+#: failures allowed); ``benchmarks/bench_dqn.py`` measures it on seeds 100-119.
 TUNED = DQNConfig(
     env_id="CartPole-v1",
-    hidden=(64, 64),
+    hidden=(128, 128),
     activation="relu",
     output_activation=None,
     loss="huber",
     lr=2.5e-3,
     lr_decay=0.0,
     gamma=0.99,
-    batch_size=64,
+    batch_size=128,
     buffer_capacity=50_000,
     learning_starts=500,
     train_unit="step",
     train_every=4,
     gradient_steps=1,
-    target_update_every=50,
+    target_update_every=25,
     tau=1.0,
     double_dqn=True,
     max_grad_norm=10.0,

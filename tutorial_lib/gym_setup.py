@@ -407,7 +407,10 @@ def save_gif(frames, path, fps=30):
     frames = _check_frames(frames)
     if fps <= 0:
         raise ValueError(f"fps must be > 0, got {fps!r}")
-    images = [Image.fromarray(np.asarray(f)) for f in frames]
+    # Each frame to a 256-colour palette with the fast octree method (PIL's default, the
+    # adaptive palette, takes about 7x as long and looks no better on these flat drawings).
+    images = [Image.fromarray(np.asarray(f)).quantize(method=Image.Quantize.FASTOCTREE)
+              for f in frames]  # fmt: skip
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     return path
 

@@ -1086,7 +1086,16 @@ class SwingTraining:
         return float(self.episode_end_s[reached[0]]) if len(reached) else None
 
 
-def train_swing_dqn(seed, config=SWING, progress=False, reward_fn=None, **env_kwargs):
+#: Length of a training episode, in steps (20 s). Evaluation episodes last the
+#: registered 60 s. With 60 s training episodes the agent learnt to swing higher
+#: but, from some starts near rest, got stuck holding one posture (Chapter 5).
+TRAIN_EPISODE_STEPS = 600
+
+
+def train_swing_dqn(
+    seed, config=SWING, progress=False, reward_fn=None, episode_steps=TRAIN_EPISODE_STEPS,
+    **env_kwargs,
+):  # fmt: skip
     """Train Chapter 4's DQN on the swing and record how high each episode swung.
 
     Args:
@@ -1094,12 +1103,15 @@ def train_swing_dqn(seed, config=SWING, progress=False, reward_fn=None, **env_kw
         config: a :class:`tutorial_lib.dqn.DQNConfig`, :data:`SWING` by default.
         progress: show a progress bar.
         reward_fn: if given, train on this reward instead (see :class:`CustomReward`).
+        episode_steps: steps of a training episode (:data:`TRAIN_EPISODE_STEPS`,
+            20 s, by default; 1800 is the registered 60 s).
         **env_kwargs: arguments of :class:`SwingEnv` (``reward=...``).
 
     Returns:
         A :class:`SwingTraining`.
     """
-    env = make_swing(**env_kwargs)
+    check_positive_int("episode_steps", episode_steps)
+    env = make_swing(max_episode_steps=episode_steps, **env_kwargs)
     if reward_fn is not None:
         env = CustomReward(env, reward_fn)
     env = AmplitudeRecorder(env)
