@@ -16,6 +16,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from tutorial_lib.dqn import GUIDE, TUNED, TrainResult, make_network  # noqa: E402
 from tutorial_lib.figures import Item, ch4  # noqa: E402
+from tutorial_lib.gym_setup import even_frames  # noqa: E402
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "04_dqn.md"
 
@@ -259,7 +260,7 @@ def test_greedy_episode_records_every_frame():
     assert len(episode.frames) == episode.length + 1  # the first state too
     frame = episode.frames[0]
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
-    kept = ch4._even_frames(list(range(600)), 250)
+    kept = even_frames(list(range(600)), 250)
     assert len(kept) == 250 and kept[0] == 0 and kept[-1] == 599
 
 

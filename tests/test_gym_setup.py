@@ -214,3 +214,14 @@ def test_episode_player_replays_on_change():
     assert "<b>heuristic</b>, seed 0" in player.info.value
     player.seed_box.value = 4
     assert "seed 4" in player.info.value
+
+
+def test_even_frames_keeps_evenly_spaced_frames():
+    from tutorial_lib.gym_setup import even_frames
+
+    frames = list(range(10))
+    assert even_frames(frames, 4) == [0, 3, 6, 9]
+    assert even_frames(frames, 10) is frames
+    assert even_frames(frames, 1) == [0]
+    with pytest.raises(ValueError, match=r"max_frames must be an integer >= 1"):
+        even_frames(frames, 0)

@@ -33,6 +33,7 @@ from tutorial_lib._progress import progress_bar
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn import (
+    NUMPY_ACTIVATIONS,
     DQNConfig,
     ExplorationNoise,
     QNetwork,
@@ -53,10 +54,6 @@ _TORCH_ACTIVATIONS = {
     "relu": torch.relu,
     "sigmoid": torch.sigmoid,
     "elu": nn.functional.elu,
-}
-_NUMPY_ACTIVATIONS = {
-    "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)),
-    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
 }
 
 
@@ -89,7 +86,7 @@ def _apply_numpy_inplace(plan, x):
         elif kind == "tanh":
             np.tanh(x[a:b], out=x[a:b])
         elif kind != "linear":
-            x[a:b] = _NUMPY_ACTIVATIONS[kind](x[a:b])
+            x[a:b] = NUMPY_ACTIVATIONS[kind](x[a:b])
     return x
 
 

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from tutorial_lib._validate import check_positive_int
+
 CARTPOLE_VERSIONS = ("v0", "v1")
 
 # What each number of CartPole's observation and action means (the bounds come
@@ -333,6 +335,23 @@ _PLAYER_TEMPLATE = """
 """
 
 
+def even_frames(frames, max_frames):
+    """At most ``max_frames`` of ``frames``, evenly spaced, the first (and last) included.
+
+    Args:
+        frames: a list of frames.
+        max_frames: the most frames to keep, an integer ``>= 1``.
+
+    Returns:
+        ``frames`` itself when it is short enough, else a new list.
+    """
+    check_positive_int("max_frames", max_frames)
+    if len(frames) <= max_frames:
+        return frames
+    keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
+    return [frames[i] for i in keep]
+
+
 def frames_to_html(frames, fps=30, scale=0.5, max_frames=300):
     """Turn rendered frames into an HTML animation with a play button and a slider.
 
@@ -365,9 +384,7 @@ def frames_to_html(frames, fps=30, scale=0.5, max_frames=300):
         raise ValueError(f"fps must be > 0, got {fps!r}")
     if not 0 < scale <= 1:
         raise ValueError(f"scale must be in (0, 1], got {scale!r}")
-    if len(frames) > max_frames:
-        keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
-        frames = [frames[i] for i in keep]
+    frames = even_frames(frames, max_frames)
     height, width = np.asarray(frames[0]).shape[:2]
     size = (max(1, round(width * scale)), max(1, round(height * scale)))
     uris = []

@@ -1033,8 +1033,8 @@ def greedy_policy(network):
 
 #: The DQN recipe for the swing: Chapter 4's tuned ingredients (target
 #: network, Double DQN, Huber loss, linear epsilon), a 64-64 network for the
-#: six-number observation, and a budget of 120 000 steps (about 67 episodes
-#: of 60 s).
+#: six-number observation, and a budget of 120 000 steps (200 training
+#: episodes of 20 s, :data:`TRAIN_EPISODE_STEPS`).
 SWING = DQNConfig(
     env_id="tutorial_lib/Swing-v0",
     hidden=(64, 64),

@@ -11,6 +11,7 @@ from tutorial_lib.figures import Item
 from tutorial_lib.gym_setup import (
     Table,
     evaluate_policy,
+    even_frames,
     heuristic_policy,
     make_cartpole,
     random_policy,
@@ -37,10 +38,7 @@ def cap_frames(frames, max_frames=MAX_ITEM_FRAMES):
     """
     if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 2:
         raise ValueError(f"max_frames must be an integer >= 2, got {max_frames!r}")
-    if len(frames) <= max_frames:
-        return frames
-    keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
-    return [frames[i] for i in keep]
+    return even_frames(frames, max_frames)
 
 
 def lookahead_policy(obs):

@@ -36,7 +36,12 @@ from tutorial_lib.dqn import (
 )
 from tutorial_lib.dqn_batched import train_dqn_batched
 from tutorial_lib.figures import Item
-from tutorial_lib.gym_setup import make_cartpole, run_episode, use_headless_rendering
+from tutorial_lib.gym_setup import (
+    even_frames,
+    make_cartpole,
+    run_episode,
+    use_headless_rendering,
+)
 
 __all__ = [
     "STUDY_KEYS",
@@ -631,14 +636,6 @@ def greedy_episode(network, seed=2024):
         env.close()
 
 
-def _even_frames(frames, max_frames):
-    """At most ``max_frames`` evenly spaced frames (as ``frames_to_html`` keeps)."""
-    if len(frames) <= max_frames:
-        return list(frames)
-    keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
-    return [frames[i] for i in keep]
-
-
 # ---------------------------------------------------------------------------
 # Everything, in page order
 # ---------------------------------------------------------------------------
@@ -667,5 +664,5 @@ def items(quick=False):
     tuned = tuned_runs(budget=budget["tuned_budget"])
     yield Item("tuned", numbers=tuned_numbers(tuned))
     episode = greedy_episode(tuned[0].network)
-    yield Item("tuned_agent", frames=_even_frames(episode.frames, 250))
+    yield Item("tuned_agent", frames=even_frames(episode.frames, 250))
     yield Item("page_time", numbers={"ch4_page_time": time.perf_counter() - t0})

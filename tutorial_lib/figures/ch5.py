@@ -21,6 +21,7 @@ import numpy as np
 
 import tutorial_lib
 from tutorial_lib.figures import Item
+from tutorial_lib.gym_setup import even_frames
 from tutorial_lib.swing import (
     ACTION_MEANINGS,
     Jiggler,
@@ -432,14 +433,7 @@ def animation_frames(episode, max_frames=MAX_FRAMES):
     frames = episode.frames
     if not frames:
         raise ValueError("episode has no frames: run it with record_frames=True")
-    if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)):
-        raise ValueError(f"max_frames must be an integer >= 1, got {max_frames!r}")
-    if max_frames < 1:
-        raise ValueError(f"max_frames must be an integer >= 1, got {max_frames!r}")
-    if len(frames) <= max_frames:
-        return list(frames)
-    keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
-    return [frames[i] for i in keep]
+    return list(even_frames(frames, max_frames))  # even_frames checks max_frames
 
 
 # ---------------------------------------------------- what the DQN does
