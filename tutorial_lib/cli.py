@@ -641,7 +641,21 @@ def build_parser():
     common(tabular, "runs/tabular")
     tabular.set_defaults(run=train_tabular)
 
-    budget_help = "budget in environment steps (default: the recipe's)"
+    def budget(sub):
+        """The DQN trainers' budgets (checked again by DQNConfig)."""
+        sub.add_argument(
+            "--max-steps",
+            type=positive_int,
+            default=None,
+            help="budget in environment steps (default: the recipe's)",
+        )
+        sub.add_argument(
+            "--max-episodes",
+            type=positive_int,
+            default=None,
+            help="budget in episodes (default: the recipe's)",
+        )
+
     dqn = kinds.add_parser(
         "dqn",
         help="a Deep Q-Network on CartPole (Chapter 4)",
@@ -658,13 +672,7 @@ def build_parser():
         default=None,
         help="Gymnasium id with discrete actions (default: the recipe's CartPole)",
     )
-    dqn.add_argument("--max-steps", type=positive_int, default=None, help=budget_help)
-    dqn.add_argument(
-        "--max-episodes",
-        type=positive_int,
-        default=None,
-        help="budget in episodes (default: the recipe's)",
-    )
+    budget(dqn)
     common(dqn, "runs/dqn")
     dqn.set_defaults(run=train_dqn_command)
 
@@ -682,13 +690,7 @@ def build_parser():
         choices=["amplitude_gain", "apex", "apex_theta2"],
         help="reward of the swing (default amplitude_gain)",
     )
-    swing.add_argument("--max-steps", type=positive_int, default=None, help=budget_help)
-    swing.add_argument(
-        "--max-episodes",
-        type=positive_int,
-        default=None,
-        help="budget in episodes (default: the recipe's)",
-    )
+    budget(swing)
     common(swing, "runs/swing")
     swing.set_defaults(run=train_swing_command)
 
