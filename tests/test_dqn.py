@@ -515,3 +515,65 @@ def test_network_pickles_and_acts_the_same():
     obs = np.array([0.1, -0.2, 0.03, 0.4], dtype=np.float32)
     assert copy.act(obs) == net.act(obs)
     torch.testing.assert_close(copy(torch.from_numpy(obs)[None]), net(torch.from_numpy(obs)[None]))
+
+
+def test_lean_adam_is_torch_fused_adam_bit_for_bit():
+    from tutorial_lib.dqn import LeanAdam
+
+    a = QNetwork(4, 3, hidden=(16, 8), activation="relu")
+    b = QNetwork(4, 3, hidden=(16, 8), activation="relu")
+    b.load_state_dict(a.state_dict())
+    ours = LeanAdam(a.parameters(), lr=0.01, eps=1e-7)
+    theirs = torch.optim.Adam(b.parameters(), lr=0.01, eps=1e-7, fused=True)
+    gen = torch.Generator().manual_seed(0)
+    for step in range(30):
+        lr = 0.01 / (1.0 + 0.1 * step)  # a changing learning rate, as GUIDE's decay
+        ours.param_groups[0]["lr"] = lr
+        theirs.param_groups[0]["lr"] = lr
+        x = torch.randn(32, 4, generator=gen)
+        for net, opt in ((a, ours), (b, theirs)):
+            opt.zero_grad()
+            net(x).pow(2).mean().backward()
+            opt.step()
+    for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+    assert not torch.equal(a.layers[0].weight, QNetwork(4, 3, hidden=(16, 8)).layers[0].weight)
+    ours.zero_grad()
+    assert all(p.grad is None for p in a.parameters())
+    with pytest.raises(RuntimeError, match="no gradient; call backward"):
+        ours.step()
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [(dict(lr=0.0), "lr"), (dict(lr=-1e-3), "lr"), (dict(lr=1e-3, eps=-1.0), "eps"),
+     (dict(lr=1e-3, betas=(0.9, 1.0)), "betas")],
+)  # fmt: skip
+def test_lean_adam_bad_arguments_name_the_argument(kwargs, name):
+    from tutorial_lib.dqn import LeanAdam
+
+    with pytest.raises(ValueError, match=name):
+        LeanAdam(QNetwork(4, 2).parameters(), **kwargs)
+    with pytest.raises(ValueError, match="params"):
+        LeanAdam([], lr=1e-3)
+
+
+def test_act_follows_new_weight_tensors():
+    import copy
+
+    net = QNetwork(4, 2, hidden=(8,), activation="relu")
+    obs = np.array([0.1, -0.2, 0.03, 0.4], dtype=np.float32)
+    first = net.act(obs)
+    out = net.layers[-2]  # the output Linear
+    # a new tensor (not an in-place change): act must not keep the old views
+    push = [-50.0, 50.0] if first == 0 else [50.0, -50.0]  # towards the other action
+    out.bias = torch.nn.Parameter(torch.tensor(push))
+    assert net.act(obs) == 1 - first
+    net.double()  # every parameter becomes a new float64 tensor
+    with torch.no_grad():
+        expected = int(net(torch.from_numpy(obs).double()[None]).argmax())
+    assert net.act(obs) == expected == 1 - first
+    twin = copy.deepcopy(net)
+    with torch.no_grad():
+        twin.layers[-2].bias.copy_(-twin.layers[-2].bias)  # trains the copy only
+    assert twin.act(obs) == first and net.act(obs) == 1 - first

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import weakref
 from dataclasses import dataclass, field
 
 import gymnasium as gym
@@ -35,6 +36,7 @@ __all__ = [
     "Batch",
     "DQNConfig",
     "ExplorationNoise",
+    "LeanAdam",
     "QNetwork",
     "ReplayBuffer",
     "TrainResult",
@@ -364,7 +366,8 @@ class QNetwork(nn.Module):
         weights (``weight.detach().numpy()`` shares their memory, so it always
         sees the latest training step). For a single observation, torch's
         per-call overhead costs several times the arithmetic itself: this is
-        about 6x faster than ``int(network(obs[None]).argmax())``.
+        about 3x faster than ``int(network(obs[None]).argmax())`` under
+        ``torch.no_grad()``.
 
         Args:
             obs: one observation, an array of shape ``(obs_dim,)``.
@@ -375,8 +378,8 @@ class QNetwork(nn.Module):
         x = np.asarray(obs, dtype=np.float32)
         if x.shape != (self.obs_dim,):
             raise ValueError(f"obs must have shape ({self.obs_dim},), got {x.shape}")
-        for linear, activation in self._numpy_plan:
-            x = linear.weight.detach().numpy() @ x + linear.bias.detach().numpy()
+        for weight, bias, activation in _numpy_weights(self):
+            x = weight @ x + bias
             if activation is not None:
                 x = activation(x)
         return int(np.argmax(x))
@@ -390,6 +393,32 @@ class QNetwork(nn.Module):
             "activation": self.activation,
             "output_activation": self.output_activation,
         }
+
+
+# numpy views of each network's weights, for QNetwork.act (see _numpy_weights)
+_NUMPY_VIEWS = weakref.WeakKeyDictionary()
+
+
+def _numpy_weights(network):
+    """numpy views of ``network``'s weights, with its numpy activations, layer by layer.
+
+    Making the views costs more than the maths of one greedy action, so they
+    are kept, keyed by the weights' memory addresses: an in-place update (the
+    optimiser, ``load_state_dict``) keeps them valid, while new tensors
+    (``.to()``, ``.double()``, a replaced parameter, a copy) have new
+    addresses and rebuild them. (A kept view holds on to its tensor, so an
+    address cannot be reused by another tensor while it is a key.)
+    """
+    plan = network._numpy_plan
+    key = tuple(lin._parameters[name].data_ptr() for lin, _ in plan for name in ("weight", "bias"))
+    cached = _NUMPY_VIEWS.get(network)
+    if cached is None or cached[0] != key:
+        views = [
+            (lin.weight.detach().numpy(), lin.bias.detach().numpy(), activation)
+            for lin, activation in plan
+        ]
+        cached = _NUMPY_VIEWS[network] = (key, views)
+    return cached[1]
 
 
 def _activation(name):
@@ -599,7 +628,10 @@ def replay_step(network, target_network, optimizer, batch, config):
     optimizer.zero_grad()
     loss.backward()
     if config.max_grad_norm is not None:
-        clip_gradient_norm(network.parameters(), config.max_grad_norm)
+        # (the optimiser's list of parameters: quicker to read than network.parameters())
+        clip_gradient_norm(
+            [p for group in optimizer.param_groups for p in group["params"]], config.max_grad_norm
+        )
     optimizer.step()
     return loss.item()
 
@@ -620,14 +652,75 @@ def clip_gradient_norm(parameters, max_norm):
         float: the total norm before clipping.
     """
     grads = [p.grad for p in parameters if p.grad is not None]
-    norm = float(
-        torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
-    )
+    # (_foreach_norm: every gradient's norm in one call, as clip_grad_norm_ does)
+    norm = float(torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads))))
     scale = max_norm / (norm + 1e-6)
     if scale < 1.0:
-        for g in grads:
-            g.mul_(scale)
+        torch._foreach_mul_(grads, scale)  # every g.mul_(scale) in one call
     return norm
+
+
+class LeanAdam:
+    """``torch.optim.Adam(params, lr, eps=eps, fused=True)``, without its bookkeeping.
+
+    The same update, computed by the same fused kernel (``torch._fused_adam_``)
+    with the same arguments, so the weights come out bit for bit the same. What
+    it leaves out is what ``torch.optim.Optimizer`` does around the kernel
+    on every step (profiler records, hooks, per-parameter state look-ups): for a
+    network this small that costs about four times the update itself.
+
+    Only what :func:`train_dqn` and :func:`replay_step` use is here:
+    ``param_groups[0]["lr"]`` (which may be changed between steps),
+    :meth:`zero_grad` and :meth:`step`. Any other optimiser works with
+    :func:`replay_step` too.
+
+    Args:
+        params: the parameters to train (e.g. ``network.parameters()``).
+        lr: learning rate.
+        eps: Adam's epsilon.
+        betas: Adam's two decay rates.
+    """
+
+    def __init__(self, params, lr, eps=1e-8, betas=(0.9, 0.999)):
+        self.params = list(params)
+        if not self.params:
+            raise ValueError("params must hold at least one parameter, got none")
+        lr = check_range("lr", lr, 0.0, math.inf, low_open=True, high_open=True)
+        self.param_groups = [{"params": self.params, "lr": lr}]
+        self.eps = check_range("eps", eps, 0.0, math.inf, high_open=True)
+        self.betas = tuple(check_range("betas", b, 0.0, 1.0, high_open=True) for b in betas)
+        self.exp_avgs = [torch.zeros_like(p) for p in self.params]
+        self.exp_avg_sqs = [torch.zeros_like(p) for p in self.params]
+        self.state_steps = [torch.tensor(0.0) for _ in self.params]
+
+    def zero_grad(self):
+        """Forget the gradients (``set_to_none``, as torch's default)."""
+        for p in self.params:
+            p.grad = None
+
+    def step(self):
+        """One Adam update of every parameter from its ``.grad``."""
+        grads = [p.grad for p in self.params]
+        if any(g is None for g in grads):
+            raise RuntimeError("LeanAdam.step: a parameter has no gradient; call backward() first")
+        torch._foreach_add_(self.state_steps, 1)
+        torch._fused_adam_(
+            self.params,
+            grads,
+            self.exp_avgs,
+            self.exp_avg_sqs,
+            [],  # no AMSGrad
+            self.state_steps,
+            amsgrad=False,
+            lr=self.param_groups[0]["lr"],
+            beta1=self.betas[0],
+            beta2=self.betas[1],
+            weight_decay=0.0,
+            eps=self.eps,
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
 
 
 def _update_target(target_network, network, tau):
@@ -871,10 +964,8 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
     target_network = make_network(obs_dim, n_actions, config, seed) if use_target else network
     if use_target:
         target_network.load_state_dict(network.state_dict())
-    # (fused: the whole update in one call instead of several per tensor)
-    optimizer = torch.optim.Adam(
-        network.parameters(), lr=config.lr, eps=config.adam_eps, fused=True
-    )
+    # (torch.optim.Adam's update, without its per-step overhead: see LeanAdam)
+    optimizer = LeanAdam(network.parameters(), lr=config.lr, eps=config.adam_eps)
     buffer = ReplayBuffer(config.buffer_capacity, obs_dim)
     explore_seq, replay_rng = seed_streams(seed)
     noise = ExplorationNoise(explore_seq, n_actions, _max_episode_steps(env) or 1000)
