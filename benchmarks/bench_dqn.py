@@ -127,7 +127,7 @@ def bench_sb3(n_seeds):
         print(
             f"seed {seed:2d}: solved={check.solved_time is not None} steps={check.solved_step} "
             f"time={check.solved_time if check.solved_time is not None else total:.1f}s "
-            f"cpu={cpu:.1f}s (evaluations included)",
+            f"cpu={cpu:.1f}s (time leaves the evaluations out, cpu counts them)",
             flush=True,
         )
     print(

@@ -6,6 +6,7 @@ Each chapter's run must write at least one PNG, only sane images and animations,
 what the command prints.
 """
 
+import importlib
 import json
 import re
 from pathlib import Path
@@ -68,3 +69,12 @@ def test_figures_of_a_chapter(chapter, tmp_path, capsys):
     for path in gifs:
         with Image.open(path) as image:
             assert image.format == "GIF" and image.n_frames > 1, path.name
+            # played at the speed the page plays it (the module's ANIMATION_FPS). A GIF
+            # counts in 10 ms steps, and PIL merges identical neighbouring frames (adding
+            # up their durations), so the shortest frame is the one to check.
+            fps = importlib.import_module(f"tutorial_lib.figures.ch{chapter}").ANIMATION_FPS
+            durations = []
+            for i in range(image.n_frames):
+                image.seek(i)
+                durations.append(image.info["duration"])
+            assert abs(min(durations) - 1000 / fps) < 10, (path.name, min(durations), fps)

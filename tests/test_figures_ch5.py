@@ -171,7 +171,7 @@ def test_verdict_counts_the_seeds_meeting_each_target():
     runs = _runs([[40, 50], [5, 25], [30, 30]], [0])  # per seed: 45, 15, 30
     verdict = ch5.verdict_numbers(runs, controller_deg=[40, 60])["ch5_verdict"]
     assert verdict.startswith("2 of 3 seeds reach 20 degrees")
-    assert "1 reach 45, and 1 reach 90% of the controller." in verdict
+    assert "1 reaches 45, and 1 reaches 90% of the controller." in verdict
 
 
 def test_controller_and_phase_numbers_by_hand():

@@ -39,6 +39,7 @@ class Item:
         name: short file stem, unique within the chapter (e.g. ``"random_returns"``).
         figure: a matplotlib ``Figure`` (saved as ``chN_<name>.png``), or None.
         frames: a list of RGB frames (saved as ``chN_<name>.gif``), or None.
+        fps: frames per second of the animation (the page plays it at the same).
         numbers: the numbers the page quotes, keyed by their glue names
             (``"ch1_random_mean"``, ...).
     """
@@ -46,6 +47,7 @@ class Item:
     name: str
     figure: object = None
     frames: list | None = None
+    fps: float = 30
     numbers: dict = field(default_factory=dict)
 
 
@@ -111,7 +113,7 @@ def save_items(chapter, out_dir, quick=False, report=print):
             written.append(path.name)
         if item.frames is not None:
             path = out_dir / f"ch{chapter}_{item.name}.gif"
-            save_gif(item.frames, path)
+            save_gif(item.frames, path, fps=item.fps)
             written.append(path.name)
         for name, value in item.numbers.items():
             numbers[name] = _jsonable(value)

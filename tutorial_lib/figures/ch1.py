@@ -25,6 +25,9 @@ POLICY_NAMES = ("random", "heuristic", "lookahead")
 #: At most this many frames of an animation go into an :class:`~tutorial_lib.figures.Item`.
 MAX_ITEM_FRAMES = 250
 
+#: Frames per second of the chapter's CartPole animations.
+ANIMATION_FPS = 15
+
 
 def cap_frames(frames, max_frames=MAX_ITEM_FRAMES):
     """Keep at most ``max_frames`` evenly spaced frames, first and last included.
@@ -267,7 +270,9 @@ def items(quick=False):
     """
     yield Item("observation_bounds", numbers=bound_numbers())
     yield Item("termination_limits", numbers=limit_numbers(version_limits()))
-    yield Item("random_episode", frames=cap_frames(random_episode(seed=1).frames))
+    yield Item(
+        "random_episode", frames=cap_frames(random_episode(seed=1).frames), fps=ANIMATION_FPS
+    )
     random_returns = policy_returns("random", episodes=100, seed=0)
     yield Item(
         "random_returns",
@@ -280,6 +285,10 @@ def items(quick=False):
         figure=plot_two_policies(random_returns, heuristic_returns),
         numbers=heuristic_numbers(heuristic_returns, random_returns),
     )
-    yield Item("heuristic_episode", frames=cap_frames(heuristic_episode(seed=0).frames))
+    yield Item(
+        "heuristic_episode",
+        frames=cap_frames(heuristic_episode(seed=0).frames),
+        fps=ANIMATION_FPS,
+    )
     lookahead_returns = policy_returns(lookahead_policy, episodes=100, seed=0)
     yield Item("lookahead", numbers=lookahead_numbers(lookahead_returns))

@@ -24,6 +24,9 @@ from tutorial_lib.qtable import (
 #: The chapter's bins for (x, x_dot, theta, theta_dot), those of ``TUNED_CONFIG``.
 BINS = TUNED_CONFIG.bins
 
+#: Frames per second of the greedy agent's animation.
+ANIMATION_FPS = 30
+
 
 # --------------------------------------------------------------------------
 # Bins
@@ -411,5 +414,6 @@ def items(quick=False):
     yield Item(
         "greedy_episode",
         frames=cap_frames(episode.frames),
+        fps=ANIMATION_FPS,
         numbers=greedy_numbers(returns, episode),
     )

@@ -44,6 +44,8 @@ from tutorial_lib.gym_setup import (
 )
 
 __all__ = [
+    "ANIMATION_FPS",
+    "ANIMATION_FRAMES",
     "STUDY_KEYS",
     "budgets",
     "count_collapses",
@@ -72,6 +74,9 @@ __all__ = [
     "tuned_numbers",
     "tuned_runs",
 ]
+
+#: Frames per second, and most frames kept, of the tuned agent's animation.
+ANIMATION_FPS, ANIMATION_FRAMES = 50, 250
 
 #: Short glue key of each configuration of the guide's study, in page order.
 STUDY_KEYS = {
@@ -664,5 +669,7 @@ def items(quick=False):
     tuned = tuned_runs(budget=budget["tuned_budget"])
     yield Item("tuned", numbers=tuned_numbers(tuned))
     episode = greedy_episode(tuned[0].network)
-    yield Item("tuned_agent", frames=even_frames(episode.frames, 250))
+    yield Item(
+        "tuned_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
+    )
     yield Item("page_time", numbers={"ch4_page_time": time.perf_counter() - t0})

@@ -54,6 +54,9 @@ PHASE_BINS = np.arange(0, 361, 30)
 #: The most frames an animation keeps (as many as ``frames_to_html`` shows).
 MAX_FRAMES = 300
 
+#: Frames per second of the swing's animation.
+ANIMATION_FPS = 10
+
 _MISSING_HELP = (
     "the shipped files are written by "
     "`python benchmarks/bench_swing.py --seeds 0 1 2 3 --save --jobs 4`"
@@ -629,9 +632,13 @@ def verdict_numbers(runs, controller_deg):
     n_20 = int(np.sum(per_seed >= 20))
     n_45 = int(np.sum(per_seed >= 45))
     n_90 = int(np.sum(per_seed >= 0.9 * np.mean(controller_deg)))
+
+    def reach(n):
+        return "reaches" if n == 1 else "reach"
+
     verdict = (
-        f"{n_20} of {len(per_seed)} seeds reach 20 degrees on average over five starts, "
-        f"{n_45} reach 45, and {n_90} reach 90% of the controller."
+        f"{n_20} of {len(per_seed)} seeds {reach(n_20)} 20 degrees on average over five "
+        f"starts, {n_45} {reach(n_45)} 45, and {n_90} {reach(n_90)} 90% of the controller."
     )
     return {"ch5_verdict": verdict}
 
@@ -722,7 +729,7 @@ def items(quick=False):
         "shipped_angles", figure=plot_demo_angles(episodes), numbers=checkpoint_numbers(dqn_deg)
     )
     dqn_episode, controller_episode = episodes["DQN"], episodes["hand-written controller"]
-    yield Item("shipped_swing", frames=animation_frames(dqn_episode))
+    yield Item("shipped_swing", frames=animation_frames(dqn_episode), fps=ANIMATION_FPS)
 
     omega = natural_frequency()
     yield Item(
