@@ -58,15 +58,8 @@ def tiny_study():
 
 
 def test_budgets_quick_and_full():
-    assert ch4.budgets(quick=True) == {
-        "study_episodes": 60,
-        "ladder_budget": 1_000,
-        "tuned_budget": 1_500,
-    }
-    full = ch4.budgets()
-    assert full["study_episodes"] == 2000
-    assert full["ladder_budget"] == 20_000
-    assert full["tuned_budget"] == TUNED.max_steps
+    assert ch4.budgets(quick=True) == {"study_episodes": 60, "tuned_budget": 1_500}
+    assert ch4.budgets() == {"study_episodes": 2000, "tuned_budget": TUNED.max_steps}
 
 
 def test_network_numbers_counts_the_guides_weights():
@@ -179,10 +172,8 @@ def test_ladder_configs_add_one_fix_at_a_time():
         "+ more updates",
         "+ Double DQN, clipping (= TUNED)",
     ]
-    assert all(c.max_steps == 1234 and not c.stop_when_solved for c in ladder.values())
-    assert ladder["+ Double DQN, clipping (= TUNED)"] == TUNED.replace(
-        max_steps=1234, stop_when_solved=False
-    )
+    assert all(c.max_steps == 1234 and c.stop_when_solved for c in ladder.values())
+    assert ladder["+ Double DQN, clipping (= TUNED)"] == TUNED.replace(max_steps=1234)
     start = ladder["start"]
     assert start.target_update_every == 0 and start.loss == "mse"
     assert not start.double_dqn and start.max_grad_norm is None
@@ -202,33 +193,81 @@ def test_ladder_configs_add_one_fix_at_a_time():
 
 
 def synthetic_ladder():
-    finals = [[100.0, 200.0, 300.0], [500.0, 500.0, 20.0], [10.0, 30.0, 20.0]]
+    solved = [[9000, -1, 30000], [-1, -1, 5000], [1000, 2000, 4000]]
     names = ["start", "+ target network", "+ Huber loss"]
-    stages = {
-        name: {"solved": k, "final": final, "runs": []}
-        for k, (name, final) in enumerate(zip(names, finals, strict=True))
+    return {
+        "stages": names,
+        "seeds": np.array([0, 1, 2]),
+        "budget": 60_000,
+        "solved_step": np.array(solved),
+        "wall_s": np.full((3, 3), 20.0),
     }
-    return {"budget": 20_000, "seeds": [0, 1, 2], "stages": stages}
+
+
+def test_ladder_median_counts_unsolved_runs_as_never():
+    assert ch4.ladder_median_steps([9000, -1, 30000]) == 30000.0
+    assert ch4.ladder_median_steps([-1, -1, 5000]) == math.inf
+    assert ch4.ladder_median_steps([4000, 1000, 2000, -1]) == 3000.0
 
 
 def test_ladder_numbers_lines_and_figure():
     ladder = synthetic_ladder()
     numbers = ch4.ladder_numbers(ladder)
     assert numbers["ch4_ladder_seeds"] == 3
-    assert numbers["ch4_ladder_budget"] == "20 000"
+    assert numbers["ch4_ladder_budget"] == "60 000"
+    assert numbers["ch4_ladder_cpu_min"] == 3.0  # 9 runs of 20 s
     assert numbers["ch4_explore_steps"] == TUNED.exploration_steps
     assert numbers["ch4_start_train_every"] == 2 * TUNED.train_every
     assert numbers["ch4_tuned_train_every"] == TUNED.train_every
-    assert [numbers[f"ch4_ladder_{k}_median"] for k in range(3)] == [200.0, 500.0, 20.0]
-    assert [numbers[f"ch4_ladder_{k}_solved"] for k in range(3)] == [0, 1, 2]
+    assert [numbers[f"ch4_ladder_{k}_median"] for k in range(3)] == ["30 000", "never", "2 000"]
+    assert [numbers[f"ch4_ladder_{k}_solved"] for k in range(3)] == [2, 1, 3]
+    assert [numbers[f"ch4_ladder_{k}_worst"] for k in range(3)] == ["never", "never", "4 000"]
+    assert numbers["ch4_ladder_2_seconds"] == 20.0
     lines = ch4.ladder_lines(ladder)
-    assert lines[1] == (
-        f"{'+ target network':34s} solved 1/3; greedy mean after 20000 steps: [500, 500, 20]"
+    assert lines[0] == (
+        f"{'start':34s} solved 2/3; median steps to solve 30 000; per seed: 9.0k - 30.0k"
     )
+    assert lines[1].endswith("solved 1/3; median steps to solve never; per seed: - - 5.0k")
     fig = ch4.plot_ladder(ladder)
     (ax,) = fig.axes
-    assert len(ax.collections) == 3 + 3  # a scatter and a median bar per stage
-    assert [t.get_text() for t in ax.get_xticklabels()] == list(ladder["stages"])
+    # per stage a scatter of the solved seeds and one of the others; a median bar
+    # where it is finite (not for the stage that mostly never solved)
+    assert len(ax.collections) == 3 * 2 + 2
+    assert [t.get_text() for t in ax.get_xticklabels()] == ladder["stages"]
+
+
+def test_ladder_file_round_trip_and_missing_file(tmp_path):
+    ladder = synthetic_ladder()
+    back = ch4.load_ladder(ch4.save_ladder(ladder, tmp_path / "sub" / "ladder.npz"))
+    assert back["stages"] == ladder["stages"] and back["budget"] == 60_000
+    for key in ("seeds", "solved_step", "wall_s"):
+        np.testing.assert_array_equal(back[key], ladder[key])
+    with pytest.raises(FileNotFoundError, match="bench_ladder.py --save"):
+        ch4.load_ladder(tmp_path / "nothing.npz")
+    with pytest.raises(ValueError, match="stage must be one of"):
+        ch4.ladder_run("+ dropout", seed=0)
+
+
+def test_run_ladder_runs_every_stage_on_every_seed():
+    lines = []
+    ladder = ch4.run_ladder([3, 4], budget=300, jobs=2, report=lines.append)
+    assert ladder["stages"] == list(ch4.ladder_configs())
+    assert ladder["solved_step"].shape == ladder["wall_s"].shape == (5, 2)
+    assert (ladder["solved_step"] == -1).all()  # 300 steps solve nothing
+    assert len(lines) == 10 and lines[0].startswith("start") and "seed   3: not solved" in lines[0]
+
+
+def test_shipped_ladder_is_reproduced():
+    """The shipped file is what the code makes: the quickest solve of two stages, re-run."""
+    ladder = ch4.load_ladder()
+    assert ladder["stages"] == list(ch4.ladder_configs())
+    assert ladder["budget"] == TUNED.max_steps
+    assert ladder["solved_step"].shape == (5, len(ladder["seeds"])) and len(ladder["seeds"]) >= 10
+    for k in (0, len(ladder["stages"]) - 1):  # the start and TUNED
+        row = np.where(ladder["solved_step"][k] < 0, np.inf, ladder["solved_step"][k])
+        quickest = int(np.argmin(row))
+        stage, seed = ladder["stages"][k], int(ladder["seeds"][quickest])
+        assert ch4.ladder_run(stage, seed)["solved_step"] == ladder["solved_step"][k, quickest]
 
 
 def test_tuned_numbers_and_lines():
@@ -266,7 +305,7 @@ def test_greedy_episode_records_every_frame():
 
 def test_items_cover_every_figure_and_glued_number(monkeypatch):
     # the page's order and names, on budgets far smaller than even the quick build's
-    tiny = {"study_episodes": 20, "ladder_budget": 600, "tuned_budget": 600}
+    tiny = {"study_episodes": 20, "tuned_budget": 600}
     monkeypatch.setattr(ch4, "budgets", lambda quick=False: tiny)
     items = list(ch4.items(quick=True))
     assert all(isinstance(item, Item) for item in items)
@@ -293,5 +332,5 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
         assert not set(item.numbers) & set(numbers), "a glue name comes twice"
         numbers.update(item.numbers)
     assert page_glue_names() <= set(numbers)
-    assert numbers["ch4_ladder_budget"] == "600"
-    assert numbers["ch4_tuned_seeds"] == 10 and numbers["ch4_ladder_seeds"] == 5
+    assert numbers["ch4_ladder_budget"] == "60 000"  # the shipped ladder, whatever the budgets
+    assert numbers["ch4_tuned_seeds"] == 10 and numbers["ch4_ladder_seeds"] >= 10

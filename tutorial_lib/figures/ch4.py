@@ -5,7 +5,8 @@ targets side by side (:func:`replay_targets_demo`), the two epsilon schedules
 (:func:`plot_epsilon_schedules`), the guide's activation study over ten seeds
 (:func:`guide_study`, :func:`plot_guide_study`), why its recipe is unreliable
 (:func:`diagnose_study`, :func:`plot_diagnosis`), the fixes added one at a time
-(:func:`fixes_ladder`, :func:`plot_ladder`), the tuned preset over ten seeds
+(:func:`run_ladder`, read back from its shipped file by :func:`load_ladder`,
+and :func:`plot_ladder`), the tuned preset over ten seeds
 (:func:`tuned_runs`) and one episode of the tuned agent (:func:`greedy_episode`).
 
 Each ``*_numbers`` function returns the numbers the page glues, keyed by their
@@ -17,11 +18,13 @@ from __future__ import annotations
 import time
 import warnings
 from contextlib import contextmanager
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
+from tutorial_lib._validate import check_positive_int
 from tutorial_lib.dqn import (
     GUIDE,
     TUNED,
@@ -46,6 +49,7 @@ from tutorial_lib.gym_setup import (
 __all__ = [
     "ANIMATION_FPS",
     "ANIMATION_FRAMES",
+    "LADDER_FILE",
     "STUDY_KEYS",
     "budgets",
     "count_collapses",
@@ -53,19 +57,23 @@ __all__ = [
     "diagnosis_numbers",
     "epsilon_floor_episode",
     "epsilon_numbers",
-    "fixes_ladder",
     "greedy_episode",
     "guide_study",
     "items",
     "ladder_configs",
     "ladder_lines",
+    "ladder_median_steps",
     "ladder_numbers",
+    "ladder_run",
+    "load_ladder",
     "network_numbers",
     "plot_diagnosis",
     "plot_epsilon_schedules",
     "plot_guide_study",
     "plot_ladder",
     "replay_targets_demo",
+    "run_ladder",
+    "save_ladder",
     "study_configs",
     "study_numbers",
     "study_summary",
@@ -102,13 +110,11 @@ def budgets(quick=False):
 
     Returns:
         dict: ``study_episodes`` (episodes of each run of the guide's study),
-        ``ladder_budget`` (environment steps of each run of the fixes ladder)
         and ``tuned_budget`` (step budget of the tuned runs: the preset's own
         ``max_steps`` in a full build).
     """
     return {
         "study_episodes": 60 if quick else 2000,
-        "ladder_budget": 1_000 if quick else 20_000,
         "tuned_budget": 1_500 if quick else TUNED.max_steps,
     }
 
@@ -467,12 +473,21 @@ def plot_diagnosis(diagnosis):
 # ---------------------------------------------------------------------------
 
 
-def ladder_configs(budget=20_000):
+#: The shipped results of the fixes ladder (written by ``benchmarks/bench_ladder.py --save``),
+#: ``checkpoints/dqn_ladder_runs.npz`` in the repository.
+#:
+#: :meta hide-value:
+LADDER_FILE = Path(__file__).resolve().parents[2] / "checkpoints" / "dqn_ladder_runs.npz"
+
+
+def ladder_configs(budget=TUNED.max_steps):
     """The five stages of the fixes ladder, each with a budget of ``budget`` steps.
 
     The start is :data:`~tutorial_lib.dqn.TUNED` without its target network,
     Huber loss, Double DQN and clipping, updating half as often; each stage
-    adds one fix, and the last is TUNED itself. No stage stops when solved.
+    adds one fix, and the last is TUNED itself. Every stage stops when solved,
+    as TUNED does, so what a stage is measured by is how many environment
+    steps it needs to solve.
 
     Returns:
         dict: stage name -> :class:`~tutorial_lib.dqn.DQNConfig`.
@@ -484,7 +499,6 @@ def ladder_configs(budget=20_000):
         max_grad_norm=None,
         train_every=2 * TUNED.train_every,
         max_steps=budget,
-        stop_when_solved=False,
     )
     ladder = {
         "start": start,
@@ -492,44 +506,122 @@ def ladder_configs(budget=20_000):
     }
     ladder["+ Huber loss"] = ladder["+ target network"].replace(loss="huber")
     ladder["+ more updates"] = ladder["+ Huber loss"].replace(train_every=TUNED.train_every)
-    ladder["+ Double DQN, clipping (= TUNED)"] = TUNED.replace(
-        max_steps=budget, stop_when_solved=False
-    )
+    ladder["+ Double DQN, clipping (= TUNED)"] = TUNED.replace(max_steps=budget)
     return ladder
 
 
-def fixes_ladder(budget=20_000, seeds=range(5), eval_seed=123):
-    """Train every stage of :func:`ladder_configs` on CartPole-v1 and evaluate it.
+def ladder_run(stage, seed, budget=TUNED.max_steps):
+    """Train one stage of the ladder on one seed with :func:`~tutorial_lib.dqn.train_dqn`.
 
     Args:
-        budget: environment steps of each run.
-        seeds: the seeds (the same for every stage).
-        eval_seed: seed of the first of the 100 greedy episodes that evaluate
-            each run at the end of its budget.
+        stage: a key of :func:`ladder_configs`.
+        seed: the seed.
+        budget: the step budget.
 
     Returns:
-        dict: ``budget``, ``seeds``, and ``stages``: stage name -> dict of
-        ``solved`` (runs solved during training), ``final`` (greedy mean of
-        each run at the end) and ``runs`` (the
-        :class:`~tutorial_lib.dqn.TrainResult` objects).
+        dict: ``solved_step`` (-1 if not solved within the budget) and
+        ``wall_s`` (seconds of training).
     """
-    seeds = list(seeds)
-    stages = {}
-    for name, config in ladder_configs(budget).items():
-        runs = train_dqn_batched("CartPole-v1", config, seeds)[0]
-        final = [evaluate(r.network, "CartPole-v1", 100, seed=eval_seed).mean() for r in runs]
-        stages[name] = {"solved": sum(r.solved for r in runs), "final": final, "runs": runs}
-    return {"budget": budget, "seeds": seeds, "stages": stages}
+    configs = ladder_configs(budget)
+    if stage not in configs:
+        raise ValueError(f"stage must be one of {list(configs)}, got {stage!r}")
+    r = train_dqn("CartPole-v1", configs[stage], seed=seed, progress=False)
+    return {"solved_step": r.solved_step if r.solved else -1, "wall_s": r.wall_time_s}
+
+
+def _ladder_job(job):
+    return ladder_run(*job)
+
+
+def run_ladder(seeds, budget=TUNED.max_steps, jobs=1, report=None):
+    """Every stage of the ladder on every seed: the data of the page's ladder.
+
+    Args:
+        seeds: the seeds (the same for every stage).
+        budget: the step budget of each run.
+        jobs: processes to train in (each run uses one core).
+        report: called with one line of text after each run (e.g. ``print``), or None.
+
+    Returns:
+        dict: ``stages`` (names), ``seeds``, ``budget``, and arrays of shape
+        ``(stages, seeds)``: ``solved_step`` (-1: not solved) and ``wall_s``.
+    """
+    import multiprocessing
+
+    stages, seeds = list(ladder_configs(budget)), [int(s) for s in seeds]
+    check_positive_int("jobs", jobs)
+    work = [(stage, seed, budget) for stage in stages for seed in seeds]
+    results = []
+    # spawn, not fork: a forked torch can hang on its thread pool
+    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+        for (stage, seed, _), result in zip(work, pool.imap(_ladder_job, work), strict=True):
+            results.append(result)
+            if report is not None:
+                step = result["solved_step"]
+                report(
+                    f"{stage:34s} seed {seed:3d}: "
+                    + (f"solved at step {step}" if step >= 0 else "not solved")
+                    + f" ({result['wall_s']:.1f} s)"
+                )
+    shape = (len(stages), len(seeds))
+    return {
+        "stages": stages,
+        "seeds": np.array(seeds),
+        "budget": int(budget),
+        "solved_step": np.array([r["solved_step"] for r in results]).reshape(shape),
+        "wall_s": np.array([r["wall_s"] for r in results]).reshape(shape),
+    }
+
+
+def save_ladder(ladder, path=LADDER_FILE):
+    """Write :func:`run_ladder`'s result to ``path`` (an ``.npz`` file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {k: v for k, v in ladder.items() if k != "stages"}
+    np.savez(path, stages=np.array(ladder["stages"]), **arrays)
+    return path
+
+
+def load_ladder(path=LADDER_FILE):
+    """Read the ladder's results written by :func:`save_ladder`.
+
+    Raises:
+        FileNotFoundError: if the file is missing, saying how to make it.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(
+            f"{path} is missing: it is written by `python benchmarks/bench_ladder.py --save`"
+        )
+    with np.load(path) as data:
+        ladder = {key: data[key] for key in data.files}
+    ladder["stages"] = [str(s) for s in ladder["stages"]]
+    ladder["budget"] = int(ladder["budget"])
+    return ladder
+
+
+def ladder_median_steps(solved_steps):
+    """The median steps to solve over all seeds, an unsolved run (-1) counting as never.
+
+    Returns:
+        float: the median, or ``inf`` if half of the runs or more never solved.
+    """
+    steps = np.where(np.asarray(solved_steps) < 0, np.inf, solved_steps).astype(float)
+    return float(np.median(steps))
+
+
+def _steps_text(steps):
+    return "never" if not np.isfinite(steps) else f"{steps:,.0f}".replace(",", " ")
 
 
 def ladder_lines(ladder):
-    """One line of text per stage: runs solved and the greedy mean of each run."""
+    """One line of text per stage: runs solved, median steps to solve and every seed's."""
     lines = []
-    for name, stage in ladder["stages"].items():
+    for stage, row in zip(ladder["stages"], ladder["solved_step"], strict=True):
+        per_seed = ["-" if s < 0 else f"{s / 1000:.1f}k" for s in row]
         lines.append(
-            f"{name:34s} solved {stage['solved']}/{len(stage['final'])};"
-            f" greedy mean after {ladder['budget']} steps:"
-            f" {np.round(stage['final']).astype(int).tolist()}"
+            f"{stage:34s} solved {int(np.sum(row >= 0))}/{len(row)}; median steps to solve "
+            f"{_steps_text(ladder_median_steps(row))}; per seed: {' '.join(per_seed)}"
         )
     return lines
 
@@ -537,38 +629,56 @@ def ladder_lines(ladder):
 def ladder_numbers(ladder):
     """The glued numbers of the fixes ladder.
 
-    ``ch4_ladder_seeds``, ``ch4_ladder_budget`` (as text, ``"20 000"``), the
-    preset's ``ch4_explore_steps`` and ``ch4_tuned_train_every``, the start's
-    ``ch4_start_train_every``, and per stage ``k`` (0 to 4):
-    ``ch4_ladder_k_solved`` and ``ch4_ladder_k_median`` (median final greedy
-    mean).
+    ``ch4_ladder_seeds``, ``ch4_ladder_budget`` (as text, ``"60 000"``),
+    ``ch4_ladder_cpu_min`` (minutes of training, all runs together), the
+    preset's ``ch4_explore_steps``, ``ch4_tuned_train_every`` and
+    ``ch4_tuned_target_every``, the start's ``ch4_start_train_every``,
+    ``ch4_ladder_target_lag`` (the most environment steps between two target
+    copies while the start updates so rarely), and per stage ``k`` (0 to 4):
+    ``ch4_ladder_k_solved``, ``ch4_ladder_k_median`` (the median steps to
+    solve as text, ``"never"`` if half the seeds never solved),
+    ``ch4_ladder_k_worst`` (the slowest seed's steps, ``"never"`` if one never
+    solved) and ``ch4_ladder_k_seconds`` (median seconds of a run).
     """
+    start = ladder_configs(ladder["budget"])["start"]
     numbers = {
         "ch4_ladder_seeds": len(ladder["seeds"]),
-        "ch4_ladder_budget": f"{ladder['budget']:,}".replace(",", " "),
+        "ch4_ladder_budget": _steps_text(ladder["budget"]),
+        "ch4_ladder_cpu_min": float(np.sum(ladder["wall_s"]) / 60),
         "ch4_explore_steps": TUNED.exploration_steps,
-        "ch4_start_train_every": ladder_configs(ladder["budget"])["start"].train_every,
+        "ch4_start_train_every": start.train_every,
         "ch4_tuned_train_every": TUNED.train_every,
+        "ch4_tuned_target_every": TUNED.target_update_every,
+        "ch4_ladder_target_lag": TUNED.target_update_every * start.train_every,
     }
-    for k, stage in enumerate(ladder["stages"].values()):
-        numbers[f"ch4_ladder_{k}_solved"] = stage["solved"]
-        numbers[f"ch4_ladder_{k}_median"] = float(np.median(stage["final"]))
+    for k, (row, wall) in enumerate(zip(ladder["solved_step"], ladder["wall_s"], strict=True)):
+        numbers[f"ch4_ladder_{k}_solved"] = int(np.sum(row >= 0))
+        numbers[f"ch4_ladder_{k}_median"] = _steps_text(ladder_median_steps(row))
+        numbers[f"ch4_ladder_{k}_worst"] = _steps_text(np.inf if (row < 0).any() else row.max())
+        numbers[f"ch4_ladder_{k}_seconds"] = float(np.median(wall))
     return numbers
 
 
 def plot_ladder(ladder):
-    """Each stage's final greedy mean, one dot per seed, with the median as a bar."""
-    stages = ladder["stages"]
-    fig, ax = plt.subplots(figsize=(8, 3.4))
-    for k, stage in enumerate(stages.values()):
-        final = stage["final"]
-        ax.scatter(np.full(len(final), k) + np.linspace(-0.15, 0.15, len(final)), final, s=18)
-        ax.hlines(np.median(final), k - 0.3, k + 0.3, color="k")
-    ax.axhline(SOLVED_V1, color="C3", ls="--", lw=1)
-    ax.set_xticks(range(len(stages)), list(stages), rotation=15, fontsize=8)
+    """Each stage's steps to solve, one dot per seed (a cross: never), with the median."""
+    budget = ladder["budget"]
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    never_y = 1.08 * budget
+    for k, row in enumerate(ladder["solved_step"]):
+        x = np.full(len(row), k) + np.linspace(-0.2, 0.2, len(row))
+        solved = row >= 0
+        ax.scatter(x[solved], row[solved], s=18, color=f"C{k}")
+        ax.scatter(x[~solved], np.full((~solved).sum(), never_y), marker="x", s=22, color=f"C{k}")
+        median = ladder_median_steps(row)
+        if np.isfinite(median):
+            ax.hlines(median, k - 0.3, k + 0.3, color="k")
+    ax.axhline(budget, color="0.5", ls="--", lw=1)
+    ax.text(len(ladder["stages"]) - 0.5, never_y, "never solved", ha="right", va="center")
+    ax.set_xticks(range(len(ladder["stages"])), ladder["stages"], rotation=15, fontsize=8)
+    ax.set_ylim(0, 1.15 * budget)
     ax.set(
-        ylabel="greedy mean of 100 episodes",
-        title=f"after {ladder['budget']} steps, each dot a seed",
+        ylabel="environment steps to solve",
+        title=f"each dot a seed (budget {_steps_text(budget)} steps, dashed); bar: median",
     )
     fig.tight_layout()
     return fig
@@ -664,7 +774,7 @@ def items(quick=False):
     yield Item(
         "why_unreliable", figure=plot_diagnosis(diagnosis), numbers=diagnosis_numbers(diagnosis)
     )
-    ladder = fixes_ladder(budget=budget["ladder_budget"])
+    ladder = load_ladder()  # shipped: see benchmarks/bench_ladder.py
     yield Item("fixes_ladder", figure=plot_ladder(ladder), numbers=ladder_numbers(ladder))
     tuned = tuned_runs(budget=budget["tuned_budget"])
     yield Item("tuned", numbers=tuned_numbers(tuned))

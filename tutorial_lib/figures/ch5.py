@@ -59,7 +59,7 @@ ANIMATION_FPS = 10
 
 _MISSING_HELP = (
     "the shipped files are written by "
-    "`python benchmarks/bench_swing.py --seeds 0 1 2 3 --save --jobs 4`"
+    "`python benchmarks/bench_swing.py --seeds 0 1 2 3 --save --jobs 2`"
 )
 
 
