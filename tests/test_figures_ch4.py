@@ -223,6 +223,7 @@ def test_ladder_numbers_lines_and_figure():
     assert [numbers[f"ch4_ladder_{k}_solved"] for k in range(3)] == [2, 1, 3]
     assert [numbers[f"ch4_ladder_{k}_worst"] for k in range(3)] == ["never", "never", "4 000"]
     assert numbers["ch4_ladder_2_seconds"] == 20.0
+    assert numbers["ch4_ladder_target_ratio"] == math.inf  # 30 000 steps, then never
     lines = ch4.ladder_lines(ladder)
     assert lines[0] == (
         f"{'start':34s} solved 2/3; median steps to solve 30 000; per seed: 9.0k - 30.0k"

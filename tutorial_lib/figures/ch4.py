@@ -638,7 +638,9 @@ def ladder_numbers(ladder):
     ``ch4_ladder_k_solved``, ``ch4_ladder_k_median`` (the median steps to
     solve as text, ``"never"`` if half the seeds never solved),
     ``ch4_ladder_k_worst`` (the slowest seed's steps, ``"never"`` if one never
-    solved) and ``ch4_ladder_k_seconds`` (median seconds of a run).
+    solved) and ``ch4_ladder_k_seconds`` (median seconds of a run); and
+    ``ch4_ladder_target_ratio``, how many times the median grew when the
+    target network came in (stage 1 over stage 0).
     """
     start = ladder_configs(ladder["budget"])["start"]
     numbers = {
@@ -656,6 +658,8 @@ def ladder_numbers(ladder):
         numbers[f"ch4_ladder_{k}_median"] = _steps_text(ladder_median_steps(row))
         numbers[f"ch4_ladder_{k}_worst"] = _steps_text(np.inf if (row < 0).any() else row.max())
         numbers[f"ch4_ladder_{k}_seconds"] = float(np.median(wall))
+    medians = [ladder_median_steps(row) for row in ladder["solved_step"][:2]]
+    numbers["ch4_ladder_target_ratio"] = medians[1] / medians[0]
     return numbers
 
 
