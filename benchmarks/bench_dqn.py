@@ -13,8 +13,8 @@ Prints three measurements (nothing here is a unit test):
 3. The guide's study (3 activation configs x 10 seeds x 2 000 episodes of
    CartPole-v0) with the batched trainer.
 
-Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 3]
-[--skip-sb3] [--skip-study]``
+Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 10]
+[--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``
 """
 
 import argparse
@@ -80,7 +80,7 @@ def bench_tuned(n_seeds, first_seed):
     return solved, times
 
 
-def bench_sb3(n_seeds):
+def bench_sb3(n_seeds, first_seed=0):
     try:
         from stable_baselines3 import DQN
         from stable_baselines3.common.callbacks import BaseCallback
@@ -111,10 +111,11 @@ def bench_sb3(n_seeds):
             return True
 
     print(
-        f"== Stable-Baselines3 DQN, rl-zoo CartPole-v1 hyperparameters, {n_seeds} seeds, 1 thread"
+        f"== Stable-Baselines3 DQN, rl-zoo CartPole-v1 hyperparameters, seeds {first_seed}-"
+        f"{first_seed + n_seeds - 1}, 1 thread"
     )
     times, solved = [], 0
-    for seed in range(n_seeds):
+    for seed in range(first_seed, first_seed + n_seeds):
         model = DQN("MlpPolicy", "CartPole-v1", seed=seed, device="cpu", verbose=0, **ZOO_CARTPOLE)
         check = SolvedCheck(seed)
         t0, c0 = time.perf_counter(), time.process_time()
@@ -159,16 +160,20 @@ def main():
     parser.add_argument("--seeds", type=int, default=20)
     # TUNED was chosen on seeds 0-9 (the chapter's); measure it on seeds it was not tuned on.
     parser.add_argument("--first-seed", type=int, default=100)
-    parser.add_argument("--sb3-seeds", type=int, default=3)
+    # SB3's time to solve is bimodal (some seeds solve in 5 000 steps, others need 30 000):
+    # three seeds are too few for its median.
+    parser.add_argument("--sb3-seeds", type=int, default=10)
+    parser.add_argument("--sb3-first-seed", type=int, default=0)
+    parser.add_argument("--skip-tuned", action="store_true")
     parser.add_argument("--skip-sb3", action="store_true")
     parser.add_argument("--skip-study", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)  # the targets are for one core; the trainers set this too
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "
           f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
-    solved, times = bench_tuned(args.seeds, args.first_seed)
+    times = [] if args.skip_tuned else bench_tuned(args.seeds, args.first_seed)[1]
     if not args.skip_sb3:
-        sb3_solved, sb3_times = bench_sb3(args.sb3_seeds)
+        sb3_solved, sb3_times = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
         if times and sb3_times:
             print(
                 f"speed-up, median time to solved: {np.median(sb3_times) / np.median(times):.1f}x"
