@@ -28,7 +28,21 @@ from pathlib import Path
 #: Chapter number -> module name under ``tutorial_lib.figures``.
 CHAPTERS = {1: "ch1", 2: "ch2", 3: "ch3", 4: "ch4", 5: "ch5"}
 
-__all__ = ["CHAPTERS", "Item", "chapter_items", "glue_numbers", "quick_build", "save_items"]
+#: The folder of the results too long to make at build time (Chapters 4 and 5):
+#: ``checkpoints/`` beside the package.
+#:
+#: :meta hide-value:
+CHECKPOINT_DIR = Path(__file__).resolve().parents[2] / "checkpoints"
+
+__all__ = [
+    "CHAPTERS",
+    "CHECKPOINT_DIR",
+    "Item",
+    "chapter_items",
+    "glue_numbers",
+    "quick_build",
+    "save_items",
+]
 
 
 @dataclass

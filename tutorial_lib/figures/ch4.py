@@ -38,7 +38,7 @@ from tutorial_lib.dqn import (
     train_dqn,
 )
 from tutorial_lib.dqn_batched import train_dqn_batched
-from tutorial_lib.figures import Item
+from tutorial_lib.figures import CHECKPOINT_DIR, Item
 from tutorial_lib.gym_setup import (
     even_frames,
     make_cartpole,
@@ -477,7 +477,7 @@ def plot_diagnosis(diagnosis):
 #: ``checkpoints/dqn_ladder_runs.npz`` in the repository.
 #:
 #: :meta hide-value:
-LADDER_FILE = Path(__file__).resolve().parents[2] / "checkpoints" / "dqn_ladder_runs.npz"
+LADDER_FILE = CHECKPOINT_DIR / "dqn_ladder_runs.npz"
 
 
 def ladder_configs(budget=TUNED.max_steps):

@@ -19,8 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-import tutorial_lib
-from tutorial_lib.figures import Item
+from tutorial_lib.figures import CHECKPOINT_DIR, Item
 from tutorial_lib.gym_setup import even_frames
 from tutorial_lib.swing import (
     ACTION_MEANINGS,
@@ -34,8 +33,6 @@ from tutorial_lib.swing import (
     run_swing_episode,
 )
 
-#: The folder of the shipped runs and network: ``checkpoints/`` beside the package.
-CHECKPOINT_DIR = Path(tutorial_lib.__file__).resolve().parent.parent / "checkpoints"
 RUNS_FILE = "swing_dqn_runs.npz"
 NETWORK_FILE = "swing_dqn.pt"
 
