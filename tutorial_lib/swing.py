@@ -28,6 +28,9 @@ from tutorial_lib.dqn import DQNConfig, train_dqn
 REWARDS = ("amplitude_gain", "apex", "apex_theta2")
 """Names accepted by ``SwingEnv(reward=...)``; the first is the default."""
 
+CONTROL_HZ = 30.0
+"""Actions per simulated second of a :class:`SwingEnv` unless told otherwise (``control_hz``)."""
+
 ACTION_MEANINGS = ("legs out", "legs in", "torso out", "torso in", "do nothing")
 """What each of the five discrete actions does (same order as the original code)."""
 
@@ -211,7 +214,7 @@ class SwingEnv(gymnasium.Env):
         max_torque_nm=15.0,
         limb_speed_rad_s=4.0,
         pump_range=1.0,
-        control_hz=30.0,
+        control_hz=CONTROL_HZ,
         substeps=4,
         start_angle_deg=5.0,
         effort_penalty=4.0,
@@ -879,7 +882,7 @@ class SwingEpisode:
     actions: np.ndarray
     rewards: np.ndarray
     frames: list = field(default_factory=list)
-    dt_s: float = 1 / 30
+    dt_s: float = 1 / CONTROL_HZ
     observations: np.ndarray | None = None
 
     @property

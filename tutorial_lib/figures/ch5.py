@@ -349,9 +349,9 @@ def plot_training_curves(runs):
     ax.text(1, 21, "the guide's 20°", fontsize="small")
     ax.axhline(controller, color="tab:green", ls="--", lw=1)
     ax.text(1, controller + 1, "hand-written controller", fontsize="small")
-    from tutorial_lib.swing import TRAIN_EPISODE_STEPS
+    from tutorial_lib.swing import CONTROL_HZ, TRAIN_EPISODE_STEPS
 
-    seconds = TRAIN_EPISODE_STEPS / 30.0  # the swing's default 30 actions per second
+    seconds = TRAIN_EPISODE_STEPS / CONTROL_HZ
     ax.set_xlabel(f"training episode ({seconds:.0f} s each)")
     ax.set_ylabel("largest angle (deg)")
     ax.legend(loc="lower right", fontsize="small")
