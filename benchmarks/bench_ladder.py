@@ -5,7 +5,8 @@ then one fix at a time, ending with TUNED) on every seed with the reader's
 ``train_dqn``, each run stopping when the greedy check passes or at the
 budget. Prints one line per run and a summary per stage; ``--save`` writes
 the results to ``checkpoints/dqn_ladder_runs.npz``, the file the book's page
-reads (a unit test re-trains the start of some runs to check the file).
+reads (a unit test re-runs the quickest solve of the first and the last
+stage to check the file).
 
 Usage: ``python benchmarks/bench_ladder.py [--seeds 20] [--budget 60000] [--jobs 2] [--save]``
 """
