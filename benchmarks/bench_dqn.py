@@ -158,7 +158,7 @@ def bench_study():
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
-    # TUNED was chosen on seeds 0-9 (the chapter's); measure it on seeds it was not tuned on.
+    # TUNED was chosen on seeds 0-19 (the ladder's); measure it on seeds it was not tuned on.
     parser.add_argument("--first-seed", type=int, default=100)
     # SB3's time to solve is bimodal (some seeds solve in 5 000 steps, others need 30 000):
     # three seeds are too few for its median.

@@ -1,12 +1,12 @@
 """Chapter 4's fixes ladder: how many steps each stage needs to solve CartPole-v1.
 
 Trains every stage of ``tutorial_lib.figures.ch4.ladder_configs`` (the start,
-then one fix at a time, ending with TUNED) on every seed with the reader's
-``train_dqn``, each run stopping when the greedy check passes or at the
-budget. Prints one line per run and a summary per stage; ``--save`` writes
-the results to ``checkpoints/dqn_ladder_runs.npz``, the file the book's page
-reads (a unit test re-runs the quickest solve of the first and the last
-stage to check the file).
+then one fix at a time up to TUNED, then TUNED with Double DQN added) on
+every seed with the reader's ``train_dqn``, each run stopping when the greedy
+check passes or at the budget. Prints one line per run and a summary per
+stage; ``--save`` writes the results to ``checkpoints/dqn_ladder_runs.npz``,
+the file the book's page reads (a unit test re-runs the quickest solve of the
+start and of TUNED to check the file).
 
 Usage: ``python benchmarks/bench_ladder.py [--seeds 20] [--budget 60000] [--jobs 2] [--save]``
 """

@@ -19,7 +19,7 @@ from PIL import Image
 import tutorial_lib
 from tutorial_lib import cli
 from tutorial_lib.cli import main
-from tutorial_lib.dqn import epsilon_at, evaluate, load_checkpoint
+from tutorial_lib.dqn import TUNED, epsilon_at, evaluate, load_checkpoint
 from tutorial_lib.figures import CHAPTERS, Item
 from tutorial_lib.qtable import TUNED_CONFIG, cartpole_discretizer
 from tutorial_lib.swing import evaluate_amplitude, greedy_policy
@@ -135,7 +135,7 @@ def test_train_dqn_then_evaluate(tmp_path, capsys):
     assert "DQN on CartPole-v1, seed 1: 300 steps" in text
     network, config = load_checkpoint(out / "checkpoint.pt")
     assert (config.env_id, config.max_steps, config.max_episodes) == ("CartPole-v1", 300, None)
-    assert config.double_dqn  # the tuned recipe is the default
+    assert config == TUNED.replace(max_steps=300)  # the tuned recipe is the default
 
     episodes = int(re.search(r"300 steps, (\d+) episodes", text).group(1))
     rows, columns = read_metrics(out / "metrics.csv")

@@ -229,8 +229,9 @@ def test_presets_hold_the_guides_and_the_tuned_recipes():
     assert GUIDE.buffer_capacity == 100_000 and GUIDE.train_unit == "episode"
     assert GUIDE.target_update_every == 0 and GUIDE.loss == "mse"
     assert (GUIDE.epsilon_start, GUIDE.epsilon_end, GUIDE.epsilon_decay) == (1.0, 0.01, 0.995)
-    assert TUNED.env_id == "CartPole-v1" and TUNED.loss == "huber" and TUNED.double_dqn
+    assert TUNED.env_id == "CartPole-v1" and TUNED.loss == "huber" and not TUNED.double_dqn
     assert TUNED.target_update_every > 0 and TUNED.max_grad_norm is not None
+    assert TUNED.n_step == 3 and GUIDE.n_step == 1
     assert TUNED.epsilon_schedule == "linear" and TUNED.train_unit == "step"
     with pytest.raises(dataclasses_frozen_error()):
         GUIDE.lr = 1.0
@@ -257,6 +258,7 @@ def dataclasses_frozen_error():
         ({"train_unit": "minute"}, "train_unit"),
         ({"max_episodes": None, "max_steps": None}, "max_episodes"),
         ({"max_steps": 0}, "max_steps"),
+        ({"n_step": 0}, "n_step"),
     ],
 )
 def test_bad_config_values_name_the_field(change, name):
@@ -321,6 +323,82 @@ def test_truncation_bootstraps_unless_told_otherwise(monkeypatch):
     stored.clear()
     train_dqn(_Corridor(), cfg.replace(truncation_is_terminal=True), seed=0, progress=False)
     assert stored == ([False] * 5 + [True]) * 3
+
+
+def test_n_step_queue_sums_n_discounted_rewards():
+    from tutorial_lib.dqn import NStepQueue
+
+    queue = NStepQueue(3, gamma=0.5)
+    out = [queue.push(t, t % 2, float(t + 1), t + 1, False) for t in range(4)]
+    # nothing for two steps, then the transition of step t with rewards t+1, t+2, t+3
+    assert out[0] == [] and out[1] == []
+    assert out[2] == [(0, 0, 1 + 0.5 * 2 + 0.25 * 3, 3, False)]
+    assert out[3] == [(1, 1, 2 + 0.5 * 3 + 0.25 * 4, 4, False)]
+    assert [t for t, _, _ in queue.waiting] == [2, 3]
+
+
+def test_n_step_queue_at_an_ending_and_at_a_time_limit():
+    from tutorial_lib.dqn import NStepQueue
+
+    queue = NStepQueue(3, gamma=0.5)
+    assert queue.push("a", 0, 1.0, "b", False) == []
+    assert queue.push("b", 1, 2.0, "c", False) == []
+    # terminated after 3 steps: the full one, then two shorter ones, all cut
+    assert queue.push("c", 0, 4.0, "end", True) == [
+        ("a", 0, 1 + 0.5 * 2 + 0.25 * 4, "end", True),
+        ("b", 1, 2 + 0.5 * 4, "end", True),
+        ("c", 0, 4.0, "end", True),
+    ]
+    # truncated: the complete transition comes out, the waiting ones are dropped
+    for t in range(2):
+        queue.push(t, 0, 1.0, t + 1, False)
+    assert queue.push(2, 0, 1.0, 3, False, truncated=True) == [(0, 0, 1.75, 3, False)]
+    assert len(queue.waiting) == 0
+    assert queue.push(9, 1, 1.0, 10, False) == []  # a fresh episode starts empty
+    # n = 1: each step comes out as it went in
+    one = NStepQueue(1, gamma=0.9)
+    assert one.push("s", 1, 2.5, "t", False) == [("s", 1, 2.5, "t", False)]
+    with pytest.raises(ValueError, match="n "):
+        NStepQueue(0, gamma=0.9)
+    with pytest.raises(ValueError, match="gamma"):
+        NStepQueue(2, gamma=1.5)
+
+
+def test_n_step_training_stores_n_step_returns_and_bootstraps_with_gamma_n(monkeypatch):
+    import tutorial_lib.dqn as dqn
+
+    stored, gammas, actions = [], [], []
+    original_add, original_targets = dqn.ReplayBuffer.add, dqn.dqn_targets
+
+    def spy_add(self, obs, action, reward, next_obs, terminated):
+        stored.append((float(reward), bool(terminated)))
+        original_add(self, obs, action, reward, next_obs, terminated)
+
+    def spy_targets(batch, target_network, gamma, online_network=None):
+        gammas.append(gamma)
+        return original_targets(batch, target_network, gamma, online_network)
+
+    class Recorded(_Corridor):
+        def step(self, action):
+            actions.append(int(action))
+            return super().step(action)
+
+    monkeypatch.setattr(dqn.ReplayBuffer, "add", spy_add)
+    monkeypatch.setattr(dqn, "dqn_targets", spy_targets)
+    cfg = DQNConfig(env_id=None, hidden=(8,), max_episodes=2, learning_starts=2, n_step=3,
+                    gamma=0.5)  # fmt: skip
+    result = train_dqn(Recorded(), cfg, seed=0, progress=False)
+    # 6-step episodes cut by the time limit: 4 complete 3-step transitions each,
+    # the last 2 steps dropped. The reward of a step is its action (1 = right).
+    assert result.lengths.tolist() == [6, 6] and len(actions) == 12
+    expected = [
+        a[t] + 0.5 * a[t + 1] + 0.25 * a[t + 2]
+        for a in (actions[:6], actions[6:])
+        for t in range(4)
+    ]
+    assert [r for r, _ in stored] == expected and not any(term for _, term in stored)
+    assert len(set(actions)) == 2  # both actions were taken, so the sums really vary
+    assert gammas and set(gammas) == {0.5**3}
 
 
 def test_step_budget_and_custom_env_instance():

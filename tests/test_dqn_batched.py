@@ -40,9 +40,12 @@ def test_batched_guide_recipe_matches_single_seed_runs():
 
 def test_batched_tuned_recipe_matches_single_seed_runs():
     # every-step updates, target network, Double DQN, clipping, step budget
+    # (lr 2.5e-3: the rounding Adam amplifies grows with the learning rate; at TUNED's
+    # 5e-3 one weight in 512 differs by 2.3e-3 after these 300 updates)
     config = TUNED.replace(
-        max_steps=800, learning_starts=200, train_every=2, target_update_every=20
-    )
+        max_steps=800, learning_starts=200, train_every=2, target_update_every=20,
+        double_dqn=True, n_step=1, lr=2.5e-3,
+    )  # fmt: skip
     batched = train_dqn_batched("CartPole-v1", config, [3, 4])[0]
     for s, seed in enumerate([3, 4]):
         single = train_dqn("CartPole-v1", config, seed=seed, progress=False)
@@ -78,6 +81,8 @@ def test_batched_bad_input():
         train_dqn_batched("CartPole-v0", [GUIDE, GUIDE.replace(lr=0.1)], [0])
     with pytest.raises(ValueError, match="seeds"):
         train_dqn_batched("CartPole-v0", GUIDE, [])
+    with pytest.raises(ValueError, match="n_step must be 1 .* got 3"):
+        train_dqn_batched("CartPole-v1", GUIDE.replace(n_step=3), [0])
     with pytest.raises(ValueError, match="seeds"):
         train_dqn_batched("CartPole-v0", GUIDE, [-1])
 

@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from tutorial_lib.dqn import GUIDE, TUNED, TrainResult, make_network  # noqa: E402
+from tutorial_lib.dqn import GUIDE, TUNED, TrainResult, make_network, train_dqn  # noqa: E402
 from tutorial_lib.figures import Item, ch4  # noqa: E402
 from tutorial_lib.gym_setup import even_frames  # noqa: E402
 
@@ -170,13 +170,17 @@ def test_ladder_configs_add_one_fix_at_a_time():
         "+ target network",
         "+ Huber loss",
         "+ more updates",
-        "+ Double DQN, clipping (= TUNED)",
+        "+ clipping",
+        "+ 3-step returns (= TUNED)",
+        "TUNED + Double DQN",
     ]
+    assert ch4.TUNED_STAGE == "+ 3-step returns (= TUNED)"
     assert all(c.max_steps == 1234 and c.stop_when_solved for c in ladder.values())
-    assert ladder["+ Double DQN, clipping (= TUNED)"] == TUNED.replace(max_steps=1234)
+    assert ladder[ch4.TUNED_STAGE] == TUNED.replace(max_steps=1234)
+    assert TUNED.n_step == 3 and not TUNED.double_dqn
     start = ladder["start"]
     assert start.target_update_every == 0 and start.loss == "mse"
-    assert not start.double_dqn and start.max_grad_norm is None
+    assert not start.double_dqn and start.max_grad_norm is None and start.n_step == 1
     assert start.train_every == 2 * TUNED.train_every
 
     def changed(a, b):
@@ -188,7 +192,9 @@ def test_ladder_configs_add_one_fix_at_a_time():
         {"target_update_every"},
         {"loss"},
         {"train_every"},
-        {"double_dqn", "max_grad_norm"},
+        {"max_grad_norm"},
+        {"n_step"},
+        {"double_dqn"},
     ]
 
 
@@ -224,6 +230,13 @@ def test_ladder_numbers_lines_and_figure():
     assert [numbers[f"ch4_ladder_{k}_worst"] for k in range(3)] == ["never", "never", "4 000"]
     assert numbers["ch4_ladder_2_seconds"] == 20.0
     assert numbers["ch4_ladder_target_ratio"] == math.inf  # 30 000 steps, then never
+    assert numbers["ch4_tuned_n_step"] == TUNED.n_step
+    assert "ch4_ladder_n_step_ratio" not in numbers  # no TUNED stage in this ladder
+    with_tuned = dict(ladder, stages=["start", "+ target network", ch4.TUNED_STAGE])
+    with_tuned["solved_step"] = np.array(
+        [[9000, -1, 30000], [4000, 6000, 8000], [1000, 2000, 4000]]
+    )
+    assert ch4.ladder_numbers(with_tuned)["ch4_ladder_n_step_ratio"] == 3.0  # 6 000 / 2 000
     lines = ch4.ladder_lines(ladder)
     assert lines[0] == (
         f"{'start':34s} solved 2/3; median steps to solve 30 000; per seed: 9.0k - 30.0k"
@@ -253,9 +266,9 @@ def test_run_ladder_runs_every_stage_on_every_seed():
     lines = []
     ladder = ch4.run_ladder([3, 4], budget=300, jobs=2, report=lines.append)
     assert ladder["stages"] == list(ch4.ladder_configs())
-    assert ladder["solved_step"].shape == ladder["wall_s"].shape == (5, 2)
+    assert ladder["solved_step"].shape == ladder["wall_s"].shape == (7, 2)
     assert (ladder["solved_step"] == -1).all()  # 300 steps solve nothing
-    assert len(lines) == 10 and lines[0].startswith("start") and "seed   3: not solved" in lines[0]
+    assert len(lines) == 14 and lines[0].startswith("start") and "seed   3: not solved" in lines[0]
 
 
 def test_shipped_ladder_is_reproduced():
@@ -263,12 +276,29 @@ def test_shipped_ladder_is_reproduced():
     ladder = ch4.load_ladder()
     assert ladder["stages"] == list(ch4.ladder_configs())
     assert ladder["budget"] == TUNED.max_steps
-    assert ladder["solved_step"].shape == (5, len(ladder["seeds"])) and len(ladder["seeds"]) >= 10
-    for k in (0, len(ladder["stages"]) - 1):  # the start and TUNED
+    assert ladder["solved_step"].shape == (7, len(ladder["seeds"])) and len(ladder["seeds"]) >= 10
+    for k in (0, ladder["stages"].index(ch4.TUNED_STAGE)):  # the start and TUNED
         row = np.where(ladder["solved_step"][k] < 0, np.inf, ladder["solved_step"][k])
         quickest = int(np.argmin(row))
         stage, seed = ladder["stages"][k], int(ladder["seeds"][quickest])
         assert ch4.ladder_run(stage, seed)["solved_step"] == ladder["solved_step"][k, quickest]
+
+
+def test_tuned_runs_are_train_dqn_runs_in_any_number_of_processes():
+    one = ch4.tuned_runs(budget=700, seeds=[3, 4], jobs=1)
+    two = ch4.tuned_runs(budget=700, seeds=[3, 4], jobs=2)
+    direct = train_dqn("CartPole-v1", TUNED.replace(max_steps=700), seed=4, progress=False)
+    assert [r.seed for r in one] == [r.seed for r in two] == [3, 4]
+    for a, b in zip(one, two, strict=True):
+        assert a.steps == b.steps == 700 and a.config.n_step == TUNED.n_step
+        np.testing.assert_array_equal(a.returns, b.returns)
+        np.testing.assert_array_equal(a.losses, b.losses)
+    np.testing.assert_array_equal(one[1].losses, direct.losses)
+    assert not np.array_equal(one[0].returns, one[1].returns)
+    with pytest.raises(ValueError, match="jobs"):
+        ch4.tuned_runs(budget=700, seeds=[3], jobs=0)
+    with pytest.raises(ValueError, match="seeds"):
+        ch4.tuned_runs(budget=700, seeds=[-1])
 
 
 def test_tuned_numbers_and_lines():

@@ -2,7 +2,7 @@
 
 One file, read top to bottom: the hyperparameters (:class:`DQNConfig` and its
 two presets :data:`GUIDE` and :data:`TUNED`), the network (:class:`QNetwork`),
-the memory (:class:`ReplayBuffer`), the maths of one replay
+the memory (:class:`ReplayBuffer`, fed through :class:`NStepQueue`), the maths of one replay
 (:func:`dqn_targets`, :func:`replay_step`), and the training loop
 (:func:`train_dqn`). Comments marked ``ALGO`` are the algorithm; the rest is
 plumbing (progress bar, timing, Ctrl-C).
@@ -14,6 +14,7 @@ given seed but is harder to read, so the reader's code stays here.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import time
@@ -37,6 +38,7 @@ __all__ = [
     "DQNConfig",
     "ExplorationNoise",
     "LeanAdam",
+    "NStepQueue",
     "QNetwork",
     "ReplayBuffer",
     "TrainResult",
@@ -121,6 +123,9 @@ class DQNConfig:
             (Polyak) update.
         double_dqn: pick the next action with the online network, value it with
             the target network.
+        n_step: rewards summed into each stored transition before its target
+            bootstraps, with ``gamma ** n_step`` (see :class:`NStepQueue`);
+            1 is the one-step target of the guide and of plain DQN.
         max_grad_norm: clip the gradient norm to this; ``None`` for no clipping.
         epsilon_schedule: ``"guide"`` (the guide's per-episode log decay) or
             ``"linear"`` (per environment step).
@@ -161,6 +166,7 @@ class DQNConfig:
     target_update_every: int = 0
     tau: float = 1.0
     double_dqn: bool = False
+    n_step: int = 1
     max_grad_norm: float | None = None
     epsilon_schedule: str = "linear"
     epsilon_start: float = 1.0
@@ -208,6 +214,7 @@ class DQNConfig:
         check_positive_int("gradient_steps", self.gradient_steps)
         check_positive_int("target_update_every", self.target_update_every, minimum=0)
         check_range("tau", self.tau, 0.0, 1.0, low_open=True)
+        check_positive_int("n_step", self.n_step)
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, math.inf, low_open=True)
         _check_choice("epsilon_schedule", self.epsilon_schedule, _EPSILON_SCHEDULES)
@@ -266,20 +273,22 @@ GUIDE = DQNConfig(
     solved_window=100,
 )
 
-#: A tuned recipe for CartPole-v1: target network, Huber loss, Double DQN,
-#: several updates per step of experience, linear epsilon, clipped gradients.
-#: Chosen by comparing variants over seeds 0-9 (median steps to solved, and no
-#: failures allowed); ``benchmarks/bench_dqn.py`` measures it on seeds 100-119.
+#: A tuned recipe for CartPole-v1: target network, Huber loss, an update every
+#: 4 steps of experience, clipped gradients, 3-step returns, linear epsilon.
+#: Double DQN is left out: over 20 seeds it solved in about as many steps
+#: (Chapter 4's ladder) and costs a forward pass per update. Chosen by comparing
+#: variants over seeds 0-19 (median steps and time to solved, no failures
+#: allowed); ``benchmarks/bench_dqn.py`` measures it on seeds 100-119.
 TUNED = DQNConfig(
     env_id="CartPole-v1",
     hidden=(128, 128),
     activation="relu",
     output_activation=None,
     loss="huber",
-    lr=2.5e-3,
+    lr=5e-3,
     lr_decay=0.0,
     gamma=0.99,
-    batch_size=128,
+    batch_size=64,
     buffer_capacity=50_000,
     learning_starts=500,
     train_unit="step",
@@ -287,12 +296,13 @@ TUNED = DQNConfig(
     gradient_steps=1,
     target_update_every=25,
     tau=1.0,
-    double_dqn=True,
+    double_dqn=False,
+    n_step=3,
     max_grad_norm=10.0,
     epsilon_schedule="linear",
     epsilon_start=1.0,
     epsilon_end=0.02,
-    exploration_steps=5_000,
+    exploration_steps=3_000,
     truncation_is_terminal=False,
     max_episodes=None,
     max_steps=60_000,
@@ -589,7 +599,8 @@ def dqn_targets(batch, target_network, gamma, online_network=None):
         batch: a :class:`Batch`.
         target_network: network giving the next-state values (the online
             network itself when there is no target network).
-        gamma: discount factor.
+        gamma: discount of the bootstrap: the discount factor, or its
+            ``n``-th power for ``n``-step transitions.
         online_network: if given, Double DQN: this network picks the next
             action and ``target_network`` values it.
 
@@ -613,13 +624,14 @@ def replay_step(network, target_network, optimizer, batch, config):
         target_network: network for the targets (``network`` itself if none).
         optimizer: the torch optimiser over ``network``'s parameters.
         batch: a :class:`Batch`.
-        config: the :class:`DQNConfig` (gamma, loss, Double DQN, clipping).
+        config: the :class:`DQNConfig` (gamma, n_step, loss, Double DQN, clipping).
 
     Returns:
         float: the loss before the step.
     """
     online = network if config.double_dqn else None
-    targets = dqn_targets(batch, target_network, config.gamma, online)
+    # ALGO: an n-step transition already holds n discounted rewards: bootstrap with gamma**n
+    targets = dqn_targets(batch, target_network, config.gamma**config.n_step, online)
     q_taken = network(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
     if config.loss == "huber":
         loss = nn.functional.smooth_l1_loss(q_taken, targets)
@@ -691,7 +703,10 @@ class LeanAdam:
         self.betas = tuple(check_range("betas", b, 0.0, 1.0, high_open=True) for b in betas)
         self.exp_avgs = [torch.zeros_like(p) for p in self.params]
         self.exp_avg_sqs = [torch.zeros_like(p) for p in self.params]
-        self.state_steps = [torch.tensor(0.0) for _ in self.params]
+        # Every parameter takes the same steps, so one counter serves them all
+        # (the kernel only reads it): one increment per step instead of one each.
+        self.step_count = torch.tensor(0.0)
+        self.state_steps = [self.step_count] * len(self.params)
 
     def zero_grad(self):
         """Forget the gradients (``set_to_none``, as torch's default)."""
@@ -703,7 +718,7 @@ class LeanAdam:
         grads = [p.grad for p in self.params]
         if any(g is None for g in grads):
             raise RuntimeError("LeanAdam.step: a parameter has no gradient; call backward() first")
-        torch._foreach_add_(self.state_steps, 1)
+        self.step_count += 1
         torch._fused_adam_(
             self.params,
             grads,
@@ -918,6 +933,66 @@ class ExplorationNoise:
         return coin, action
 
 
+class NStepQueue:
+    """Turns the one-step transitions of an episode into ``n``-step ones.
+
+    The ``n``-step transition of step ``t`` keeps ``obs_t`` and ``action_t``
+    but carries ``n`` rewards, ``r_t + gamma r_(t+1) + ... + gamma^(n-1)
+    r_(t+n-1)``, and the observation ``n`` steps later, so its target
+    bootstraps with ``gamma ** n`` (:func:`replay_step`). A reward then
+    reaches the value of a state ``n`` steps back in one update instead of
+    ``n``. With ``n = 1`` the transitions come out unchanged.
+
+    :meth:`push` returns the transitions that are complete: none in the first
+    ``n - 1`` steps of an episode, then one per step. At a real ending all the
+    waiting ones come out, each with fewer than ``n`` rewards and its future
+    cut (no bootstrap, so ``gamma ** n`` never applies to them). At a
+    time-limit truncation the waiting ones are dropped: they would need a
+    bootstrap of ``gamma ** k`` for some ``k < n``, which one stored discount
+    cannot give. That loses ``n - 1`` transitions per truncated episode.
+
+    Args:
+        n: rewards per transition, a positive integer.
+        gamma: discount factor in [0, 1].
+    """
+
+    def __init__(self, n, gamma):
+        self.n = check_positive_int("n", n)
+        self.gamma = check_range("gamma", gamma, 0.0, 1.0)
+        self.waiting = collections.deque()  # (obs, action, reward) not yet complete
+
+    def push(self, obs, action, reward, next_obs, end_of_future, truncated=False):
+        """Add one step; return the complete transitions, oldest first.
+
+        Args:
+            obs, action, reward, next_obs: the step.
+            end_of_future: the episode really ended here (no bootstrap).
+            truncated: the episode was cut by a time limit here.
+
+        Returns:
+            list: tuples ``(obs, action, n_step_return, next_obs, end_of_future)``
+            for :meth:`ReplayBuffer.add`.
+        """
+        self.waiting.append((obs, action, float(reward)))
+        ready = []
+        if end_of_future:
+            while self.waiting:
+                ready.append(self._oldest(next_obs, True))
+        elif len(self.waiting) == self.n:
+            ready.append(self._oldest(next_obs, False))
+        if truncated:
+            self.waiting.clear()
+        return ready
+
+    def _oldest(self, next_obs, end_of_future):
+        obs, action, _ = self.waiting[0]
+        n_step_return = 0.0
+        for k, (_, _, reward) in enumerate(self.waiting):
+            n_step_return += self.gamma**k * reward
+        self.waiting.popleft()
+        return obs, action, n_step_return, next_obs, end_of_future
+
+
 def seed_streams(seed):
     """The independent random streams of a run: exploration, replay sampling.
 
@@ -967,6 +1042,7 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
     # (torch.optim.Adam's update, without its per-step overhead: see LeanAdam)
     optimizer = LeanAdam(network.parameters(), lr=config.lr, eps=config.adam_eps)
     buffer = ReplayBuffer(config.buffer_capacity, obs_dim)
+    n_step = NStepQueue(config.n_step, config.gamma)
     explore_seq, replay_rng = seed_streams(seed)
     noise = ExplorationNoise(explore_seq, n_actions, _max_episode_steps(env) or 1000)
 
@@ -1013,7 +1089,11 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
                     next_obs, reward, terminated, truncated, _ = env.step(action)
                     # ALGO: only a real ending cuts the future; a time limit does not
                     end_of_future = terminated or (truncated and config.truncation_is_terminal)
-                    buffer.add(obs, action, reward, next_obs, end_of_future)
+                    # ALGO: into memory as n-step transitions (n = 1: this step as it is)
+                    for transition in n_step.push(
+                        obs, action, reward, next_obs, end_of_future, truncated
+                    ):
+                        buffer.add(*transition)
                     obs = next_obs
                     step += 1
                     episode_return += float(reward)

@@ -13,7 +13,7 @@ module is only the bookkeeping that runs it many times in parallel.
 
 Configs trained together may differ only in their activations (that is what
 the guide's study varies); everything else must be equal, because the agents
-share one clock.
+share one clock. Only one-step transitions (``n_step=1``) are supported.
 """
 
 from __future__ import annotations
@@ -242,6 +242,11 @@ def train_dqn_batched(env_id, configs, seeds, progress=False):
     if not configs or not all(isinstance(c, DQNConfig) for c in configs):
         raise ValueError("configs must be a DQNConfig or a non-empty list of DQNConfig")
     _check_compatible(configs)
+    if configs[0].n_step != 1:
+        raise ValueError(
+            f"n_step must be 1 for train_dqn_batched (it stores one-step transitions), "
+            f"got {configs[0].n_step}; train n-step configs with tutorial_lib.dqn.train_dqn"
+        )
     seeds = [check_positive_int("seeds", s, minimum=0) for s in seeds]
     if not seeds:
         raise ValueError("seeds must be a non-empty list of integers")

@@ -1034,8 +1034,8 @@ def greedy_policy(network):
     return policy
 
 
-#: The DQN recipe for the swing: Chapter 4's tuned ingredients (target
-#: network, Double DQN, Huber loss, linear epsilon), a 64-64 network for the
+#: The DQN recipe for the swing: Chapter 4's fixes (target network, Double
+#: DQN, Huber loss, linear epsilon), one-step returns, a 64-64 network for the
 #: six-number observation, and a budget of 120 000 steps (200 training
 #: episodes of 20 s, :data:`TRAIN_EPISODE_STEPS`).
 SWING = DQNConfig(

@@ -480,25 +480,30 @@ def plot_diagnosis(diagnosis):
 LADDER_FILE = CHECKPOINT_DIR / "dqn_ladder_runs.npz"
 
 
+#: The name of the ladder's stage that is :data:`~tutorial_lib.dqn.TUNED` itself.
+TUNED_STAGE = "+ 3-step returns (= TUNED)"
+
+
 def ladder_configs(budget=TUNED.max_steps):
-    """The five stages of the fixes ladder, each with a budget of ``budget`` steps.
+    """The stages of the fixes ladder, each with a budget of ``budget`` steps.
 
     The start is :data:`~tutorial_lib.dqn.TUNED` without its target network,
-    Huber loss, Double DQN and clipping, updating half as often; each stage
-    adds one fix, and the last is TUNED itself. Every stage stops when solved,
-    as TUNED does, so what a stage is measured by is how many environment
-    steps it needs to solve.
+    Huber loss, clipping and multi-step returns, updating half as often. Each
+    stage adds one fix, up to :data:`TUNED_STAGE`, TUNED itself. The last
+    stage adds Double DQN to TUNED: a fix that was measured and left out.
+    Every stage stops when solved, as TUNED does, so what a stage is measured
+    by is how many environment steps it needs to solve.
 
     Returns:
         dict: stage name -> :class:`~tutorial_lib.dqn.DQNConfig`.
     """
-    start = TUNED.replace(
+    tuned = TUNED.replace(max_steps=budget)
+    start = tuned.replace(
         target_update_every=0,
         loss="mse",
-        double_dqn=False,
         max_grad_norm=None,
+        n_step=1,
         train_every=2 * TUNED.train_every,
-        max_steps=budget,
     )
     ladder = {
         "start": start,
@@ -506,7 +511,9 @@ def ladder_configs(budget=TUNED.max_steps):
     }
     ladder["+ Huber loss"] = ladder["+ target network"].replace(loss="huber")
     ladder["+ more updates"] = ladder["+ Huber loss"].replace(train_every=TUNED.train_every)
-    ladder["+ Double DQN, clipping (= TUNED)"] = TUNED.replace(max_steps=budget)
+    ladder["+ clipping"] = ladder["+ more updates"].replace(max_grad_norm=TUNED.max_grad_norm)
+    ladder[TUNED_STAGE] = tuned
+    ladder["TUNED + Double DQN"] = tuned.replace(double_dqn=True)
     return ladder
 
 
@@ -634,13 +641,16 @@ def ladder_numbers(ladder):
     preset's ``ch4_explore_steps``, ``ch4_tuned_train_every`` and
     ``ch4_tuned_target_every``, the start's ``ch4_start_train_every``,
     ``ch4_ladder_target_lag`` (the most environment steps between two target
-    copies while the start updates so rarely), and per stage ``k`` (0 to 4):
+    copies while the start updates so rarely), ``ch4_tuned_n_step``, and per
+    stage ``k`` (0 to 6):
     ``ch4_ladder_k_solved``, ``ch4_ladder_k_median`` (the median steps to
     solve as text, ``"never"`` if half the seeds never solved),
     ``ch4_ladder_k_worst`` (the slowest seed's steps, ``"never"`` if one never
     solved) and ``ch4_ladder_k_seconds`` (median seconds of a run); and
     ``ch4_ladder_target_ratio``, how many times the median grew when the
-    target network came in (stage 1 over stage 0).
+    target network came in (stage 1 over stage 0), and
+    ``ch4_ladder_n_step_ratio``, how many times it shrank with multi-step
+    returns (the stage before :data:`TUNED_STAGE` over it).
     """
     start = ladder_configs(ladder["budget"])["start"]
     numbers = {
@@ -652,21 +662,25 @@ def ladder_numbers(ladder):
         "ch4_tuned_train_every": TUNED.train_every,
         "ch4_tuned_target_every": TUNED.target_update_every,
         "ch4_ladder_target_lag": TUNED.target_update_every * start.train_every,
+        "ch4_tuned_n_step": TUNED.n_step,
     }
     for k, (row, wall) in enumerate(zip(ladder["solved_step"], ladder["wall_s"], strict=True)):
         numbers[f"ch4_ladder_{k}_solved"] = int(np.sum(row >= 0))
         numbers[f"ch4_ladder_{k}_median"] = _steps_text(ladder_median_steps(row))
         numbers[f"ch4_ladder_{k}_worst"] = _steps_text(np.inf if (row < 0).any() else row.max())
         numbers[f"ch4_ladder_{k}_seconds"] = float(np.median(wall))
-    medians = [ladder_median_steps(row) for row in ladder["solved_step"][:2]]
+    medians = [ladder_median_steps(row) for row in ladder["solved_step"]]
     numbers["ch4_ladder_target_ratio"] = medians[1] / medians[0]
+    if TUNED_STAGE in ladder["stages"]:
+        k = ladder["stages"].index(TUNED_STAGE)
+        numbers["ch4_ladder_n_step_ratio"] = medians[k - 1] / medians[k]
     return numbers
 
 
 def plot_ladder(ladder):
     """Each stage's steps to solve, one dot per seed (a cross: never), with the median."""
     budget = ladder["budget"]
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig, ax = plt.subplots(figsize=(9, 3.8))
     never_y = 1.08 * budget
     for k, row in enumerate(ladder["solved_step"]):
         x = np.full(len(row), k) + np.linspace(-0.2, 0.2, len(row))
@@ -678,7 +692,7 @@ def plot_ladder(ladder):
             ax.hlines(median, k - 0.3, k + 0.3, color="k")
     ax.axhline(budget, color="0.5", ls="--", lw=1)
     ax.text(len(ladder["stages"]) - 0.5, never_y, "never solved", ha="right", va="center")
-    ax.set_xticks(range(len(ladder["stages"])), ladder["stages"], rotation=15, fontsize=8)
+    ax.set_xticks(range(len(ladder["stages"])), ladder["stages"], rotation=20, fontsize=8)
     ax.set_ylim(0, 1.15 * budget)
     ax.set(
         ylabel="environment steps to solve",
@@ -693,18 +707,40 @@ def plot_ladder(ladder):
 # ---------------------------------------------------------------------------
 
 
-def tuned_runs(budget=None, seeds=range(10)):
+def _tuned_job(job):
+    config, seed = job
+    return train_dqn("CartPole-v1", config, seed=seed, progress=False)
+
+
+def tuned_runs(budget=None, seeds=range(10), jobs=2):
     """:data:`~tutorial_lib.dqn.TUNED` on CartPole-v1, one run per seed.
+
+    Each run is the reader's :func:`~tutorial_lib.dqn.train_dqn`, ``jobs`` runs
+    at a time in separate processes. (The many-seed trainer of the guide's
+    study cannot train TUNED: it stores one-step transitions only.)
 
     Args:
         budget: step budget of each run (None: the preset's ``max_steps``).
         seeds: the seeds.
+        jobs: processes to train in (1: in this process).
 
     Returns:
-        list: a :class:`~tutorial_lib.dqn.TrainResult` per seed.
+        list: a :class:`~tutorial_lib.dqn.TrainResult` per seed, in the order of ``seeds``.
     """
     config = TUNED if budget is None else TUNED.replace(max_steps=budget)
-    return train_dqn_batched("CartPole-v1", config, list(seeds))[0]
+    work = [(config, check_positive_int("seeds", s, minimum=0)) for s in seeds]
+    return _map_in_processes(_tuned_job, work, check_positive_int("jobs", jobs))
+
+
+def _map_in_processes(function, work, jobs):
+    """``[function(job) for job in work]``, in ``jobs`` processes (1: in this one)."""
+    if jobs == 1:
+        return [function(job) for job in work]
+    import multiprocessing
+
+    # spawn, not fork: a forked torch can hang on its thread pool
+    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+        return pool.map(function, work)
 
 
 def tuned_numbers(runs):
