@@ -54,7 +54,7 @@ def bench_tuned(n_seeds, first_seed):
         f"== tuned preset (tutorial_lib.dqn.TUNED), CartPole-v1, seeds {seeds.start}-"
         f"{seeds.stop - 1}, 1 thread"
     )
-    times, steps, solved, cpu = [], [], 0, []
+    times, steps, solved, cpu, bare = [], [], 0, [], []
     for seed in seeds:
         c0 = time.process_time()
         r = train_dqn("CartPole-v1", TUNED, seed=seed, progress=False)
@@ -63,11 +63,12 @@ def bench_tuned(n_seeds, first_seed):
         if r.solved:
             solved += 1
             times.append(r.solved_wall_time_s)
+            bare.append(r.solved_wall_time_s - r.eval_time_s)  # without its solved checks
             steps.append(r.solved_step)
         print(
             f"seed {seed:2d}: solved={r.solved} steps={r.solved_step} "
             f"time={r.solved_wall_time_s if r.solved else r.wall_time_s:.1f}s cpu={cpu[-1]:.1f}s "
-            f"greedy100={mean:.1f}",
+            f"greedy100={mean:.1f} checks={r.eval_time_s:.2f}s",
             flush=True,
         )
     print(
@@ -75,9 +76,10 @@ def bench_tuned(n_seeds, first_seed):
         f"{np.median(times) if times else float('nan'):.1f} s "
         f"(min {min(times, default=float('nan')):.1f}, max {max(times, default=float('nan')):.1f}); "
         f"median steps {np.median(steps) if steps else float('nan'):.0f}; "
-        f"median CPU time per run {np.median(cpu):.1f} s"
+        f"median CPU time per run {np.median(cpu):.1f} s; "
+        f"median time to solved without the solved checks {np.median(bare) if bare else float('nan'):.1f} s"
     )
-    return solved, times
+    return solved, times, bare
 
 
 def bench_sb3(n_seeds, first_seed=0):
@@ -88,7 +90,7 @@ def bench_sb3(n_seeds, first_seed=0):
         print(
             "== Stable-Baselines3 not installed (pip install '.[bench]' in a separate venv): skipped"
         )
-        return None, []
+        return None, [], []
 
     class SolvedCheck(BaseCallback):
         """Every 1000 steps: greedy mean of 100 episodes; stop at 475 (eval time excluded)."""
@@ -114,7 +116,7 @@ def bench_sb3(n_seeds, first_seed=0):
         f"== Stable-Baselines3 DQN, rl-zoo CartPole-v1 hyperparameters, seeds {first_seed}-"
         f"{first_seed + n_seeds - 1}, 1 thread"
     )
-    times, solved = [], 0
+    times, solved, with_evals = [], 0, []
     for seed in range(first_seed, first_seed + n_seeds):
         model = DQN("MlpPolicy", "CartPole-v1", seed=seed, device="cpu", verbose=0, **ZOO_CARTPOLE)
         check = SolvedCheck(seed)
@@ -125,6 +127,7 @@ def bench_sb3(n_seeds, first_seed=0):
         if check.solved_time is not None:
             solved += 1
             times.append(check.solved_time)
+            with_evals.append(check.solved_time + check.eval_time)  # evals up to the solve
         print(
             f"seed {seed:2d}: solved={check.solved_time is not None} steps={check.solved_step} "
             f"time={check.solved_time if check.solved_time is not None else total:.1f}s "
@@ -133,9 +136,10 @@ def bench_sb3(n_seeds, first_seed=0):
         )
     print(
         f"SB3: solved {solved}/{n_seeds}; median time to solved "
-        f"{np.median(times) if times else float('nan'):.1f} s"
+        f"{np.median(times) if times else float('nan'):.1f} s (with its evaluations "
+        f"{np.median(with_evals) if with_evals else float('nan'):.1f} s)"
     )
-    return solved, times
+    return solved, times, with_evals
 
 
 def bench_study():
@@ -171,12 +175,18 @@ def main():
     torch.set_num_threads(1)  # the targets are for one core; the trainers set this too
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "
           f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
-    times = [] if args.skip_tuned else bench_tuned(args.seeds, args.first_seed)[1]
+    times, bare = ([], []) if args.skip_tuned else bench_tuned(args.seeds, args.first_seed)[1:]
     if not args.skip_sb3:
-        sb3_solved, sb3_times = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
+        sb3_solved, sb3_times, sb3_with_evals = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
         if times and sb3_times:
+            # Ours counts its solved checks, SB3's leaves its evaluations out: the first
+            # figure is the least favourable to us; the other two compare like with like.
             print(
-                f"speed-up, median time to solved: {np.median(sb3_times) / np.median(times):.1f}x"
+                "speed-up, median time to solved: "
+                f"{np.median(sb3_times) / np.median(times):.1f}x "
+                "(ours with its solved checks, SB3 without its evaluations); "
+                f"{np.median(sb3_times) / np.median(bare):.1f}x with neither; "
+                f"{np.median(sb3_with_evals) / np.median(times):.1f}x with both"
             )
     if not args.skip_study:
         bench_study()

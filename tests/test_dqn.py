@@ -422,6 +422,7 @@ def test_train_is_reproducible_and_seed_dependent():
     assert not np.array_equal(a.returns, c.returns)
     assert len(a.returns) == 25 and len(a.losses) == 25  # one replay per episode
     assert a.steps == a.lengths.sum() == a.returns.sum()  # +1 per step on CartPole
+    assert a.eval_time_s == 0.0  # the guide's solved check is the training mean: no evaluation
     np.testing.assert_allclose(a.epsilons[:9], [guide_epsilon(e) for e in range(9)])
     assert a.wall_time_s > 0 and a.network is not None
 
@@ -449,6 +450,8 @@ def test_greedy_eval_solve_check():
     result = train_dqn("CartPole-v1", cfg, seed=0, progress=False)
     assert result.solved_episode == 0 and len(result.returns) == 1
     assert result.eval_returns.shape == (10,) and result.eval_returns.mean() >= 5.0
+    # the check's time is counted, and is part of the run's time
+    assert 0.0 < result.eval_time_s < result.solved_wall_time_s <= result.wall_time_s
 
 
 def test_callback_can_stop_and_ctrl_c_returns_what_was_learnt():

@@ -865,6 +865,8 @@ class TrainResult:
         interrupted: training was stopped by Ctrl-C.
         eval_returns: returns of the last greedy evaluation (``solved_by=
             "greedy_eval"``), or ``None`` if none ran.
+        eval_time_s: seconds of those greedy evaluations, part of ``wall_time_s``
+            (and of ``solved_wall_time_s``, up to the solve).
     """
 
     returns: np.ndarray
@@ -881,6 +883,7 @@ class TrainResult:
     seed: int
     interrupted: bool = False
     eval_returns: np.ndarray | None = field(default=None, repr=False)
+    eval_time_s: float = 0.0
 
     @property
     def solved(self):
@@ -965,7 +968,10 @@ class NStepQueue:
         """Add one step; return the complete transitions, oldest first.
 
         Args:
-            obs, action, reward, next_obs: the step.
+            obs: the observation the step started from.
+            action: the action taken.
+            reward: the reward received.
+            next_obs: the observation after the step.
             end_of_future: the episode really ended here (no bootstrap).
             truncated: the episode was cut by a time limit here.
 
@@ -1042,12 +1048,13 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
     # (torch.optim.Adam's update, without its per-step overhead: see LeanAdam)
     optimizer = LeanAdam(network.parameters(), lr=config.lr, eps=config.adam_eps)
     buffer = ReplayBuffer(config.buffer_capacity, obs_dim)
-    n_step = NStepQueue(config.n_step, config.gamma)
+    n_step_queue = NStepQueue(config.n_step, config.gamma)
     explore_seq, replay_rng = seed_streams(seed)
     noise = ExplorationNoise(explore_seq, n_actions, _max_episode_steps(env) or 1000)
 
     returns, lengths, epsilons, losses = [], [], [], []
     solved_episode = solved_step = solved_time = last_eval = None
+    eval_time = 0.0
     step = gradient_steps = 0
     interrupted = False
     threads = torch.get_num_threads()
@@ -1090,7 +1097,7 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
                     # ALGO: only a real ending cuts the future; a time limit does not
                     end_of_future = terminated or (truncated and config.truncation_is_terminal)
                     # ALGO: into memory as n-step transitions (n = 1: this step as it is)
-                    for transition in n_step.push(
+                    for transition in n_step_queue.push(
                         obs, action, reward, next_obs, end_of_future, truncated
                     ):
                         buffer.add(*transition)
@@ -1129,9 +1136,11 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
                     else:
                         is_solved = False
                         if episode_return >= threshold:
+                            eval_start = time.perf_counter()
                             last_eval = evaluate(
                                 network, eval_env, config.eval_episodes, seed=10_000 + episode
                             )
+                            eval_time += time.perf_counter() - eval_start
                             is_solved = last_eval.mean() >= threshold
                     if is_solved:
                         solved_episode, solved_step = episode, step
@@ -1164,6 +1173,7 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
         seed=seed,
         interrupted=interrupted,
         eval_returns=last_eval,
+        eval_time_s=eval_time,
     )
 
 

@@ -297,6 +297,7 @@ def _run(env_id, spec, cfg, agents, progress):
     losses = [[] for _ in range(n)]
     solved_episode, solved_step = [None] * n, [None] * n
     solved_time, last_eval = [None] * n, [None] * n
+    eval_time = [0.0] * n
     steps = np.zeros(n, dtype=np.int64)
     grad_steps = np.zeros(n, dtype=np.int64)
     alive = np.ones(n, dtype=bool)  # still training
@@ -402,9 +403,11 @@ def _run(env_id, spec, cfg, agents, progress):
         else:
             ok = False
             if returns[i][-1] >= threshold:
+                eval_start = time.perf_counter()
                 last_eval[i] = evaluate(
                     online.network(i), env_id, c.eval_episodes, seed=10_000 + episode
                 )
+                eval_time[i] += time.perf_counter() - eval_start
                 ok = last_eval[i].mean() >= threshold
         if ok:
             solved_episode[i], solved_step[i] = episode, int(steps[i])
@@ -571,6 +574,7 @@ def _run(env_id, spec, cfg, agents, progress):
                 config=c,
                 seed=s,
                 eval_returns=last_eval[i],
+                eval_time_s=eval_time[i],
             )
         )
     return results
