@@ -496,6 +496,20 @@ def test_evaluate_greedy_returns():
         evaluate(net, env, episodes=0, seed=0)
 
 
+def test_evaluate_stops_a_check_that_cannot_pass():
+    net = make_network(4, 2, GUIDE, seed=0)  # untrained: short episodes
+    full = evaluate(net, "CartPole-v1", episodes=50, seed=3)
+    cut = evaluate(net, "CartPole-v1", episodes=50, seed=3, stop_below=475.0)
+    # the same episodes, stopped once the mean could no longer reach 475
+    assert full.mean() < 475 and cut.mean() < 475
+    assert (cut <= full).all() and cut.sum() < full.sum()
+    assert ((cut == full) | (cut < 500)).all()
+    # a bar it can pass: nothing is cut
+    assert np.array_equal(evaluate(net, "CartPole-v1", 50, seed=3, stop_below=5.0), full)
+    # the bound is exact: with the mean itself as the bar, it never stops early
+    assert np.array_equal(evaluate(net, "CartPole-v1", 50, seed=3, stop_below=full.mean()), full)
+
+
 # --- checkpoints ---------------------------------------------------------------
 
 

@@ -782,7 +782,7 @@ def _solved_threshold(config, env):
     return None if spec is None or spec.reward_threshold is None else float(spec.reward_threshold)
 
 
-def evaluate(network, env, episodes, seed):
+def evaluate(network, env, episodes, seed, stop_below=None):
     """The greedy (epsilon = 0) return of each of ``episodes`` episodes.
 
     Episode ``i`` starts from ``env.reset(seed=seed + i)``. For a CartPole id
@@ -795,13 +795,19 @@ def evaluate(network, env, episodes, seed):
         env: a ``gymnasium.Env`` or a Gymnasium id.
         episodes: number of episodes.
         seed: integer seed of the first episode.
+        stop_below: for a CartPole id, stop as soon as the mean return can no
+            longer reach this (CartPole pays 1 per step, so an episode still
+            running can at best last to the time limit). The episodes still
+            running then keep the return they had, so the mean comes out
+            below ``stop_below``, as it would have without stopping. Used by
+            :func:`train_dqn`'s solved check; ignored for other environments.
 
     Returns:
         numpy.ndarray: float array of shape ``(episodes,)``.
     """
     episodes = check_positive_int("episodes", episodes)
     if isinstance(env, str) and env.startswith("CartPole-v"):
-        return _evaluate_cartpole_vector(network, env, episodes, seed)
+        return _evaluate_cartpole_vector(network, env, episodes, seed, stop_below)
     env, owned = _make_env(env)
     _check_env(env, "env")
     returns = np.zeros(episodes)
@@ -821,12 +827,11 @@ def evaluate(network, env, episodes, seed):
     return returns
 
 
-def _evaluate_cartpole_vector(network, env_id, episodes, seed):
+def _evaluate_cartpole_vector(network, env_id, episodes, seed, stop_below=None):
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
-    venv = CartPoleVectorEnv(
-        num_envs=episodes, max_episode_steps=gym.spec(env_id).max_episode_steps
-    )
+    limit = gym.spec(env_id).max_episode_steps
+    venv = CartPoleVectorEnv(num_envs=episodes, max_episode_steps=limit)
     obs, _ = venv.reset(seed=seed)
     returns = np.zeros(episodes)
     running = np.ones(episodes, dtype=bool)
@@ -836,6 +841,11 @@ def _evaluate_cartpole_vector(network, env_id, episodes, seed):
         obs, reward, terminated, truncated, _ = venv.step(actions)
         returns += reward * running  # a finished env autoresets: ignore it
         running &= ~(terminated | truncated)
+        if stop_below is not None:
+            # the best mean still possible: every running episode lasts to the limit
+            best = (returns[~running].sum() + limit * running.sum()) / episodes
+            if best < stop_below:
+                break
     venv.close()
     return returns
 
@@ -864,7 +874,8 @@ class TrainResult:
         seed: the seed.
         interrupted: training was stopped by Ctrl-C.
         eval_returns: returns of the last greedy evaluation (``solved_by=
-            "greedy_eval"``), or ``None`` if none ran.
+            "greedy_eval"``), or ``None`` if none ran. An evaluation that could
+            no longer pass stops early (``stop_below`` of :func:`evaluate`).
         eval_time_s: seconds of those greedy evaluations, part of ``wall_time_s``
             (and of ``solved_wall_time_s``, up to the solve).
     """
@@ -1138,7 +1149,11 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
                         if episode_return >= threshold:
                             eval_start = time.perf_counter()
                             last_eval = evaluate(
-                                network, eval_env, config.eval_episodes, seed=10_000 + episode
+                                network,
+                                eval_env,
+                                config.eval_episodes,
+                                seed=10_000 + episode,
+                                stop_below=threshold,  # a check that cannot pass stops early
                             )
                             eval_time += time.perf_counter() - eval_start
                             is_solved = last_eval.mean() >= threshold

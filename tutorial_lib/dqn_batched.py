@@ -405,7 +405,11 @@ def _run(env_id, spec, cfg, agents, progress):
             if returns[i][-1] >= threshold:
                 eval_start = time.perf_counter()
                 last_eval[i] = evaluate(
-                    online.network(i), env_id, c.eval_episodes, seed=10_000 + episode
+                    online.network(i),
+                    env_id,
+                    c.eval_episodes,
+                    seed=10_000 + episode,
+                    stop_below=threshold,
                 )
                 eval_time[i] += time.perf_counter() - eval_start
                 ok = last_eval[i].mean() >= threshold
