@@ -540,36 +540,48 @@ def _ladder_job(job):
     return ladder_run(*job)
 
 
+def _map_in_processes(function, work, jobs):
+    """``function(job)`` for each job of ``work``, in order, as each is done.
+
+    Computed in ``jobs`` processes (each run uses one core), or in this one
+    for ``jobs=1``.
+    """
+    if jobs == 1:
+        yield from map(function, work)
+        return
+    import multiprocessing
+
+    # spawn, not fork: a forked torch can hang on its thread pool
+    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+        yield from pool.imap(function, work)
+
+
 def run_ladder(seeds, budget=TUNED.max_steps, jobs=1, report=None):
     """Every stage of the ladder on every seed: the data of the page's ladder.
 
     Args:
         seeds: the seeds (the same for every stage).
         budget: the step budget of each run.
-        jobs: processes to train in (each run uses one core).
+        jobs: processes to train in (each run uses one core; 1: in this process).
         report: called with one line of text after each run (e.g. ``print``), or None.
 
     Returns:
         dict: ``stages`` (names), ``seeds``, ``budget``, and arrays of shape
         ``(stages, seeds)``: ``solved_step`` (-1: not solved) and ``wall_s``.
     """
-    import multiprocessing
-
     stages, seeds = list(ladder_configs(budget)), [int(s) for s in seeds]
-    check_positive_int("jobs", jobs)
     work = [(stage, seed, budget) for stage in stages for seed in seeds]
     results = []
-    # spawn, not fork: a forked torch can hang on its thread pool
-    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-        for (stage, seed, _), result in zip(work, pool.imap(_ladder_job, work), strict=True):
-            results.append(result)
-            if report is not None:
-                step = result["solved_step"]
-                report(
-                    f"{stage:34s} seed {seed:3d}: "
-                    + (f"solved at step {step}" if step >= 0 else "not solved")
-                    + f" ({result['wall_s']:.1f} s)"
-                )
+    runs = _map_in_processes(_ladder_job, work, check_positive_int("jobs", jobs))
+    for (stage, seed, _), result in zip(work, runs, strict=True):
+        results.append(result)
+        if report is not None:
+            step = result["solved_step"]
+            report(
+                f"{stage:34s} seed {seed:3d}: "
+                + (f"solved at step {step}" if step >= 0 else "not solved")
+                + f" ({result['wall_s']:.1f} s)"
+            )
     shape = (len(stages), len(seeds))
     return {
         "stages": stages,
@@ -729,18 +741,7 @@ def tuned_runs(budget=None, seeds=range(10), jobs=2):
     """
     config = TUNED if budget is None else TUNED.replace(max_steps=budget)
     work = [(config, check_positive_int("seeds", s, minimum=0)) for s in seeds]
-    return _map_in_processes(_tuned_job, work, check_positive_int("jobs", jobs))
-
-
-def _map_in_processes(function, work, jobs):
-    """``[function(job) for job in work]``, in ``jobs`` processes (1: in this one)."""
-    if jobs == 1:
-        return [function(job) for job in work]
-    import multiprocessing
-
-    # spawn, not fork: a forked torch can hang on its thread pool
-    with multiprocessing.get_context("spawn").Pool(jobs) as pool:
-        return pool.map(function, work)
+    return list(_map_in_processes(_tuned_job, work, check_positive_int("jobs", jobs)))
 
 
 def tuned_numbers(runs):
