@@ -1020,6 +1020,19 @@ def seed_streams(seed):
     return explore_seq, np.random.default_rng(replay_seq)
 
 
+def _greedy_check(network, env, config, episode, threshold):
+    """The solved check after ``episode``: the greedy returns, and the seconds they took.
+
+    ``config.eval_episodes`` fresh episodes from seed ``10_000 + episode``; a
+    check that can no longer reach ``threshold`` stops early.
+    """
+    start = time.perf_counter()
+    returns = evaluate(
+        network, env, config.eval_episodes, seed=10_000 + episode, stop_below=threshold
+    )
+    return returns, time.perf_counter() - start
+
+
 def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
     """Train a DQN on an environment and return its learning curve and network.
 
@@ -1147,15 +1160,10 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
                     else:
                         is_solved = False
                         if episode_return >= threshold:
-                            eval_start = time.perf_counter()
-                            last_eval = evaluate(
-                                network,
-                                eval_env,
-                                config.eval_episodes,
-                                seed=10_000 + episode,
-                                stop_below=threshold,  # a check that cannot pass stops early
+                            last_eval, seconds = _greedy_check(
+                                network, eval_env, config, episode, threshold
                             )
-                            eval_time += time.perf_counter() - eval_start
+                            eval_time += seconds
                             is_solved = last_eval.mean() >= threshold
                     if is_solved:
                         solved_episode, solved_step = episode, step

@@ -38,8 +38,8 @@ from tutorial_lib.dqn import (
     ExplorationNoise,
     QNetwork,
     TrainResult,
+    _greedy_check,
     epsilon_at,
-    evaluate,
     make_network,
     seed_streams,
 )
@@ -403,15 +403,10 @@ def _run(env_id, spec, cfg, agents, progress):
         else:
             ok = False
             if returns[i][-1] >= threshold:
-                eval_start = time.perf_counter()
-                last_eval[i] = evaluate(
-                    online.network(i),
-                    env_id,
-                    c.eval_episodes,
-                    seed=10_000 + episode,
-                    stop_below=threshold,
+                last_eval[i], seconds = _greedy_check(
+                    online.network(i), env_id, c, episode, threshold
                 )
-                eval_time[i] += time.perf_counter() - eval_start
+                eval_time[i] += seconds
                 ok = last_eval[i].mean() >= threshold
         if ok:
             solved_episode[i], solved_step[i] = episode, int(steps[i])

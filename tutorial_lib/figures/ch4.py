@@ -51,6 +51,7 @@ __all__ = [
     "ANIMATION_FRAMES",
     "LADDER_FILE",
     "STUDY_KEYS",
+    "TUNED_STAGE",
     "budgets",
     "count_collapses",
     "diagnose_study",
@@ -676,12 +677,12 @@ def ladder_numbers(ladder):
         "ch4_ladder_target_lag": TUNED.target_update_every * start.train_every,
         "ch4_tuned_n_step": TUNED.n_step,
     }
+    medians = [ladder_median_steps(row) for row in ladder["solved_step"]]
     for k, (row, wall) in enumerate(zip(ladder["solved_step"], ladder["wall_s"], strict=True)):
         numbers[f"ch4_ladder_{k}_solved"] = int(np.sum(row >= 0))
-        numbers[f"ch4_ladder_{k}_median"] = _steps_text(ladder_median_steps(row))
+        numbers[f"ch4_ladder_{k}_median"] = _steps_text(medians[k])
         numbers[f"ch4_ladder_{k}_worst"] = _steps_text(np.inf if (row < 0).any() else row.max())
         numbers[f"ch4_ladder_{k}_seconds"] = float(np.median(wall))
-    medians = [ladder_median_steps(row) for row in ladder["solved_step"]]
     numbers["ch4_ladder_target_ratio"] = medians[1] / medians[0]
     if TUNED_STAGE in ladder["stages"]:
         k = ladder["stages"].index(TUNED_STAGE)
