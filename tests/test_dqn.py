@@ -454,6 +454,34 @@ def test_greedy_eval_solve_check():
     assert 0.0 < result.eval_time_s < result.solved_wall_time_s <= result.wall_time_s
 
 
+def test_greedy_eval_is_tried_from_eval_trigger(monkeypatch):
+    from tutorial_lib import dqn
+
+    tried = []
+    real = dqn._greedy_check
+
+    def spy(network, env, config, episode, threshold):
+        tried.append(episode)
+        return real(network, env, config, episode, threshold)
+
+    monkeypatch.setattr(dqn, "_greedy_check", spy)
+    base = TUNED.replace(max_steps=600, eval_episodes=5)
+    # an agent this new never reaches 475 in training: with the default trigger
+    # (the threshold) no evaluation runs
+    plain = train_dqn("CartPole-v1", base, seed=0, progress=False)
+    assert tried == [] and plain.eval_returns is None and plain.eval_time_s == 0.0
+    # from a return of 20: after exactly the episodes that reached 20
+    low = train_dqn("CartPole-v1", base.replace(eval_trigger=20.0), seed=0, progress=False)
+    reached = [e for e, r in enumerate(low.returns) if r >= 20]
+    assert 0 < len(reached) < len(low.returns) and tried == reached
+    assert low.eval_returns.shape == (5,) and low.eval_time_s > 0.0 and not low.solved
+    # the evaluations change nothing in training: the same episodes, the same losses
+    assert np.array_equal(low.returns, plain.returns)
+    assert np.array_equal(low.losses, plain.losses)
+    with pytest.raises(ValueError, match="eval_trigger"):
+        TUNED.replace(eval_trigger=float("nan"))
+
+
 def test_callback_can_stop_and_ctrl_c_returns_what_was_learnt():
     seen = []
     result = train_dqn(
@@ -508,6 +536,39 @@ def test_evaluate_stops_a_check_that_cannot_pass():
     assert np.array_equal(evaluate(net, "CartPole-v1", 50, seed=3, stop_below=5.0), full)
     # the bound is exact: with the mean itself as the bar, it never stops early
     assert np.array_equal(evaluate(net, "CartPole-v1", 50, seed=3, stop_below=full.mean()), full)
+
+
+def _gymnasium_vector_returns(net, env_id, episodes, seed):
+    """The greedy returns, the plain way: Gymnasium's CartPoleVectorEnv and torch."""
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    venv = CartPoleVectorEnv(episodes, max_episode_steps=gym.spec(env_id).max_episode_steps)
+    obs, _ = venv.reset(seed=seed)
+    returns, running = np.zeros(episodes), np.ones(episodes, dtype=bool)
+    while running.any():
+        with torch.no_grad():
+            actions = net(torch.from_numpy(obs)).argmax(dim=1).numpy()
+        obs, reward, terminated, truncated, _ = venv.step(actions)
+        returns += reward * running
+        running &= ~(terminated | truncated)
+    return returns
+
+
+def test_evaluate_on_a_cartpole_id_is_gymnasiums_vector_env():
+    # a linear policy that balances for a while: push towards where the pole
+    # falls, against the cart's drift; some episodes fail, some reach the limit
+    net = QNetwork(4, 2, hidden=())
+    w = torch.tensor([-0.1, -0.1, 1.0, 0.3])
+    with torch.no_grad():
+        net.layers[0].weight.copy_(torch.stack([-w, w]))
+        net.layers[0].bias.zero_()
+    expected = _gymnasium_vector_returns(net, "CartPole-v1", 30, seed=5)
+    assert 0 < (expected == 500).sum() < 30 and expected.min() < 200
+    assert np.array_equal(evaluate(net, "CartPole-v1", 30, seed=5), expected)
+    # CartPole-v0: the same start states, cut at 200 steps
+    assert np.array_equal(evaluate(net, "CartPole-v0", 30, seed=5), np.minimum(expected, 200))
+    # any module from observations to Q-values
+    assert np.array_equal(evaluate(net.layers, "CartPole-v1", 30, seed=5), expected)
 
 
 # --- checkpoints ---------------------------------------------------------------

@@ -90,11 +90,11 @@ def test_batched_bad_input():
 def test_fast_cartpoles_step_like_gymnasiums_vector_env():
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
-    from tutorial_lib.dqn_batched import _CartPoles
+    from tutorial_lib._cartpoles import CartPoles
 
     real = CartPoleVectorEnv(num_envs=5, max_episode_steps=200)
     obs, _ = real.reset(seed=0)
-    fast = _CartPoles(5, 200)
+    fast = CartPoles(5, 200)
     fast.state = real.state.copy()
     rng = np.random.default_rng(0)
     for _ in range(8):  # early steps: no env has ended, so no autoreset in the real one

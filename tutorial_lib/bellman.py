@@ -51,14 +51,15 @@ def bellman_target(reward, next_q_values, terminated, gamma):
         reward = torch.as_tensor(reward, dtype=next_q.dtype, device=next_q.device)
         terminated = torch.as_tensor(terminated, device=next_q.device)
         _check_batch_shapes(tuple(reward.shape), tuple(next_q.shape), tuple(terminated.shape))
-        best_next = next_q.max(dim=-1).values
-        return reward + gamma * (1.0 - terminated.to(next_q.dtype)) * best_next
+        best_next = next_q.amax(dim=-1)
+        return torch.where(terminated.bool(), reward, reward + gamma * best_next)
     next_q = np.asarray(next_q_values, dtype=float)
     reward = np.asarray(reward, dtype=float)
     terminated = np.asarray(terminated)
     _check_batch_shapes(reward.shape, next_q.shape, terminated.shape)
     best_next = next_q.max(axis=-1)
-    target = reward + gamma * (1.0 - terminated.astype(float)) * best_next
+    # where the episode ended, the reward alone; elsewhere reward + gamma * best next value
+    target = np.where(terminated.astype(bool), reward, reward + gamma * best_next)
     return target if target.ndim else float(target)
 
 

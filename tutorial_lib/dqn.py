@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from tutorial_lib._cartpoles import CartPoles
 from tutorial_lib._progress import progress_bar
 from tutorial_lib._validate import check_positive_int, check_range
 from tutorial_lib.bellman import bellman_target
@@ -141,10 +142,15 @@ class DQNConfig:
             environment's ``reward_threshold`` (if it has none, never solved).
         solved_by: ``"train_mean"`` (mean of the last ``solved_window`` training
             returns) or ``"greedy_eval"`` (greedy mean of ``eval_episodes``
-            episodes, tried after each training episode that reaches the
-            threshold).
+            episodes, tried after each training episode whose return reaches
+            ``eval_trigger``).
         solved_window: episodes in the training mean.
         eval_episodes: episodes of the greedy evaluation.
+        eval_trigger: the training return from which ``"greedy_eval"`` tries
+            its evaluation (``None``: the solved threshold itself). A training
+            episode explores and its network changes as it learns, so the
+            greedy policy can pass while the training episode falls short: a
+            lower trigger finds it sooner, at the price of evaluations that fail.
         stop_when_solved: end training at the first solve.
     """
 
@@ -180,6 +186,7 @@ class DQNConfig:
     solved_by: str = "train_mean"
     solved_window: int = 100
     eval_episodes: int = 100
+    eval_trigger: float | None = None
     stop_when_solved: bool = False
 
     def __post_init__(self):
@@ -233,6 +240,8 @@ class DQNConfig:
         _check_choice("solved_by", self.solved_by, _SOLVED_BY)
         check_positive_int("solved_window", self.solved_window)
         check_positive_int("eval_episodes", self.eval_episodes)
+        if self.eval_trigger is not None:
+            check_range("eval_trigger", self.eval_trigger, -math.inf, math.inf)
 
     def replace(self, **changes) -> DQNConfig:
         """A copy with some fields changed (checked again)."""
@@ -392,7 +401,7 @@ class QNetwork(nn.Module):
             x = weight @ x + bias
             if activation is not None:
                 x = activation(x)
-        return int(np.argmax(x))
+        return int(x.argmax())
 
     def architecture(self):
         """The constructor arguments, enough to rebuild this network."""
@@ -786,9 +795,10 @@ def evaluate(network, env, episodes, seed, stop_below=None):
     """The greedy (epsilon = 0) return of each of ``episodes`` episodes.
 
     Episode ``i`` starts from ``env.reset(seed=seed + i)``. For a CartPole id
-    all episodes run at once in Gymnasium's vectorised CartPole (same physics,
-    but its start states come from one shared random stream, so the episodes
-    differ from the one-at-a-time ones).
+    all episodes run at once, from the start states of Gymnasium's
+    ``CartPoleVectorEnv.reset(seed=seed)`` and with its physics (one shared
+    random stream draws the start states, so the episodes differ from the
+    one-at-a-time ones).
 
     Args:
         network: a :class:`QNetwork` (or any module from observations to Q-values).
@@ -828,25 +838,23 @@ def evaluate(network, env, episodes, seed, stop_below=None):
 
 
 def _evaluate_cartpole_vector(network, env_id, episodes, seed, stop_below=None):
-    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
-
     limit = gym.spec(env_id).max_episode_steps
-    venv = CartPoleVectorEnv(num_envs=episodes, max_episode_steps=limit)
-    obs, _ = venv.reset(seed=seed)
+    carts = CartPoles(episodes, limit)
+    obs = carts.reset(seed)  # the start states of CartPoleVectorEnv.reset(seed=seed)
     returns = np.zeros(episodes)
     running = np.ones(episodes, dtype=bool)
     while running.any():
         with torch.no_grad():
             actions = network(torch.from_numpy(obs)).argmax(dim=1).numpy()
-        obs, reward, terminated, truncated, _ = venv.step(actions)
-        returns += reward * running  # a finished env autoresets: ignore it
+        obs, reward, terminated, truncated = carts.step(actions)
+        returns += reward * running  # a finished cart is parked: ignore it
         running &= ~(terminated | truncated)
         if stop_below is not None:
             # the best mean still possible: every running episode lasts to the limit
             best = (returns[~running].sum() + limit * running.sum()) / episodes
             if best < stop_below:
                 break
-    venv.close()
+    carts.close()
     return returns
 
 
@@ -1059,6 +1067,7 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
     env, owned = _make_env(env_id_or_env)
     obs_dim, n_actions = _check_env(env)
     threshold = _solved_threshold(config, env)
+    trigger = threshold if config.eval_trigger is None else config.eval_trigger
     eval_env = env_id_or_env if isinstance(env_id_or_env, str) else env
     max_episodes = config.max_episodes or math.inf
     max_steps = config.max_steps or math.inf
@@ -1159,7 +1168,7 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
                         )
                     else:
                         is_solved = False
-                        if episode_return >= threshold:
+                        if episode_return >= trigger:
                             last_eval, seconds = _greedy_check(
                                 network, eval_env, config, episode, threshold
                             )

@@ -25,10 +25,10 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 from gymnasium.utils import seeding
 from torch import nn
 
+from tutorial_lib._cartpoles import CartPoles
 from tutorial_lib._progress import progress_bar
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.bellman import bellman_target
@@ -156,56 +156,6 @@ class StackedQNetwork:
         return net
 
 
-class _CartPoles:
-    """The physics of Gymnasium's ``CartPoleVectorEnv``, without its per-step overhead.
-
-    Why this exists: in the guide's study the vectorised env's ``step`` was
-    about 40 % of the run time, most of it an action-space check and the
-    autoreset bookkeeping that this trainer does not use (it restarts each
-    agent's episode itself, from that agent's own random stream). ``step``
-    below is ``CartPoleVectorEnv.step``'s arithmetic operation for operation
-    (the constants are read from a real ``CartPoleVectorEnv``), so the states
-    are the same; the test of this module checks it against the real env.
-    """
-
-    def __init__(self, n, max_episode_steps):
-        self.env = CartPoleVectorEnv(num_envs=n, max_episode_steps=max_episode_steps)
-        self.state = np.zeros((4, n))  # rows: x, x_dot, theta, theta_dot
-        self.steps = np.zeros(n, dtype=np.int32)
-        self.reward = np.ones(n, dtype=np.float32)  # CartPole pays 1 per step
-        self.forces = np.array([-self.env.force_mag, self.env.force_mag])
-
-    def step(self, action):
-        e = self.env
-        x, x_dot, theta, theta_dot = self.state
-        force = self.forces[action]  # = np.sign(action - 0.5) * e.force_mag, exactly
-        costheta = np.cos(theta)
-        sintheta = np.sin(theta)
-        temp = (force + e.polemass_length * np.square(theta_dot) * sintheta) / e.total_mass
-        thetaacc = (e.gravity * sintheta - costheta * temp) / (
-            e.length * (4.0 / 3.0 - e.masspole * np.square(costheta) / e.total_mass)
-        )
-        xacc = temp - e.polemass_length * thetaacc * costheta / e.total_mass
-        # Euler integration, CartPoleVectorEnv's default: x + tau * x_dot and so
-        # on, as one (4, n) operation (elementwise, so the same roundings)
-        self.state = self.state + e.tau * np.stack((x_dot, xacc, theta_dot, thetaacc))
-        obs = self.state.T.astype(np.float32)
-        # |x| > limit is exactly (x < -limit) | (x > limit)
-        terminated = np.abs(self.state[0]) > e.x_threshold
-        terminated |= np.abs(self.state[2]) > e.theta_threshold_radians
-        self.steps += 1
-        truncated = self.steps >= e.max_episode_steps
-        ended = terminated | truncated
-        if ended.any():
-            # park a finished cart upright until its agent restarts it (an idle
-            # agent's cart would otherwise fall for ever, towards overflow)
-            self.state[:, ended] = 0.0
-        return obs, self.reward, terminated, truncated
-
-    def close(self):
-        self.env.close()
-
-
 def _check_compatible(configs):
     def strip(c):
         return dataclasses.replace(c, activation="tanh", output_activation=None, env_id=None)
@@ -306,7 +256,7 @@ def _run(env_id, spec, cfg, agents, progress):
     coins = np.zeros((n, block))
     rand_actions = np.zeros((n, block), dtype=np.int64)
 
-    venv = _CartPoles(n, block)  # each agent's start state is set below
+    venv = CartPoles(n, block)  # each agent's start state is set below
     obs = np.zeros((n, obs_dim), dtype=np.float32)
     eps_now = np.zeros(n)
 
@@ -402,7 +352,8 @@ def _run(env_id, spec, cfg, agents, progress):
             ok = len(window) == c.solved_window and np.mean(window) >= threshold
         else:
             ok = False
-            if returns[i][-1] >= threshold:
+            trigger = threshold if c.eval_trigger is None else c.eval_trigger
+            if returns[i][-1] >= trigger:
                 last_eval[i], seconds = _greedy_check(
                     online.network(i), env_id, c, episode, threshold
                 )
