@@ -3,21 +3,28 @@
 Prints three measurements (nothing here is a unit test):
 
 1. The tuned preset on CartPole-v1 over many seeds, one seed at a time with
-   ``train_dqn`` on one torch thread: seeds solved (greedy mean of 100
-   evaluation episodes >= 475) and the wall time to solved.
+   ``train_dqn``, the process pinned to one CPU: seeds solved (greedy mean of 100
+   evaluation episodes >= 475) and the wall time to solved. Twice: as shipped
+   (a check after each training episode that reaches 475, its time counted),
+   and checked after every episode with the checks' time left out (the
+   earliest solve the trainer can see).
 2. Side by side, in the same run: Stable-Baselines3's DQN with
-   rl-baselines3-zoo's CartPole-v1 hyperparameters, timed the same way (its
-   greedy policy is evaluated every 1 000 steps on 100 episodes; evaluation
-   time is not counted). Needs the ``bench`` extra:
-   ``pip install -c constraints.txt -e '.[bench]'`` (in a separate venv).
+   rl-baselines3-zoo's CartPole-v1 hyperparameters (its greedy policy is
+   evaluated on 100 episodes after each burst of training, every 256 steps,
+   where its policy changes; evaluation time is not counted). Needs the
+   ``bench`` extra: ``pip install -c constraints.txt -e '.[bench]'`` (in a
+   separate venv). Two speed-ups are printed: TUNED as shipped against SB3
+   (the least favourable to us), and like for like (both checked whenever
+   their policy can have changed, no check counted).
 3. The guide's study (3 activation configs x 10 seeds x 2 000 episodes of
    CartPole-v0) with the batched trainer.
 
-Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 10]
+Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 20]
 [--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``
 """
 
 import argparse
+import math
 import os
 import platform
 import time
@@ -48,16 +55,25 @@ ZOO_CARTPOLE = dict(
 ZOO_TIMESTEPS = 50_000
 
 
-def bench_tuned(n_seeds, first_seed):
+def bench_tuned(n_seeds, first_seed, every_episode=False):
+    """TUNED on each seed: seeds solved and the seconds to solved.
+
+    As shipped, a solved check runs after each training episode that reaches
+    475, and its time counts. With ``every_episode``, a check runs after every
+    episode and its time is left out: the earliest solve the trainer can see,
+    timed as SB3 is below (checked each time its policy has changed).
+    """
     seeds = range(first_seed, first_seed + n_seeds)
+    config = TUNED.replace(eval_trigger=-math.inf) if every_episode else TUNED
+    how = "checked after every episode, checks left out" if every_episode else "as shipped"
     print(
-        f"== tuned preset (tutorial_lib.dqn.TUNED), CartPole-v1, seeds {seeds.start}-"
-        f"{seeds.stop - 1}, 1 thread"
+        f"== tuned preset (tutorial_lib.dqn.TUNED) {how}, CartPole-v1, seeds {seeds.start}-"
+        f"{seeds.stop - 1}, one CPU"
     )
     times, steps, solved, cpu, bare = [], [], 0, [], []
     for seed in seeds:
         c0 = time.process_time()
-        r = train_dqn("CartPole-v1", TUNED, seed=seed, progress=False)
+        r = train_dqn("CartPole-v1", config, seed=seed, progress=False)
         cpu.append(time.process_time() - c0)  # CPU seconds: less affected by a busy machine
         mean = float(r.eval_returns.mean()) if r.eval_returns is not None else float("nan")
         if r.solved:
@@ -72,9 +88,10 @@ def bench_tuned(n_seeds, first_seed):
             flush=True,
         )
     print(
-        f"TUNED: solved {solved}/{n_seeds}; median time to solved "
+        f"TUNED {how}: solved {solved}/{n_seeds}; median time to solved "
         f"{np.median(times) if times else float('nan'):.1f} s "
-        f"(min {min(times, default=float('nan')):.1f}, max {max(times, default=float('nan')):.1f}); "
+        f"(min {min(times, default=float('nan')):.1f}, max {max(times, default=float('nan')):.1f}, "
+        f"mean {np.mean(times) if times else float('nan'):.1f}); "
         f"median steps {np.median(steps) if steps else float('nan'):.0f}; "
         f"median CPU time per run {np.median(cpu):.1f} s; "
         f"median time to solved without the solved checks {np.median(bare) if bare else float('nan'):.1f} s"
@@ -90,33 +107,41 @@ def bench_sb3(n_seeds, first_seed=0):
         print(
             "== Stable-Baselines3 not installed (pip install '.[bench]' in a separate venv): skipped"
         )
-        return None, [], []
+        return None, []
 
     class SolvedCheck(BaseCallback):
-        """Every 1000 steps: greedy mean of 100 episodes; stop at 475 (eval time excluded)."""
+        """After each burst of training: greedy mean of 100 episodes; stop at 475.
+
+        SB3 trains in bursts (128 gradient steps every 256 environment steps), so
+        its policy only changes there: checking right after each burst finds the
+        solve as early as possible. (A check every 1 000 steps, as before, found it
+        up to three bursts late.) The checks' time is left out.
+        """
 
         def __init__(self, seed):
             super().__init__()
             self.seed, self.eval_time, self.solved_time, self.solved_step = seed, 0.0, None, None
             self.start = time.perf_counter()
 
-        def _on_step(self):
-            if self.num_timesteps % 1000:
-                return True
+        def _on_rollout_start(self):
+            # called when SB3 starts collecting again, i.e. just after a burst of training
+            if self.solved_time is not None or self.num_timesteps <= self.model.learning_starts:
+                return
             t0 = time.perf_counter()
             mean = evaluate(self.model.q_net, "CartPole-v1", 100, seed=10_000 + self.seed).mean()
             self.eval_time += time.perf_counter() - t0
             if mean >= 475:
                 self.solved_time = time.perf_counter() - self.start - self.eval_time
                 self.solved_step, self.mean = self.num_timesteps, mean
-                return False
-            return True
+
+        def _on_step(self):
+            return self.solved_time is None  # False stops the training
 
     print(
         f"== Stable-Baselines3 DQN, rl-zoo CartPole-v1 hyperparameters, seeds {first_seed}-"
-        f"{first_seed + n_seeds - 1}, 1 thread"
+        f"{first_seed + n_seeds - 1}, one CPU"
     )
-    times, solved, with_evals = [], 0, []
+    times, solved = [], 0
     for seed in range(first_seed, first_seed + n_seeds):
         model = DQN("MlpPolicy", "CartPole-v1", seed=seed, device="cpu", verbose=0, **ZOO_CARTPOLE)
         check = SolvedCheck(seed)
@@ -127,7 +152,6 @@ def bench_sb3(n_seeds, first_seed=0):
         if check.solved_time is not None:
             solved += 1
             times.append(check.solved_time)
-            with_evals.append(check.solved_time + check.eval_time)  # evals up to the solve
         print(
             f"seed {seed:2d}: solved={check.solved_time is not None} steps={check.solved_step} "
             f"time={check.solved_time if check.solved_time is not None else total:.1f}s "
@@ -136,10 +160,11 @@ def bench_sb3(n_seeds, first_seed=0):
         )
     print(
         f"SB3: solved {solved}/{n_seeds}; median time to solved "
-        f"{np.median(times) if times else float('nan'):.1f} s (with its evaluations "
-        f"{np.median(with_evals) if with_evals else float('nan'):.1f} s)"
+        f"{np.median(times) if times else float('nan'):.1f} s "
+        f"(min {min(times, default=float('nan')):.1f}, max {max(times, default=float('nan')):.1f}, "
+        f"mean {np.mean(times) if times else float('nan'):.1f})"
     )
-    return solved, times, with_evals
+    return solved, times
 
 
 def bench_study():
@@ -159,14 +184,33 @@ def bench_study():
     return elapsed
 
 
+def ratios(sb3, ours, draws=10_000):
+    """SB3's time over ours, of the medians and of the means, each with a 90 % interval.
+
+    Both sides are bimodal over seeds (a run solves early or much later), so a
+    median of 20 can fall anywhere in the gap between the modes: the interval
+    (a bootstrap over the seeds of both sides) shows how far. The mean is the
+    expected time of a run, and moves less.
+    """
+    sb3, ours = np.asarray(sb3), np.asarray(ours)
+    rng = np.random.default_rng(0)
+    a = sb3[rng.integers(0, len(sb3), size=(draws, len(sb3)))]
+    b = ours[rng.integers(0, len(ours), size=(draws, len(ours)))]
+    text = []
+    for name, f in (("medians", np.median), ("means", np.mean)):
+        low, high = np.percentile(f(a, axis=1) / f(b, axis=1), [5, 95])
+        text.append(f"{f(sb3) / f(ours):.2f}x of the {name} (90 % interval {low:.1f}-{high:.1f}x)")
+    return "; ".join(text)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
     # TUNED was chosen on seeds 0-19 (the ladder's); measure it on seeds it was not tuned on.
     parser.add_argument("--first-seed", type=int, default=100)
-    # SB3's time to solve is bimodal (some seeds solve in 5 000 steps, others need 30 000):
-    # three seeds are too few for its median.
-    parser.add_argument("--sb3-seeds", type=int, default=10)
+    # SB3's time to solve is bimodal (some seeds solve in 5 000 steps, others need 30 000),
+    # so its median needs many seeds: as many as ours.
+    parser.add_argument("--sb3-seeds", type=int, default=20)
     parser.add_argument("--sb3-first-seed", type=int, default=0)
     parser.add_argument("--skip-tuned", action="store_true")
     parser.add_argument("--skip-sb3", action="store_true")
@@ -175,19 +219,24 @@ def main():
     torch.set_num_threads(1)  # the targets are for one core; the trainers set this too
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "
           f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
-    times, bare = ([], []) if args.skip_tuned else bench_tuned(args.seeds, args.first_seed)[1:]
+    # "On one core": pin this process to one CPU while ours and SB3's DQN train, so that
+    # no thread pool (torch's, numpy's BLAS) can use the other one.
+    cpus = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(cpus)})
+    times = oracle = []
+    if not args.skip_tuned:
+        times = bench_tuned(args.seeds, args.first_seed)[1]
+        oracle = bench_tuned(args.seeds, args.first_seed, every_episode=True)[2]
     if not args.skip_sb3:
-        sb3_solved, sb3_times, sb3_with_evals = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
+        sb3_solved, sb3_times = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
         if times and sb3_times:
-            # Ours counts its solved checks, SB3's leaves its evaluations out: the first
-            # figure is the least favourable to us; the other two compare like with like.
-            print(
-                "speed-up, median time to solved: "
-                f"{np.median(sb3_times) / np.median(times):.1f}x "
-                "(ours with its solved checks, SB3 without its evaluations); "
-                f"{np.median(sb3_times) / np.median(bare):.1f}x with neither; "
-                f"{np.median(sb3_with_evals) / np.median(times):.1f}x with both"
-            )
+            # The first pair is the least favourable to us: our checks count (they decide
+            # when TUNED stops), SB3's do not, and SB3 is checked more often. The second is
+            # like for like: each is checked whenever its policy can have changed (after each
+            # of our episodes, after each SB3 burst), and no check counts.
+            print(f"speed-up, TUNED as shipped (with its checks): {ratios(sb3_times, times)}")
+            print(f"speed-up, like for like (no check counted): {ratios(sb3_times, oracle)}")
+    os.sched_setaffinity(0, cpus)  # the study's target is for the 2-core machine
     if not args.skip_study:
         bench_study()
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
