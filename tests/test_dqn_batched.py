@@ -85,23 +85,3 @@ def test_batched_bad_input():
         train_dqn_batched("CartPole-v1", GUIDE.replace(n_step=3), [0])
     with pytest.raises(ValueError, match="seeds"):
         train_dqn_batched("CartPole-v0", GUIDE, [-1])
-
-
-def test_fast_cartpoles_step_like_gymnasiums_vector_env():
-    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
-
-    from tutorial_lib._cartpoles import CartPoles
-
-    real = CartPoleVectorEnv(num_envs=5, max_episode_steps=200)
-    obs, _ = real.reset(seed=0)
-    fast = CartPoles(5, 200)
-    fast.state = real.state.copy()
-    rng = np.random.default_rng(0)
-    for _ in range(8):  # early steps: no env has ended, so no autoreset in the real one
-        actions = rng.integers(0, 2, size=5)
-        o1, r1, te1, tr1, _ = real.step(actions)
-        o2, r2, te2, tr2 = fast.step(actions)
-        assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
-        assert np.array_equal(te1, te2) and np.array_equal(tr1, tr2)
-    real.close()
-    fast.close()

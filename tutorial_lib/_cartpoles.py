@@ -19,7 +19,7 @@ class CartPoles:
     guide's study the vector env's ``step`` was about 40 % of the run time.
     ``step`` below is ``CartPoleVectorEnv.step``'s arithmetic operation for
     operation (the constants are read from a real ``CartPoleVectorEnv``), so
-    the states are the same; ``tests/test_dqn_batched.py`` checks it against
+    the states are the same; ``tests/test_cartpoles.py`` checks it against
     the real env.
 
     Args:
