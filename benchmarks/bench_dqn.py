@@ -220,9 +220,12 @@ def main():
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "
           f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
     # "On one core": pin this process to one CPU while ours and SB3's DQN train, so that
-    # no thread pool (torch's, numpy's BLAS) can use the other one.
-    cpus = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {min(cpus)})
+    # no thread pool (torch's, numpy's BLAS) can use the other one. (Linux only; elsewhere
+    # the trainers' one torch thread is all there is.)
+    pin = hasattr(os, "sched_setaffinity")
+    if pin:
+        cpus = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, {min(cpus)})
     times = oracle = []
     if not args.skip_tuned:
         times = bench_tuned(args.seeds, args.first_seed)[1]
@@ -236,7 +239,8 @@ def main():
             # of our episodes, after each SB3 burst), and no check counts.
             print(f"speed-up, TUNED as shipped (with its checks): {ratios(sb3_times, times)}")
             print(f"speed-up, like for like (no check counted): {ratios(sb3_times, oracle)}")
-    os.sched_setaffinity(0, cpus)  # the study's target is for the 2-core machine
+    if pin:
+        os.sched_setaffinity(0, cpus)  # the study's target is for the 2-core machine
     if not args.skip_study:
         bench_study()
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
