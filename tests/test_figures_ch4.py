@@ -295,6 +295,11 @@ def test_tuned_runs_are_train_dqn_runs_in_any_number_of_processes():
         np.testing.assert_array_equal(a.losses, b.losses)
     np.testing.assert_array_equal(one[1].losses, direct.losses)
     assert not np.array_equal(one[0].returns, one[1].returns)
+    # a check after every episode: the same training, and the checks ran
+    every = ch4.tuned_runs(budget=700, seeds=[3], jobs=1, eval_trigger=-math.inf)[0]
+    assert every.config.eval_trigger == -math.inf and one[0].config.eval_trigger is None
+    np.testing.assert_array_equal(every.losses, one[0].losses)
+    assert every.eval_time_s > 0.0 and one[0].eval_time_s == 0.0
     with pytest.raises(ValueError, match="jobs"):
         ch4.tuned_runs(budget=700, seeds=[3], jobs=0)
     with pytest.raises(ValueError, match="seeds"):
@@ -324,6 +329,37 @@ def test_tuned_numbers_and_lines():
     ]
 
 
+def test_detection_numbers():
+    shipped = [
+        fake_run([500.0], solved_step=9000, seed=0),
+        fake_run([500.0], solved_step=5000, seed=1),
+        fake_run([20.0], seed=2),
+    ]
+    every = [
+        fake_run([300.0], solved_step=6500, seed=0),  # found 2 500 steps earlier
+        fake_run([500.0], solved_step=5000, seed=1),  # at the same episode
+        fake_run([20.0], seed=2),
+    ]
+    # seconds to solved, and of checks in them: training took 3.8, 2.7 | 2.6, 2.0 s
+    for run, solved_s, checks_s in zip(
+        shipped + every,
+        [4.0, 3.0, None, 4.6, 3.0, None],
+        [0.2, 0.3, 0.0, 2.0, 1.0, 4.0],
+        strict=True,
+    ):
+        run.solved_wall_time_s, run.eval_time_s = solved_s, checks_s
+    assert ch4.detection_numbers(shipped, every) == {
+        "ch4_every_median_steps": 5750.0,
+        "ch4_every_earlier": 1,
+        "ch4_every_most_earlier": 2500,
+        "ch4_every_check_s": 2.0,
+        "ch4_shipped_check_s": 0.2,
+        "ch4_every_saved_s": pytest.approx(0.95),  # median of 1.2 and 0.7
+    }
+    with pytest.raises(ValueError, match="same seeds"):
+        ch4.detection_numbers(shipped, every[::-1])
+
+
 def test_greedy_episode_records_every_frame():
     net = make_network(obs_dim=4, n_actions=2, config=TUNED, seed=0)
     episode = ch4.greedy_episode(net, seed=2024)
@@ -349,6 +385,7 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
         "fixes_ladder",
         "tuned",
         "tuned_agent",
+        "detection",
         "page_time",
     ]
     figures = [item.figure for item in items if item.figure is not None]

@@ -15,6 +15,7 @@ glue names. :func:`items` yields all of it, as ``tutorial-lib figures`` wants.
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from contextlib import contextmanager
@@ -54,6 +55,7 @@ __all__ = [
     "TUNED_STAGE",
     "budgets",
     "count_collapses",
+    "detection_numbers",
     "diagnose_study",
     "diagnosis_numbers",
     "epsilon_floor_episode",
@@ -725,7 +727,7 @@ def _tuned_job(job):
     return train_dqn("CartPole-v1", config, seed=seed, progress=False)
 
 
-def tuned_runs(budget=None, seeds=range(10), jobs=2):
+def tuned_runs(budget=None, seeds=range(10), jobs=2, eval_trigger=None):
     """:data:`~tutorial_lib.dqn.TUNED` on CartPole-v1, one run per seed.
 
     Each run is the reader's :func:`~tutorial_lib.dqn.train_dqn`, ``jobs`` runs
@@ -736,13 +738,56 @@ def tuned_runs(budget=None, seeds=range(10), jobs=2):
         budget: step budget of each run (None: the preset's ``max_steps``).
         seeds: the seeds.
         jobs: processes to train in (1: in this process).
+        eval_trigger: the preset's ``eval_trigger`` replaced by this, if given
+            (``-math.inf``: a solved check after every episode).
 
     Returns:
         list: a :class:`~tutorial_lib.dqn.TrainResult` per seed, in the order of ``seeds``.
     """
     config = TUNED if budget is None else TUNED.replace(max_steps=budget)
+    if eval_trigger is not None:
+        config = config.replace(eval_trigger=eval_trigger)
     work = [(config, check_positive_int("seeds", s, minimum=0)) for s in seeds]
     return list(_map_in_processes(_tuned_job, work, check_positive_int("jobs", jobs)))
+
+
+def detection_numbers(shipped, every_episode):
+    """The glued numbers of when the same runs are found solved, checked two ways.
+
+    Args:
+        shipped: :func:`tuned_runs` as the preset checks (after a training
+            episode that reaches 475).
+        every_episode: the same seeds and budget with a check after every
+            episode (``eval_trigger=-math.inf``). Training is the same: the
+            checks draw no training random numbers.
+
+    Returns:
+        dict: ``ch4_every_median_steps`` (median steps to solved, checked after
+        every episode; NaN if none solved), ``ch4_every_earlier`` (seeds found
+        solved earlier that way), ``ch4_every_most_earlier`` (the most steps
+        earlier, 0 if none), ``ch4_every_check_s`` and ``ch4_shipped_check_s``
+        (median seconds of checks per run, each way) and ``ch4_every_saved_s``
+        (median seconds of training saved by checking every episode, over the
+        seeds solved both ways; NaN if none).
+    """
+    if [r.seed for r in shipped] != [r.seed for r in every_episode]:
+        raise ValueError("shipped and every_episode must be runs of the same seeds, in order")
+    steps = [r.solved_step for r in every_episode if r.solved]
+    both = [(a, b) for a, b in zip(shipped, every_episode, strict=True) if a.solved and b.solved]
+    gains = [a.solved_step - b.solved_step for a, b in both]
+    # seconds of training (checks left out) until each solve was seen
+    saved = [
+        (a.solved_wall_time_s - a.eval_time_s) - (b.solved_wall_time_s - b.eval_time_s)
+        for a, b in both
+    ]
+    return {
+        "ch4_every_median_steps": float(np.median(steps)) if steps else float("nan"),
+        "ch4_every_earlier": sum(g > 0 for g in gains),
+        "ch4_every_most_earlier": max(gains, default=0),
+        "ch4_every_check_s": float(np.median([r.eval_time_s for r in every_episode])),
+        "ch4_shipped_check_s": float(np.median([r.eval_time_s for r in shipped])),
+        "ch4_every_saved_s": float(np.median(saved)) if saved else float("nan"),
+    }
 
 
 def tuned_numbers(runs):
@@ -824,4 +869,6 @@ def items(quick=False):
     yield Item(
         "tuned_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
     )
+    every = tuned_runs(budget=budget["tuned_budget"], eval_trigger=-math.inf)
+    yield Item("detection", numbers=detection_numbers(tuned, every))
     yield Item("page_time", numbers={"ch4_page_time": time.perf_counter() - t0})
