@@ -352,9 +352,9 @@ def test_detection_numbers():
         "ch4_every_median_steps": 5750.0,
         "ch4_every_earlier": 1,
         "ch4_every_most_earlier": 2500,
-        "ch4_every_check_s": 2.0,
-        "ch4_shipped_check_s": 0.2,
-        "ch4_every_saved_s": pytest.approx(0.95),  # median of 1.2 and 0.7
+        "ch4_every_check_s": pytest.approx(7.0),
+        "ch4_shipped_check_s": pytest.approx(0.5),
+        "ch4_every_saved_s": pytest.approx(1.9),  # 1.2 + 0.7
     }
     with pytest.raises(ValueError, match="same seeds"):
         ch4.detection_numbers(shipped, every[::-1])

@@ -766,9 +766,9 @@ def detection_numbers(shipped, every_episode):
         every episode; NaN if none solved), ``ch4_every_earlier`` (seeds found
         solved earlier that way), ``ch4_every_most_earlier`` (the most steps
         earlier, 0 if none), ``ch4_every_check_s`` and ``ch4_shipped_check_s``
-        (median seconds of checks per run, each way) and ``ch4_every_saved_s``
-        (median seconds of training saved by checking every episode, over the
-        seeds solved both ways; NaN if none).
+        (seconds of checks, all runs together, each way) and ``ch4_every_saved_s``
+        (seconds of training saved by checking every episode, all the seeds
+        solved both ways together).
     """
     if [r.seed for r in shipped] != [r.seed for r in every_episode]:
         raise ValueError("shipped and every_episode must be runs of the same seeds, in order")
@@ -784,9 +784,9 @@ def detection_numbers(shipped, every_episode):
         "ch4_every_median_steps": float(np.median(steps)) if steps else float("nan"),
         "ch4_every_earlier": sum(g > 0 for g in gains),
         "ch4_every_most_earlier": max(gains, default=0),
-        "ch4_every_check_s": float(np.median([r.eval_time_s for r in every_episode])),
-        "ch4_shipped_check_s": float(np.median([r.eval_time_s for r in shipped])),
-        "ch4_every_saved_s": float(np.median(saved)) if saved else float("nan"),
+        "ch4_every_check_s": float(sum(r.eval_time_s for r in every_episode)),
+        "ch4_shipped_check_s": float(sum(r.eval_time_s for r in shipped)),
+        "ch4_every_saved_s": float(sum(saved)),
     }
 
 
