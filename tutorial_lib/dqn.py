@@ -784,11 +784,14 @@ def _max_episode_steps(env):
     return spec.max_episode_steps if spec is not None else None
 
 
-def _solved_threshold(config, env):
-    if config.solved_threshold is not None:
-        return float(config.solved_threshold)
-    spec = getattr(env, "spec", None)
-    return None if spec is None or spec.reward_threshold is None else float(spec.reward_threshold)
+def _solved_levels(config, spec):
+    """``config``'s solved threshold on an env of ``spec`` (None: never solved), and the
+    training return from which ``greedy_eval`` tries its check (``eval_trigger``)."""
+    threshold = config.solved_threshold
+    if threshold is None and spec is not None:
+        threshold = spec.reward_threshold
+    threshold = None if threshold is None else float(threshold)
+    return threshold, threshold if config.eval_trigger is None else config.eval_trigger
 
 
 def evaluate(network, env, episodes, seed, stop_below=None):
@@ -1066,8 +1069,7 @@ def train_dqn(env_id_or_env, config, seed, progress=True, callback=None):
     seed = check_positive_int("seed", seed, minimum=0)
     env, owned = _make_env(env_id_or_env)
     obs_dim, n_actions = _check_env(env)
-    threshold = _solved_threshold(config, env)
-    trigger = threshold if config.eval_trigger is None else config.eval_trigger
+    threshold, trigger = _solved_levels(config, getattr(env, "spec", None))
     eval_env = env_id_or_env if isinstance(env_id_or_env, str) else env
     max_episodes = config.max_episodes or math.inf
     max_steps = config.max_steps or math.inf

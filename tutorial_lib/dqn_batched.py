@@ -39,6 +39,7 @@ from tutorial_lib.dqn import (
     QNetwork,
     TrainResult,
     _greedy_check,
+    _solved_levels,
     epsilon_at,
     make_network,
     seed_streams,
@@ -214,7 +215,7 @@ def train_dqn_batched(env_id, configs, seeds, progress=False):
 def _run(env_id, spec, cfg, agents, progress):
     n = len(agents)
     obs_dim, n_actions, block = 4, 2, spec.max_episode_steps
-    threshold = cfg.solved_threshold if cfg.solved_threshold is not None else spec.reward_threshold
+    threshold, trigger = _solved_levels(cfg, spec)  # the same for every agent
     max_episodes = cfg.max_episodes or math.inf
     max_steps = cfg.max_steps or math.inf
     arange = np.arange(n)
@@ -352,7 +353,6 @@ def _run(env_id, spec, cfg, agents, progress):
             ok = len(window) == c.solved_window and np.mean(window) >= threshold
         else:
             ok = False
-            trigger = threshold if c.eval_trigger is None else c.eval_trigger
             if returns[i][-1] >= trigger:
                 last_eval[i], seconds = _greedy_check(
                     online.network(i), env_id, c, episode, threshold
