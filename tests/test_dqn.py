@@ -428,13 +428,16 @@ def test_train_is_reproducible_and_seed_dependent():
 
 
 def test_solved_by_training_mean_and_early_stop():
-    # seed 0's first returns are 19, 17, 10, ...: a 3-episode mean of 12 is reached at once
+    # a 3-episode mean of 12 is within reach of any early agent (seed 0's first returns
+    # are 19, 17, 10 on this machine; not asserted: a greedy action may flip elsewhere)
     cfg = GUIDE.replace(
         max_episodes=30, solved_threshold=12.0, solved_window=3, stop_when_solved=True
     )
     result = train_dqn("CartPole-v0", cfg, seed=0, progress=False)
-    assert result.solved and result.solved_episode == 2
-    assert len(result.returns) == 3  # stopped there
+    means = [np.mean(result.returns[e - 2 : e + 1]) for e in range(2, len(result.returns))]
+    first = 2 + next(i for i, m in enumerate(means) if m >= 12.0)  # the first full window
+    assert result.solved and result.solved_episode == first
+    assert len(result.returns) == first + 1  # stopped there
     assert result.solved_step == result.lengths.sum()
     assert result.returns.mean() >= 12.0 and result.solved_wall_time_s <= result.wall_time_s
     # a threshold it cannot reach in 30 episodes: never solved, runs the whole budget
