@@ -355,16 +355,12 @@ class SwingEnv(gymnasium.Env):
             shape.filter = pymunk.ShapeFilter(group=1)
         space.add(swing, torso, legs, *shapes, *joints)
         self._space = space
-        self._space_step = _fast_step(space)
         self._swing, self._torso, self._legs = swing, torso, legs
         self._torso_motor, self._legs_motor = torso_motor, legs_motor
         self._bodies = (swing, torso, legs)
-        self._c_bodies = tuple(_handle(b) for b in self._bodies)
-        self._c_motors = (_handle(torso_motor), _handle(legs_motor))
-        cogs = [tuple(b.center_of_gravity) for b in self._bodies]
-        self._com_parts = [
-            (b.mass, c, cog) for b, c, cog in zip(self._bodies, self._c_bodies, cogs, strict=True)
-        ]
+        # Each body's mass and centre of gravity (in its own frame) never
+        # change: read them once for swing_amplitude_deg, called every step.
+        self._com_parts = [(b, b.mass, b.center_of_gravity) for b in self._bodies]
 
     def pendulum_constants(self):
         """The swing seen as one rigid body, with the robot frozen in its current posture.
@@ -444,8 +440,8 @@ class SwingEnv(gymnasium.Env):
             The amplitude in degrees.
         """
         m = x = y = vx = vy = 0.0
-        for mass, body, cog in self._com_parts:
-            p, v = _cog_in_world(body, cog), _velocity(body)
+        for body, mass, cog in self._com_parts:
+            p, v = body.local_to_world(cog), body.velocity
             m += mass
             x += mass * p.x
             y += mass * p.y
@@ -519,14 +515,13 @@ class SwingEnv(gymnasium.Env):
         # pymunk's SimpleMotor drives (b.angular_velocity - a.angular_velocity) to -rate.
         # The limb angles are those of the last observation (the state now).
         speed, gain = self.limb_speed_rad_s, self.SERVO_GAIN
-        torso_motor, legs_motor = self._c_motors
         err = self._torso_target - self._torso_angle
-        _set_rate(torso_motor, -max(-speed, min(speed, gain * err)))
+        self._torso_motor.rate = -max(-speed, min(speed, gain * err))
         err = self._legs_target - self._legs_angle
-        _set_rate(legs_motor, -max(-speed, min(speed, gain * err)))
+        self._legs_motor.rate = -max(-speed, min(speed, gain * err))
         h = self.dt_s / self.substeps
         for _ in range(self.substeps):
-            self._space_step(h)
+            self._space.step(h)
         self._steps += 1
 
         obs = self._observation()
@@ -538,18 +533,18 @@ class SwingEnv(gymnasium.Env):
         return obs, reward, False, False, {}
 
     def _observation(self):
-        swing, torso, legs = self._c_bodies
-        angle, w = _angle(swing), _angular_velocity(swing)
-        self._torso_angle = _angle(torso) - angle
-        self._legs_angle = _angle(legs) - angle
+        swing, torso, legs = self._bodies
+        angle, w = swing.angle, swing.angular_velocity
+        self._torso_angle = torso.angle - angle
+        self._legs_angle = legs.angle - angle
         obs = np.array(
             [
                 math.remainder(angle, 2 * math.pi),
                 w,
                 self._torso_angle,
                 self._legs_angle,
-                _angular_velocity(torso) - w,
-                _angular_velocity(legs) - w,
+                torso.angular_velocity - w,
+                legs.angular_velocity - w,
             ],
             dtype=np.float32,
         )
@@ -647,68 +642,6 @@ class SwingEnv(gymnasium.Env):
             pygame.display.quit()
             pygame.quit()
             self._screen = None
-
-
-def _fast_step(space):
-    """A function stepping ``space`` by ``dt`` with pymunk's C solver called directly.
-
-    ``Space.step`` wraps the C call in Python bookkeeping for objects added or
-    removed during collision callbacks; this world has no callbacks and
-    never changes during a step, and the bookkeeping cost three times the
-    physics. If pymunk's internals ever move, fall back to ``Space.step``.
-    """
-    try:
-        from pymunk._chipmunk import lib
-
-        c_space, c_step = space._space, lib.cpSpaceStep
-        # Space.step would first check that every body has a positive mass and
-        # moment; ours do by construction (the arguments are checked).
-        space._bodies_to_check.clear()
-    except (ImportError, AttributeError):
-        return space.step
-
-    def step(dt):
-        c_step(c_space, dt)
-
-    return step
-
-
-def _c_api():
-    """The pymunk calls a step makes, straight into pymunk's C library when possible.
-
-    Every step reads the three bodies' angles, angular velocities, centres of
-    gravity and velocities and sets two motor rates. pymunk's Python
-    properties around these C calls cost more than the physics itself, so
-    the step calls the C functions directly. If pymunk's internals ever
-    move, the same names fall back to the public API (slower, same numbers).
-
-    Returns:
-        ``(handle, angle, angular_velocity, cog_in_world, velocity, set_rate)``:
-        ``handle(obj)`` gives what the other functions take for a body or motor.
-    """
-    try:
-        from pymunk._chipmunk import lib
-
-        return (
-            lambda obj: obj._constraint if isinstance(obj, pymunk.Constraint) else obj._body,
-            lib.cpBodyGetAngle,
-            lib.cpBodyGetAngularVelocity,
-            lib.cpBodyLocalToWorld,
-            lib.cpBodyGetVelocity,
-            lib.cpSimpleMotorSetRate,
-        )
-    except (ImportError, AttributeError):  # pragma: no cover - depends on pymunk's internals
-        return (
-            lambda obj: obj,
-            lambda body: body.angle,
-            lambda body: body.angular_velocity,
-            lambda body, point: body.local_to_world(point),
-            lambda body: body.velocity,
-            lambda motor, rate: setattr(motor, "rate", rate),
-        )
-
-
-_handle, _angle, _angular_velocity, _cog_in_world, _velocity, _set_rate = _c_api()
 
 
 def _box(cx, cy, w, h):
