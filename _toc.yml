@@ -18,7 +18,6 @@ parts:
           - file: book/api/qtable
           - file: book/api/bellman
           - file: book/api/dqn
-          - file: book/api/dqn_batched
           - file: book/api/swing
-          - file: book/api/figures
+          - file: book/api/experiments
           - file: book/api/cli

@@ -17,7 +17,8 @@ Prints three measurements (nothing here is a unit test):
    (the least favourable to us), and like for like (both checked whenever
    their policy can have changed, no check counted).
 3. The guide's study (3 activation configs x 10 seeds x 2 000 episodes of
-   CartPole-v0) with the batched trainer.
+   CartPole-v0), each run the reader's ``train_dqn``, two processes at a time
+   (``benchmarks/bench_study.py`` runs the same and can save it for the book).
 
 Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 20]
 [--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``
@@ -33,8 +34,8 @@ import warnings
 import numpy as np
 import torch
 
-from tutorial_lib.dqn import GUIDE, TUNED, evaluate, train_dqn
-from tutorial_lib.dqn_batched import train_dqn_batched
+from tutorial_lib.dqn import TUNED, TUNED_RUN, evaluate, train_dqn
+from tutorial_lib.experiments import ch4
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
@@ -64,7 +65,7 @@ def bench_tuned(n_seeds, first_seed, every_episode=False):
     timed as SB3 is below (checked each time its policy has changed).
     """
     seeds = range(first_seed, first_seed + n_seeds)
-    config = TUNED.replace(eval_trigger=-math.inf) if every_episode else TUNED
+    run = TUNED_RUN.replace(eval_trigger=-math.inf) if every_episode else TUNED_RUN
     how = "checked after every episode, checks left out" if every_episode else "as shipped"
     print(
         f"== tuned preset (tutorial_lib.dqn.TUNED) {how}, CartPole-v1, seeds {seeds.start}-"
@@ -73,7 +74,7 @@ def bench_tuned(n_seeds, first_seed, every_episode=False):
     times, steps, solved, cpu, bare = [], [], 0, [], []
     for seed in seeds:
         c0 = time.process_time()
-        r = train_dqn("CartPole-v1", config, seed=seed, progress=False)
+        r = train_dqn("CartPole-v1", TUNED, seed=seed, run=run, progress=False)
         cpu.append(time.process_time() - c0)  # CPU seconds: less affected by a busy machine
         mean = float(r.eval_returns.mean()) if r.eval_returns is not None else float("nan")
         if r.solved:
@@ -168,18 +169,14 @@ def bench_sb3(n_seeds, first_seed=0):
 
 
 def bench_study():
-    print("== the guide's study: 3 configs x 10 seeds x 2000 episodes of CartPole-v0, batched")
-    configs = [
-        GUIDE.replace(activation="relu", output_activation="relu"),
-        GUIDE.replace(activation="relu"),
-        GUIDE,
-    ]
+    print("== the guide's study: 3 configs x 10 seeds x 2000 episodes of CartPole-v0, 2 processes")
     t0, c0 = time.perf_counter(), time.process_time()
-    results = train_dqn_batched("CartPole-v0", configs, list(range(10)))
+    study = ch4.guide_study(2000, seeds=range(10), jobs=2)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-    steps = sum(r.steps for runs in results for r in runs)
+    steps = sum(r.steps for runs in study["runs"].values() for r in runs)
     print(
-        f"study: {elapsed:.1f} s wall ({cpu:.1f} s CPU) for 30 runs, {steps} environment steps in all"
+        f"study: {elapsed:.1f} s wall ({cpu:.1f} s CPU in this process) for 30 runs, "
+        f"{steps} environment steps in all"
     )
     return elapsed
 

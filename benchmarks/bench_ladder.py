@@ -1,10 +1,10 @@
 """Chapter 4's fixes ladder: how many steps each stage needs to solve CartPole-v1.
 
-Trains every stage of ``tutorial_lib.figures.ch4.ladder_configs`` (the start,
+Trains every stage of ``tutorial_lib.experiments.ch4.ladder_configs`` (the start,
 then one fix at a time up to TUNED, then TUNED with Double DQN added) on
 every seed with the reader's ``train_dqn``, each run stopping when the greedy
 check passes or at the budget. Prints one line per run and a summary per
-stage; ``--save`` writes the results to ``checkpoints/dqn_ladder_runs.npz``,
+stage; ``--save`` writes the results to ``tutorial_lib/checkpoints/dqn_ladder_runs.npz``,
 the file the book's page reads (a unit test re-runs the quickest solve of the
 start and of TUNED to check the file).
 
@@ -19,7 +19,7 @@ import warnings
 
 import torch
 
-from tutorial_lib.figures import ch4
+from tutorial_lib.experiments import ch4
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
@@ -27,7 +27,7 @@ warnings.filterwarnings("ignore", category=DeprecationWarning)
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20, help="seeds 0 .. N-1")
-    parser.add_argument("--budget", type=int, default=ch4.TUNED.max_steps)
+    parser.add_argument("--budget", type=int, default=ch4.TUNED_RUN.max_steps)
     parser.add_argument("--jobs", type=int, default=2, help="processes (one core each)")
     parser.add_argument("--save", action="store_true", help=f"write {ch4.LADDER_FILE}")
     args = parser.parse_args()

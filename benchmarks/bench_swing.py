@@ -16,10 +16,10 @@ Prints the figures quoted in the chapter's closing note:
 
     python benchmarks/bench_swing.py --seeds 0 1 2 3 --save --jobs 2
 
-(``checkpoints/swing_dqn.pt``: the network of the seed with the best greedy
-amplitude; ``checkpoints/swing_dqn_runs.npz``: every seed's curves). The
-chapter reads these files and ``tests/test_swing.py`` checks that they are
-reproduced.
+(``tutorial_lib/checkpoints/swing_dqn.pt``: the network of the seed with the best greedy
+amplitude; ``tutorial_lib/checkpoints/swing_dqn_runs.npz``: every seed's curves). The
+chapter reads these files, and ``tests/test_swing.py`` re-trains the first
+episodes and re-scores the network, within a stated band.
 """
 
 import argparse
@@ -27,14 +27,15 @@ import json
 import multiprocessing
 import time
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from tutorial_lib.dqn import save_checkpoint
+from tutorial_lib.experiments import CHECKPOINT_DIR
 from tutorial_lib.swing import (
     SWING,
+    SWING_RUN,
     PumpingController,
     SwingEnv,
     evaluate_amplitude,
@@ -43,7 +44,6 @@ from tutorial_lib.swing import (
     train_swing_dqn,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
 EVAL_SEEDS = list(range(1000, 1005))
 
 
@@ -110,9 +110,9 @@ def main():
 
     if args.save:
         seed, run, greedy = best
-        save_checkpoint(ROOT / "checkpoints" / "swing_dqn.pt", run.result.network, SWING)
+        save_checkpoint(CHECKPOINT_DIR / "swing_dqn.pt", run.result.network, SWING, SWING_RUN)
         np.savez_compressed(
-            ROOT / "checkpoints" / "swing_dqn_runs.npz",
+            CHECKPOINT_DIR / "swing_dqn_runs.npz",
             seeds=np.array([s for s, _, _ in runs]),
             max_angles_deg=np.array([r.max_angles_deg for _, r, _ in runs]),
             returns=np.array([r.result.returns for _, r, _ in runs]),
@@ -133,7 +133,7 @@ def main():
                 }
             ),
         )
-        print(f"saved checkpoints/swing_dqn.pt (seed {seed}) and checkpoints/swing_dqn_runs.npz")
+        print(f"saved swing_dqn.pt (seed {seed}) and swing_dqn_runs.npz in {CHECKPOINT_DIR}")
 
 
 def _train(seed):

@@ -14,15 +14,26 @@ import types
 
 import numpy as np
 import pytest
+import torch
 from PIL import Image
 
 import tutorial_lib
 from tutorial_lib import cli
 from tutorial_lib.cli import main
-from tutorial_lib.dqn import TUNED, epsilon_at, evaluate, load_checkpoint
-from tutorial_lib.figures import CHAPTERS, Item
+from tutorial_lib.dqn import (
+    GUIDE,
+    GUIDE_RUN,
+    TUNED,
+    TUNED_RUN,
+    epsilon_at,
+    evaluate,
+    greedy_policy,
+    load_checkpoint,
+    save_checkpoint,
+)
+from tutorial_lib.experiments import CHAPTERS, Item
 from tutorial_lib.qtable import TUNED_CONFIG, cartpole_discretizer
-from tutorial_lib.swing import evaluate_amplitude, greedy_policy
+from tutorial_lib.swing import SWING, SWING_RUN, evaluate_amplitude
 
 
 def run(capsys, *argv):
@@ -133,9 +144,15 @@ def test_train_dqn_then_evaluate(tmp_path, capsys):
                           "--out", out, "--no-progress")  # fmt: skip
     assert status == 0
     assert "DQN on CartPole-v1, seed 1: 300 steps" in text
-    network, config = load_checkpoint(out / "checkpoint.pt")
-    assert (config.env_id, config.max_steps, config.max_episodes) == ("CartPole-v1", 300, None)
-    assert config == TUNED.replace(max_steps=300)  # the tuned recipe is the default
+    network, config, run_config = load_checkpoint(out / "checkpoint.pt")
+    assert config == TUNED  # the tuned recipe is the default
+    # the budget goes to the run protocol, in place of the recipe's own
+    assert (run_config.env_id, run_config.max_steps, run_config.max_episodes) == (
+        "CartPole-v1",
+        300,
+        None,
+    )
+    assert run_config == TUNED_RUN.replace(max_steps=300)
 
     episodes = int(re.search(r"300 steps, (\d+) episodes", text).group(1))
     rows, columns = read_metrics(out / "metrics.csv")
@@ -165,8 +182,10 @@ def test_train_dqn_guide_recipe_on_its_cartpole(tmp_path, capsys):
                           "--out", out, "--no-progress")  # fmt: skip
     assert status == 0
     assert "on CartPole-v0" in text and "3 episodes" in text
-    _, config = load_checkpoint(out / "checkpoint.pt")
-    assert (config.gamma, config.train_unit, config.max_episodes) == (1.0, "episode", 3)
+    _, config, run_config = load_checkpoint(out / "checkpoint.pt")
+    assert config == GUIDE and (config.gamma, config.train_unit) == (1.0, "episode")
+    assert run_config == GUIDE_RUN.replace(max_episodes=3, max_steps=None)
+    assert run_config.env_id == "CartPole-v0"
     rows, _ = read_metrics(out / "metrics.csv")
     assert len(rows) == 3
     # the guide's epsilon, 1 - log10((episode + 1) * 0.995) capped at 1, per episode
@@ -180,9 +199,11 @@ def test_train_swing_then_evaluate(tmp_path, capsys, monkeypatch):
                           "--out", out, "--no-progress")  # fmt: skip
     assert status == 0
     assert "reward apex" in text and "tutorial_lib/Swing-v0" in text and "600 steps" in text
-    network, config = load_checkpoint(out / "checkpoint.pt")
+    network, config, run_config = load_checkpoint(out / "checkpoint.pt")
     assert (network.obs_dim, network.n_actions) == (6, 5)
-    assert config.env_id == "tutorial_lib/Swing-v0"
+    assert config == SWING
+    assert run_config == SWING_RUN.replace(max_episodes=1, max_steps=None)
+    assert run_config.env_id == "tutorial_lib/Swing-v0"
 
     rows, columns = read_metrics(out / "metrics.csv")
     assert columns == ["episode", "return", "length", "epsilon", "max_angle_deg", "wall_time_s"]
@@ -221,11 +242,90 @@ def test_a_swing_run_too_short_for_an_episode(tmp_path, capsys):
     check_png(out / "learning_curve.png", 800, 560)
 
 
+# ---------------------------------------------------------------- an earlier run in --out
+
+
+def folder_bytes(folder):
+    """``{name: content}`` of the files in ``folder``."""
+    return {path.name: path.read_bytes() for path in sorted(folder.iterdir())}
+
+
+@pytest.mark.parametrize(
+    "kind, budget",
+    [
+        ("tabular", ["--episodes", "2"]),
+        ("dqn", ["--max-steps", "50"]),
+        ("swing", ["--max-steps", "50"]),
+    ],
+)
+def test_train_refuses_to_overwrite_an_earlier_run(kind, budget, tmp_path, capsys):
+    out = tmp_path / "run"
+    first = ["train", kind, *budget, "--seed", "0", "--out", out, "--no-progress"]
+    status, _, _ = run(capsys, *first)
+    assert status == 0
+    before = folder_bytes(out)
+    assert "metrics.csv" in before and len(before) == 3
+
+    # Another seed into the same folder: refused at once, in one line, the first run untouched.
+    second = ["train", kind, *budget, "--seed", "1", "--out", out, "--no-progress"]
+    status, text, err = run(capsys, *second)
+    assert status == 2 and text == ""
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"the output folder {out} already holds an earlier run" in err
+    assert "pass --force to overwrite it, or choose another --out" in err
+    assert folder_bytes(out) == before
+
+    # With --force the second run replaces the first (another seed: another agent).
+    status, text, _ = run(capsys, *second, "--force")
+    assert status == 0 and "seed 1" in text
+    after = folder_bytes(out)
+    assert sorted(after) == sorted(before)
+    checkpoint = "checkpoint.npz" if kind == "tabular" else "checkpoint.pt"
+    assert after[checkpoint] != before[checkpoint]
+
+
+def test_an_earlier_run_is_any_of_its_files(tmp_path, capsys):
+    for name in ("checkpoint.npz", "checkpoint.pt", "metrics.csv", "learning_curve.png"):
+        out = tmp_path / name.replace(".", "_")
+        out.mkdir()
+        (out / name).write_bytes(b"earlier")
+        status, _, err = run(capsys, "train", "dqn", "--max-steps", "5", "--out", out,
+                             "--no-progress")  # fmt: skip
+        assert status == 2 and f"({name})" in err, err
+        assert (out / name).read_bytes() == b"earlier"
+    # A folder with other files in it is no earlier run.
+    (tmp_path / "notes.txt").write_text("mine")
+    status, _, _ = run(capsys, "train", "tabular", "--episodes", "1", "--out", tmp_path,
+                       "--no-progress")  # fmt: skip
+    assert status == 0 and (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_force_over_another_kind_of_run_leaves_one_checkpoint(tmp_path, capsys):
+    out = tmp_path / "run"
+    run(capsys, "train", "tabular", "--episodes", "2", "--out", out, "--no-progress")
+    status, _, _ = run(capsys, "train", "dqn", "--max-steps", "50", "--out", out,
+                       "--no-progress", "--force")  # fmt: skip
+    assert status == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "checkpoint.pt",
+        "learning_curve.png",
+        "metrics.csv",
+    ]
+    status, text, _ = run(capsys, "evaluate", out, "--episodes", "2")
+    assert status == 0 and "dqn agent" in text
+
+
+def test_help_of_train_mentions_force(capsys):
+    for kind in ("tabular", "dqn", "swing"):
+        _, out, _ = run(capsys, "train", kind, "--help")
+        assert "--force" in out and "earlier run" in out
+
+
 # ---------------------------------------------------------------- figures (fake chapters)
 
 
 def fake_chapter(chapter):
-    """A module with the interface of tutorial_lib.figures.chN: items(quick)."""
+    """A module with the interface of tutorial_lib.experiments.chN: items(quick)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -239,7 +339,7 @@ def fake_chapter(chapter):
         yield Item("anim", frames=frames)
         yield Item("numbers", numbers={f"ch{chapter}_mean": np.float64(1.5), f"ch{chapter}_n": 3})
 
-    module = types.ModuleType(f"tutorial_lib.figures.fake{chapter}")
+    module = types.ModuleType(f"tutorial_lib.experiments.fake{chapter}")
     module.items = items
     return module
 
@@ -251,7 +351,7 @@ def fake_chapters(monkeypatch):
         monkeypatch.delitem(CHAPTERS, chapter)
     for chapter in (6, 7):
         monkeypatch.setitem(CHAPTERS, chapter, f"fake{chapter}")
-        monkeypatch.setitem(sys.modules, f"tutorial_lib.figures.fake{chapter}",
+        monkeypatch.setitem(sys.modules, f"tutorial_lib.experiments.fake{chapter}",
                             fake_chapter(chapter))  # fmt: skip
 
 
@@ -373,6 +473,17 @@ def test_damaged_checkpoints(tmp_path, capsys):
         status, _, err = run(capsys, "evaluate", cut)
         assert status == 2, name
         assert "neither a Q-table" in err and "damaged" in err and err.count("\n") == 1
+
+    # A DQN checkpoint of an older format: the command says to train again.
+    network, config, run_config = load_checkpoint(tmp_path / "dqn" / "checkpoint.pt")
+    old = tmp_path / "old.pt"
+    save_checkpoint(old, network, config, run_config)
+    data = torch.load(old, weights_only=True)
+    data["format"] = "tutorial_lib.dqn/1"
+    torch.save(data, old)
+    status, _, err = run(capsys, "evaluate", old)
+    assert status == 2 and err.count("\n") == 1
+    assert "found 'tutorial_lib.dqn/1'" in err and "train it again" in err
 
     # A Q-table file without its table
     np.savez(tmp_path / "empty.npz", format=cli.TABULAR_FORMAT, env_id="CartPole-v1")

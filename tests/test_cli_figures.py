@@ -16,7 +16,7 @@ import pytest
 from PIL import Image
 
 from tutorial_lib.cli import main
-from tutorial_lib.figures import CHAPTERS
+from tutorial_lib.experiments import CHAPTERS
 
 BOOK = Path(__file__).resolve().parents[1] / "book"
 
@@ -72,7 +72,7 @@ def test_figures_of_a_chapter(chapter, tmp_path, capsys):
             # played at the speed the page plays it (the module's ANIMATION_FPS). A GIF
             # counts in 10 ms steps, and PIL merges identical neighbouring frames (adding
             # up their durations), so the shortest frame is the one to check.
-            fps = importlib.import_module(f"tutorial_lib.figures.ch{chapter}").ANIMATION_FPS
+            fps = importlib.import_module(f"tutorial_lib.experiments.ch{chapter}").ANIMATION_FPS
             durations = []
             for i in range(image.n_frames):
                 image.seek(i)

@@ -1,22 +1,32 @@
 """Tests of tutorial_lib.dqn (Chapter 4): network, memory, targets, training, checkpoints."""
 
+import dataclasses
 import math
+import pickle
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
+import tutorial_lib.dqn as dqn
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn import (
     GUIDE,
+    GUIDE_RUN,
     TUNED,
+    TUNED_RUN,
     Batch,
     DQNConfig,
+    NStepQueue,
     QNetwork,
     ReplayBuffer,
+    RunConfig,
     dqn_targets,
+    epsilon_at,
     evaluate,
+    greedy_action,
+    greedy_policy,
     guide_epsilon,
     guide_replay_targets,
     linear_epsilon,
@@ -40,6 +50,14 @@ def one_torch_thread():
     torch.set_num_threads(threads)
 
 
+def _params(network):
+    return [p.detach().clone() for p in network.parameters()]
+
+
+def _same(params_a, params_b):
+    return all(torch.equal(a, b) for a, b in zip(params_a, params_b, strict=True))
+
+
 # --- the network ---------------------------------------------------------------
 
 
@@ -56,22 +74,42 @@ def test_qnetwork_default_is_the_guides_4_24_48_2_tanh_linear():
 def test_qnetwork_relu_output_cannot_go_negative():
     net = make_network(4, 3, GUIDE.replace(activation="relu", output_activation="relu"), seed=0)
     q = net(torch.randn(100, 4, generator=torch.Generator().manual_seed(1)) * 5)
-    assert q.shape == (100, 3) and (q >= 0).all()
+    assert q.shape == (100, 3) and (q >= 0).all() and (q == 0).any()
 
 
 @pytest.mark.parametrize(
-    "activation, output", [("tanh", None), ("relu", "relu"), ("sigmoid", "linear"), ("elu", "tanh")]
+    "hidden, activation, output, last",
+    [
+        ((24, 48), "tanh", None, torch.nn.Identity),
+        ((8,), "relu", "relu", torch.nn.ReLU),
+        ((16, 8, 4), "sigmoid", "linear", torch.nn.Identity),
+        ((), "elu", "tanh", torch.nn.Tanh),
+    ],
 )
-def test_qnetwork_fast_forward_is_exactly_its_layers(activation, output):
-    # forward skips nn.Module's call machinery; it must compute what self.layers does
-    net = QNetwork(4, 2, (24, 48), activation, output)
-    x = torch.randn(64, 4, generator=torch.Generator().manual_seed(0))
-    assert torch.equal(net(x), net.layers(x))
-    net(x).sum().backward()
-    grads = [p.grad.clone() for p in net.parameters()]
-    net.zero_grad()
-    net.layers(x).sum().backward()
-    assert all(torch.equal(g, p.grad) for g, p in zip(grads, net.parameters(), strict=True))
+def test_qnetwork_is_a_plain_sequential_of_linear_activation_pairs(
+    hidden, activation, output, last
+):
+    net = QNetwork(5, 3, hidden, activation, output)
+    assert type(net.layers) is torch.nn.Sequential and len(net.layers) == 2 * (len(hidden) + 1)
+    widths = [5, *hidden, 3]
+    for i, (linear, act) in enumerate(zip(net.layers[::2], net.layers[1::2], strict=True)):
+        assert isinstance(linear, torch.nn.Linear)
+        assert (linear.in_features, linear.out_features) == (widths[i], widths[i + 1])
+        expected = last if i == len(hidden) else dqn.ACTIVATIONS[activation]
+        assert type(act) is expected
+    # architecture() rebuilds the same network
+    arch = net.architecture()
+    assert arch == {
+        "obs_dim": 5,
+        "n_actions": 3,
+        "hidden": list(hidden),
+        "activation": activation,
+        "output_activation": output,
+    }
+    twin = QNetwork(**arch)
+    twin.load_state_dict(net.state_dict())
+    x = torch.randn(6, 5, generator=torch.Generator().manual_seed(0))
+    assert torch.equal(twin(x), net(x))
 
 
 def test_make_network_is_seeded_and_leaves_global_rng_alone():
@@ -85,6 +123,8 @@ def test_make_network_is_seeded_and_leaves_global_rng_alone():
     assert torch.equal(before, after)  # global stream untouched
     assert torch.equal(a.layers[0].weight, b.layers[0].weight)
     assert not torch.equal(a.layers[0].weight, c.layers[0].weight)
+    d = make_network(4, 3, TUNED, seed=0)
+    assert d.hidden == TUNED.hidden and d.activation == "relu" and d.n_actions == 3
 
 
 @pytest.mark.parametrize(
@@ -93,12 +133,91 @@ def test_make_network_is_seeded_and_leaves_global_rng_alone():
         ({"obs_dim": 0}, "obs_dim"),
         ({"n_actions": -1}, "n_actions"),
         ({"activation": "gelu"}, "activation"),
+        ({"output_activation": "softmax"}, "output_activation"),
+        ({"hidden": (8, 0)}, "hidden"),
     ],
 )
 def test_qnetwork_bad_arguments_name_the_argument(kwargs, name):
     args = {"obs_dim": 4, "n_actions": 2, **kwargs}
     with pytest.raises(ValueError, match=name):
         QNetwork(**args)
+
+
+@pytest.mark.parametrize(
+    "activation, output",
+    [("tanh", None), ("relu", None), ("sigmoid", "tanh"), ("elu", "sigmoid"), ("linear", "elu")],
+)
+def test_greedy_action_is_the_argmax_of_forward(activation, output):
+    torch.manual_seed(0)
+    net = QNetwork(6, 5, hidden=(16, 8), activation=activation, output_activation=output)
+    with torch.no_grad():
+        for p in net.parameters():  # large weights, so that every action wins somewhere
+            p.normal_()
+    obs = np.random.default_rng(0).normal(size=(200, 6)).astype(np.float32)
+    with torch.no_grad():
+        q = net(torch.from_numpy(obs)).numpy()
+    policy = greedy_policy(net)
+    actions, clear = [], 0
+    for o, row in zip(obs, q, strict=True):
+        action = greedy_action(net, o)
+        assert isinstance(action, int) and policy(o) == action
+        # the first of the largest Q-values of the network on this observation
+        with torch.no_grad():
+            own = net(torch.from_numpy(o)).numpy()
+        assert action == int(np.flatnonzero(own == own.max())[0])
+        # and the batched forward's argmax wherever no near tie leaves room for rounding
+        top = np.sort(row)[-2:]
+        if top[1] - top[0] > 1e-4:
+            assert action == int(row.argmax())
+            clear += 1
+        actions.append(action)
+    assert clear >= 20 and len(set(actions)) > 1  # the check covers more than one action
+    # a float64 observation, and a plain list, are taken as float32
+    assert greedy_action(net, obs[0].astype(np.float64)) == actions[0]
+    assert greedy_action(net, obs[0].tolist()) == actions[0]
+
+
+def test_greedy_action_takes_the_first_action_on_ties_and_follows_the_weights():
+    net = QNetwork(6, 5, hidden=(16, 8))
+    last = net.layers[-2]  # the output Linear
+    obs = np.random.default_rng(1).normal(size=6).astype(np.float32)
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([0.0, 2.0, 0.0, 2.0, 1.0]))
+    assert greedy_action(net, obs) == 1  # tie between 1 and 3: the first
+    with torch.no_grad():
+        last.bias.zero_()
+    assert greedy_action(net, obs) == 0  # all tied
+    with torch.no_grad():
+        last.bias.copy_(torch.tensor([0.0, 0.0, 0.0, 5.0, 0.0]))
+    assert greedy_action(net, obs) == 3  # an in-place change is followed
+    last.bias = torch.nn.Parameter(torch.tensor([0.0, 0.0, 0.0, 0.0, 5.0]))
+    assert greedy_action(net, obs) == 4  # and so is a new tensor
+
+
+def test_greedy_action_with_a_wrong_shape_raises():
+    net = QNetwork(6, 2, hidden=(8,))
+    with pytest.raises(RuntimeError):
+        greedy_action(net, np.zeros(4, dtype=np.float32))
+    with pytest.raises(RuntimeError):
+        greedy_policy(net)(np.zeros(7, dtype=np.float32))
+
+
+def test_network_pickles_and_acts_the_same():
+    net = QNetwork(4, 2, hidden=(8, 8), activation="elu")
+    with torch.no_grad():
+        for p in net.parameters():
+            p.normal_(generator=torch.Generator().manual_seed(0))
+    twin = pickle.loads(pickle.dumps(net))
+    assert type(twin) is QNetwork and twin.architecture() == net.architecture()
+    obs = np.random.default_rng(2).normal(size=(100, 4)).astype(np.float32)
+    actions = [greedy_action(net, o) for o in obs]
+    assert [greedy_action(twin, o) for o in obs] == actions and len(set(actions)) == 2
+    assert torch.equal(twin(torch.from_numpy(obs)), net(torch.from_numpy(obs)))
+    # a copy, not a view: changing it leaves the original alone
+    with torch.no_grad():
+        twin.layers[-2].bias.add_(100.0)
+    assert not torch.equal(twin.layers[-2].bias, net.layers[-2].bias)
 
 
 # --- the replay buffer ---------------------------------------------------------
@@ -161,6 +280,17 @@ def test_linear_epsilon():
     assert linear_epsilon(5000, 1.0, 0.05, 1000) == pytest.approx(0.05)
 
 
+def test_epsilon_at_follows_the_configs_schedule():
+    # the guide's: per episode, whatever the step; both schedules start at 1
+    for episode, step in ((0, 0), (3, 70), (3, 5000), (50, 10)):
+        assert epsilon_at(GUIDE, episode, step) == guide_epsilon(episode, 1.0, 0.01, 0.995)
+    assert epsilon_at(GUIDE.replace(epsilon_end=0.2), 40, 0) == 0.2
+    # the tuned one: per step, whatever the episode
+    for episode, step in ((0, 0), (0, 1500), (9, 1500), (9, 10**6)):
+        assert epsilon_at(TUNED, episode, step) == linear_epsilon(step, 1.0, 0.02, 3000)
+    assert epsilon_at(TUNED, 0, 0) == 1.0 and epsilon_at(TUNED, 0, 3000) == pytest.approx(0.02)
+
+
 # --- the targets ---------------------------------------------------------------
 
 
@@ -215,74 +345,245 @@ def test_replay_step_moves_q_towards_the_target():
     assert abs(float(q.mean()) - 1.0) < 0.1
 
 
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"loss": "huber", "max_grad_norm": 0.05, "n_step": 3, "gamma": 0.9},
+        {"loss": "mse", "max_grad_norm": 0.05, "double_dqn": True},
+        {"loss": "mse", "max_grad_norm": None},
+        {"loss": "huber", "max_grad_norm": 1e6, "double_dqn": True, "n_step": 2, "gamma": 0.8},
+    ],
+)
+def test_replay_step_is_the_gradient_step_by_hand(changes):
+    """Targets (gamma ** n, Double DQN), loss, backward, clip_grad_norm_, optimiser step."""
+    cfg = TUNED.replace(hidden=(16,), **changes)
+    online, by_hand = make_network(4, 2, cfg, seed=0), make_network(4, 2, cfg, seed=0)
+    target = make_network(4, 2, cfg, seed=1)
+    batch = _fixed_batch(seed=4)
+    opt = torch.optim.SGD(online.parameters(), lr=0.1)  # SGD: a clipped step is a shorter step
+    opt_by_hand = torch.optim.SGD(by_hand.parameters(), lr=0.1)
+    before = _params(online)
+
+    loss = replay_step(online, target, opt, batch, cfg)
+
+    gamma = cfg.gamma**cfg.n_step
+    with torch.no_grad():
+        next_q = target(batch.next_obs)
+        if cfg.double_dqn:
+            next_q = next_q.gather(1, by_hand(batch.next_obs).argmax(1, keepdim=True))
+        targets = batch.rewards + gamma * next_q.max(1).values * (~batch.terminated)
+    q = by_hand(batch.obs).gather(1, batch.actions[:, None]).squeeze(1)
+    loss_fn = (
+        torch.nn.functional.smooth_l1_loss if cfg.loss == "huber" else torch.nn.functional.mse_loss
+    )
+    expected_loss = loss_fn(q, targets)
+    opt_by_hand.zero_grad()
+    expected_loss.backward()
+    raw_norm = float(
+        torch.linalg.vector_norm(torch.cat([p.grad.flatten() for p in by_hand.parameters()]))
+    )
+    if cfg.max_grad_norm is not None:
+        torch.nn.utils.clip_grad_norm_(by_hand.parameters(), cfg.max_grad_norm)
+    opt_by_hand.step()
+
+    assert loss == pytest.approx(expected_loss.item(), rel=1e-6)
+    for p, p_hand in zip(online.parameters(), by_hand.parameters(), strict=True):
+        torch.testing.assert_close(p, p_hand, rtol=1e-6, atol=1e-7)
+    assert not _same(before, _params(online))  # the step moved the weights
+    # the gradient the step used (left in .grad) has the clipped norm
+    norm = float(
+        torch.linalg.vector_norm(torch.cat([p.grad.flatten() for p in online.parameters()]))
+    )
+    if cfg.max_grad_norm is None or raw_norm <= cfg.max_grad_norm:
+        assert norm == pytest.approx(raw_norm, rel=1e-5)
+    else:
+        assert norm == pytest.approx(cfg.max_grad_norm, rel=1e-4) and raw_norm > 2 * norm
+
+
+def test_clipping_changes_the_step_only_when_the_norm_is_above_the_limit():
+    batch = _fixed_batch(seed=6)
+    results = {}
+    for limit in (None, 0.01, 1e6):
+        cfg = TUNED.replace(hidden=(16,), max_grad_norm=limit)
+        net = make_network(4, 2, cfg, seed=0)
+        opt = torch.optim.SGD(net.parameters(), lr=0.1)
+        replay_step(net, net, opt, batch, cfg)
+        results[limit] = _params(net)
+    assert _same(results[None], results[1e6])  # a limit far above the norm changes nothing
+    assert not _same(results[None], results[0.01])
+
+
 # --- the config ----------------------------------------------------------------
 
 
 def test_presets_hold_the_guides_and_the_tuned_recipes():
-    assert (GUIDE.env_id, GUIDE.hidden, GUIDE.activation, GUIDE.output_activation) == (
-        "CartPole-v0",
+    assert (GUIDE.hidden, GUIDE.activation, GUIDE.output_activation, GUIDE.loss) == (
         (24, 48),
         "tanh",
         None,
+        "mse",
     )
     assert (GUIDE.lr, GUIDE.lr_decay, GUIDE.gamma, GUIDE.batch_size) == (0.01, 0.01, 1.0, 64)
-    assert GUIDE.buffer_capacity == 100_000 and GUIDE.train_unit == "episode"
-    assert GUIDE.target_update_every == 0 and GUIDE.loss == "mse"
-    assert (GUIDE.epsilon_start, GUIDE.epsilon_end, GUIDE.epsilon_decay) == (1.0, 0.01, 0.995)
-    assert TUNED.env_id == "CartPole-v1" and TUNED.loss == "huber" and not TUNED.double_dqn
-    assert TUNED.target_update_every > 0 and TUNED.max_grad_norm is not None
-    assert TUNED.n_step == 3 and GUIDE.n_step == 1
-    assert TUNED.epsilon_schedule == "linear" and TUNED.train_unit == "step"
-    with pytest.raises(dataclasses_frozen_error()):
+    assert GUIDE.buffer_capacity == 100_000 and GUIDE.learning_starts == 1
+    assert (GUIDE.train_unit, GUIDE.train_every) == ("episode", 1)
+    assert GUIDE.target_update_every == 0 and not GUIDE.double_dqn
+    assert GUIDE.n_step == 1 and GUIDE.max_grad_norm is None
+    assert (GUIDE.epsilon_schedule, GUIDE.epsilon_end, GUIDE.epsilon_decay) == (
+        "guide",
+        0.01,
+        0.995,
+    )
+    assert GUIDE.truncation_is_terminal
+
+    assert (GUIDE_RUN.env_id, GUIDE_RUN.max_episodes, GUIDE_RUN.max_steps) == (
+        "CartPole-v0",
+        2000,
+        None,
+    )
+    assert (GUIDE_RUN.solved_by, GUIDE_RUN.solved_window) == ("train_mean", 100)
+    assert GUIDE_RUN.solved_threshold is None and not GUIDE_RUN.stop_when_solved  # env's 195
+
+    assert (TUNED.hidden, TUNED.activation, TUNED.loss, TUNED.lr) == (
+        (128, 128),
+        "relu",
+        "huber",
+        5e-3,
+    )
+    assert TUNED.output_activation is None and TUNED.lr_decay == 0.0 and TUNED.gamma == 0.99
+    assert (TUNED.batch_size, TUNED.buffer_capacity, TUNED.learning_starts) == (64, 50_000, 500)
+    assert (TUNED.train_unit, TUNED.train_every, TUNED.target_update_every) == ("step", 4, 25)
+    assert not TUNED.double_dqn and TUNED.n_step == 3 and TUNED.max_grad_norm == 10.0
+    assert (TUNED.epsilon_schedule, TUNED.epsilon_end, TUNED.exploration_steps) == (
+        "linear",
+        0.02,
+        3000,
+    )
+    assert not TUNED.truncation_is_terminal
+
+    assert (TUNED_RUN.env_id, TUNED_RUN.max_episodes, TUNED_RUN.max_steps) == (
+        "CartPole-v1",
+        None,
+        60_000,
+    )
+    assert (TUNED_RUN.solved_by, TUNED_RUN.eval_episodes) == ("greedy_eval", 100)
+    assert TUNED_RUN.stop_when_solved and TUNED_RUN.solved_threshold is None  # env's 475
+    assert TUNED_RUN.eval_trigger is None
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
         GUIDE.lr = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        TUNED_RUN.max_steps = 1
 
 
-def dataclasses_frozen_error():
-    import dataclasses
-
-    return dataclasses.FrozenInstanceError
+def test_the_configs_are_small_and_split_algorithm_from_protocol():
+    algo = {f.name for f in dataclasses.fields(DQNConfig)}
+    protocol = {f.name for f in dataclasses.fields(RunConfig)}
+    assert len(algo) <= 21 and len(protocol) <= 10
+    assert not algo & protocol
+    assert not algo & {"env_id", "adam_eps", "gradient_steps", "tau", "epsilon_start"}
+    assert protocol == {
+        "env_id", "max_episodes", "max_steps", "solved_threshold", "solved_by",
+        "solved_window", "eval_episodes", "eval_trigger", "stop_when_solved",
+    }  # fmt: skip
 
 
 @pytest.mark.parametrize(
     "change, name",
     [
         ({"batch_size": 200, "buffer_capacity": 100}, "batch_size"),
+        ({"learning_starts": 200, "buffer_capacity": 100}, "learning_starts"),
+        ({"learning_starts": 0}, "learning_starts"),
         ({"gamma": 1.5}, "gamma"),
         ({"gamma": -0.1}, "gamma"),
         ({"lr": 0.0}, "lr"),
-        ({"tau": 0.0}, "tau"),
+        ({"lr_decay": -0.1}, "lr_decay"),
         ({"epsilon_end": 2.0}, "epsilon_end"),
+        ({"epsilon_decay": 0.0}, "epsilon_decay"),
+        ({"epsilon_schedule": "cosine"}, "epsilon_schedule"),
+        ({"exploration_steps": 0}, "exploration_steps"),
         ({"loss": "l1"}, "loss"),
         ({"activation": "swish"}, "activation"),
+        ({"output_activation": "softmax"}, "output_activation"),
         ({"hidden": (24, 0)}, "hidden"),
         ({"train_unit": "minute"}, "train_unit"),
-        ({"max_episodes": None, "max_steps": None}, "max_episodes"),
-        ({"max_steps": 0}, "max_steps"),
+        ({"train_every": 0}, "train_every"),
+        ({"target_update_every": -1}, "target_update_every"),
         ({"n_step": 0}, "n_step"),
+        ({"max_grad_norm": 0.0}, "max_grad_norm"),
+        ({"batch_size": 2.5}, "batch_size"),
     ],
 )
-def test_bad_config_values_name_the_field(change, name):
+def test_bad_dqn_config_values_name_the_field(change, name):
     with pytest.raises(ValueError, match=name):
         DQNConfig(**change)
+    with pytest.raises(ValueError, match=name):  # replace checks again
+        GUIDE.replace(**change)
+
+
+@pytest.mark.parametrize(
+    "change, name",
+    [
+        ({"max_episodes": None, "max_steps": None}, "max_episodes"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"max_episodes": 0}, "max_episodes"),
+        ({"max_episodes": True}, "max_episodes"),
+        ({"solved_by": "luck"}, "solved_by"),
+        ({"solved_window": 0}, "solved_window"),
+        ({"eval_episodes": 0}, "eval_episodes"),
+        ({"eval_trigger": float("nan")}, "eval_trigger"),
+        ({"solved_threshold": float("nan")}, "solved_threshold"),
+    ],
+)
+def test_bad_run_config_values_name_the_field(change, name):
+    with pytest.raises(ValueError, match=name):
+        RunConfig(**change)
+    with pytest.raises(ValueError, match=name):
+        TUNED_RUN.replace(**change)
+
+
+def test_replace_with_a_field_of_the_other_config_says_where_it_belongs():
+    with pytest.raises(ValueError, match=r"max_steps belongs to RunConfig"):
+        TUNED.replace(max_steps=5)
+    with pytest.raises(ValueError, match=r"DQNConfig has no field env_id.*RunConfig"):
+        GUIDE.replace(env_id="CartPole-v1")
+    with pytest.raises(ValueError, match=r"RunConfig has no field lr \(lr belongs to DQNConfig\)"):
+        TUNED_RUN.replace(lr=0.1)
+    # a removed field: no such field anywhere
+    with pytest.raises(ValueError, match="DQNConfig has no field tau") as info:
+        GUIDE.replace(tau=0.5)
+    assert "belongs" not in str(info.value)
+    # a good change is checked and copied, the preset stays as it was
+    changed = TUNED_RUN.replace(max_steps=100)
+    assert changed.max_steps == 100 and TUNED_RUN.max_steps == 60_000
+    assert changed.replace(max_steps=60_000) == TUNED_RUN
 
 
 # --- environments --------------------------------------------------------------
 
 
 def test_train_rejects_non_discrete_actions_and_non_flat_observations():
+    one = RunConfig(env_id=None, max_episodes=1)
     with pytest.raises(ValueError, match="Discrete action space"):
-        train_dqn("Pendulum-v1", GUIDE.replace(max_episodes=1), seed=0, progress=False)
+        train_dqn("Pendulum-v1", GUIDE, seed=0, run=one, progress=False)
 
     class ImageEnv(gym.Env):
         observation_space = gym.spaces.Box(0, 1, shape=(8, 8), dtype=np.float32)
         action_space = gym.spaces.Discrete(2)
 
     with pytest.raises(ValueError, match="flat Box"):
-        train_dqn(ImageEnv(), GUIDE.replace(max_episodes=1), seed=0, progress=False)
+        train_dqn(ImageEnv(), GUIDE, seed=0, run=one, progress=False)
     with pytest.raises(ValueError, match="env_id_or_env"):
-        train_dqn(42, GUIDE, seed=0, progress=False)
-    with pytest.raises(ValueError, match="config"):
-        train_dqn("CartPole-v1", {"lr": 0.1}, seed=0, progress=False)
+        train_dqn(42, GUIDE, seed=0, run=one, progress=False)
+    with pytest.raises(ValueError, match="config must be a DQNConfig"):
+        train_dqn("CartPole-v1", {"lr": 0.1}, seed=0, run=one, progress=False)
+    with pytest.raises(ValueError, match="config must be a DQNConfig, got RunConfig"):
+        train_dqn("CartPole-v1", GUIDE_RUN, seed=0, progress=False)
+    with pytest.raises(ValueError, match="run must be a RunConfig"):
+        train_dqn("CartPole-v1", GUIDE, seed=0, run={"max_episodes": 1}, progress=False)
+    with pytest.raises(ValueError, match="run must be a RunConfig or None, got DQNConfig"):
+        train_dqn("CartPole-v1", GUIDE, seed=0, run=TUNED, progress=False)
+    with pytest.raises(ValueError, match="seed"):
+        train_dqn("CartPole-v1", GUIDE, seed=-1, run=one, progress=False)
 
 
 class _Corridor(gym.Env):
@@ -305,10 +606,30 @@ class _Corridor(gym.Env):
         return obs, float(action), False, self.t >= 6, {}
 
 
+class _Recorded(_Corridor):
+    """The corridor, remembering each observation it was acted on from and each action."""
+
+    def __init__(self):
+        self.seen, self.actions = [], []
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed)
+        self.obs = obs
+        return obs, info
+
+    def step(self, action):
+        self.seen.append(self.obs)
+        self.actions.append(action)
+        obs, *rest = super().step(action)
+        self.obs = obs
+        return obs, *rest
+
+
+_ANY_ENV = RunConfig(env_id=None)
+
+
 def test_truncation_bootstraps_unless_told_otherwise(monkeypatch):
     """Time-limit ends are stored as not terminated (the future goes on)."""
-    import tutorial_lib.dqn as dqn
-
     stored = []
     original_add = dqn.ReplayBuffer.add
 
@@ -317,17 +638,18 @@ def test_truncation_bootstraps_unless_told_otherwise(monkeypatch):
         original_add(self, obs, action, reward, next_obs, terminated)
 
     monkeypatch.setattr(dqn.ReplayBuffer, "add", spy)
-    cfg = DQNConfig(env_id=None, hidden=(8,), max_episodes=3, learning_starts=4)
-    result = train_dqn(_Corridor(), cfg, seed=0, progress=False)
-    assert result.lengths.tolist() == [6, 6, 6] and not any(stored)
+    cfg = DQNConfig(hidden=(8,), learning_starts=4)
+    run = _ANY_ENV.replace(max_episodes=3)
+    result = train_dqn(_Corridor(), cfg, seed=0, run=run, progress=False)
+    assert result.lengths.tolist() == [6, 6, 6] and stored == [False] * 18
     stored.clear()
-    train_dqn(_Corridor(), cfg.replace(truncation_is_terminal=True), seed=0, progress=False)
+    train_dqn(
+        _Corridor(), cfg.replace(truncation_is_terminal=True), seed=0, run=run, progress=False
+    )
     assert stored == ([False] * 5 + [True]) * 3
 
 
 def test_n_step_queue_sums_n_discounted_rewards():
-    from tutorial_lib.dqn import NStepQueue
-
     queue = NStepQueue(3, gamma=0.5)
     out = [queue.push(t, t % 2, float(t + 1), t + 1, False) for t in range(4)]
     # nothing for two steps, then the transition of step t with rewards t+1, t+2, t+3
@@ -338,13 +660,11 @@ def test_n_step_queue_sums_n_discounted_rewards():
 
 
 def test_n_step_queue_at_an_ending_and_at_a_time_limit():
-    from tutorial_lib.dqn import NStepQueue
-
     queue = NStepQueue(3, gamma=0.5)
-    assert queue.push("a", 0, 1.0, "b", False) == []
-    assert queue.push("b", 1, 2.0, "c", False) == []
+    assert queue.push("a", 0, 1.0, "b", terminated=False) == []
+    assert queue.push("b", 1, 2.0, "c", terminated=False) == []
     # terminated after 3 steps: the full one, then two shorter ones, all cut
-    assert queue.push("c", 0, 4.0, "end", True) == [
+    assert queue.push("c", 0, 4.0, "end", terminated=True) == [
         ("a", 0, 1 + 0.5 * 2 + 0.25 * 4, "end", True),
         ("b", 1, 2 + 0.5 * 4, "end", True),
         ("c", 0, 4.0, "end", True),
@@ -355,9 +675,18 @@ def test_n_step_queue_at_an_ending_and_at_a_time_limit():
     assert queue.push(2, 0, 1.0, 3, False, truncated=True) == [(0, 0, 1.75, 3, False)]
     assert len(queue.waiting) == 0
     assert queue.push(9, 1, 1.0, 10, False) == []  # a fresh episode starts empty
+    # a truncation before n steps: nothing comes out, nothing is left waiting
+    assert queue.push(10, 1, 1.0, 11, False, truncated=True) == [] and not queue.waiting
+    # terminated and truncated on the same step: the ending wins, everything comes out
+    queue.push("x", 0, 1.0, "y", False)
+    assert queue.push("y", 1, 1.0, "z", True, truncated=True) == [
+        ("x", 0, 1.5, "z", True),
+        ("y", 1, 1.0, "z", True),
+    ]
     # n = 1: each step comes out as it went in
     one = NStepQueue(1, gamma=0.9)
     assert one.push("s", 1, 2.5, "t", False) == [("s", 1, 2.5, "t", False)]
+    assert one.push("t", 0, 1.0, "u", True) == [("t", 0, 1.0, "u", True)]
     with pytest.raises(ValueError, match="n "):
         NStepQueue(0, gamma=0.9)
     with pytest.raises(ValueError, match="gamma"):
@@ -365,9 +694,7 @@ def test_n_step_queue_at_an_ending_and_at_a_time_limit():
 
 
 def test_n_step_training_stores_n_step_returns_and_bootstraps_with_gamma_n(monkeypatch):
-    import tutorial_lib.dqn as dqn
-
-    stored, gammas, actions = [], [], []
+    stored, gammas = [], []
     original_add, original_targets = dqn.ReplayBuffer.add, dqn.dqn_targets
 
     def spy_add(self, obs, action, reward, next_obs, terminated):
@@ -378,18 +705,14 @@ def test_n_step_training_stores_n_step_returns_and_bootstraps_with_gamma_n(monke
         gammas.append(gamma)
         return original_targets(batch, target_network, gamma, online_network)
 
-    class Recorded(_Corridor):
-        def step(self, action):
-            actions.append(int(action))
-            return super().step(action)
-
     monkeypatch.setattr(dqn.ReplayBuffer, "add", spy_add)
     monkeypatch.setattr(dqn, "dqn_targets", spy_targets)
-    cfg = DQNConfig(env_id=None, hidden=(8,), max_episodes=2, learning_starts=2, n_step=3,
-                    gamma=0.5)  # fmt: skip
-    result = train_dqn(Recorded(), cfg, seed=0, progress=False)
+    env = _Recorded()
+    cfg = DQNConfig(hidden=(8,), learning_starts=2, n_step=3, gamma=0.5)
+    result = train_dqn(env, cfg, seed=0, run=_ANY_ENV.replace(max_episodes=2), progress=False)
     # 6-step episodes cut by the time limit: 4 complete 3-step transitions each,
     # the last 2 steps dropped. The reward of a step is its action (1 = right).
+    actions = env.actions
     assert result.lengths.tolist() == [6, 6] and len(actions) == 12
     expected = [
         a[t] + 0.5 * a[t + 1] + 0.25 * a[t + 2]
@@ -398,111 +721,275 @@ def test_n_step_training_stores_n_step_returns_and_bootstraps_with_gamma_n(monke
     ]
     assert [r for r, _ in stored] == expected and not any(term for _, term in stored)
     assert len(set(actions)) == 2  # both actions were taken, so the sums really vary
-    assert gammas and set(gammas) == {0.5**3}
+    assert len(gammas) == len(result.losses) > 0 and set(gammas) == {0.5**3}
 
 
 def test_step_budget_and_custom_env_instance():
-    cfg = DQNConfig(env_id=None, hidden=(8,), max_episodes=None, max_steps=40, learning_starts=8)
-    result = train_dqn(_Corridor(), cfg, seed=1, progress=False)
-    assert result.steps == 40
+    cfg = DQNConfig(hidden=(8,), learning_starts=8)
+    run = _ANY_ENV.replace(max_episodes=None, max_steps=40)
+    result = train_dqn(_Corridor(), cfg, seed=1, run=run, progress=False)
+    assert result.steps == 40 and result.run == run
     assert len(result.returns) == 6  # 6 full episodes of 6 steps; the 7th was cut at step 40
     assert len(result.losses) == 40 - 8 + 1  # one update per step from the 8th on
-    assert result.solved_episode is None  # no threshold for this env
+    assert result.solved_episode is None and not result.solved  # no threshold for this env
+    # both budgets: whichever ends first
+    both = train_dqn(_Corridor(), cfg, seed=1, run=run.replace(max_episodes=3), progress=False)
+    assert both.steps == 18 and len(both.returns) == 3
+
+
+# --- exploration ---------------------------------------------------------------
+
+
+def test_epsilon_greedy_draws_the_coin_then_the_random_action():
+    """Each step: explore_rng.random() < epsilon, then explore_rng.integers(n_actions)."""
+    # no gradient step in this run (memory never reaches learning_starts): the
+    # greedy action is the one of the initial network throughout
+    cfg = DQNConfig(hidden=(8,), buffer_capacity=100, learning_starts=100, exploration_steps=30)
+    env = _Recorded()
+    result = train_dqn(env, cfg, seed=7, run=_ANY_ENV.replace(max_episodes=10), progress=False)
+    assert len(result.losses) == 0 and len(env.actions) == 60
+    initial = make_network(3, 2, cfg, seed=7)
+    assert _same(_params(result.network), _params(initial))
+    explore_rng, _ = dqn._random_streams(7)
+    expected, explored, exploited = [], 0, 0
+    for step, obs in enumerate(env.seen):
+        if explore_rng.random() < linear_epsilon(step, 1.0, 0.05, 30):
+            expected.append(int(explore_rng.integers(2)))
+            explored += 1
+        else:
+            expected.append(greedy_action(initial, obs))
+            exploited += 1
+    assert env.actions == expected and explored > 5 and exploited > 5
+    assert all(type(a) is int for a in env.actions)
+    # the epsilons of the result: the schedule at the start of each episode
+    np.testing.assert_allclose(
+        result.epsilons, [linear_epsilon(6 * e, 1.0, 0.05, 30) for e in range(10)]
+    )
+
+
+# --- gradient steps, learning rate, target network -----------------------------
+
+
+def _spy_replays(monkeypatch, env=None):
+    """Record every replay_step call of train_dqn (and the step count at the call)."""
+    calls = []
+    real = dqn.replay_step
+
+    def spy(network, target_network, optimizer, batch, config):
+        calls.append(
+            {
+                "step": None if env is None else len(env.actions),
+                "online": _params(network),
+                "target": _params(target_network),
+                "target_is_online": target_network is network,
+                "lr": optimizer.param_groups[0]["lr"],
+                "optimizer": optimizer,
+                "batch": len(batch.rewards),
+            }
+        )
+        loss = real(network, target_network, optimizer, batch, config)
+        calls[-1]["loss"] = loss
+        return loss
+
+    monkeypatch.setattr(dqn, "replay_step", spy)
+    return calls
+
+
+class _CountingCartPole(gym.Wrapper):
+    def __init__(self, env_id):
+        super().__init__(gym.make(env_id))
+        self.actions = []
+
+    def step(self, action):
+        self.actions.append(action)
+        return self.env.step(action)
+
+
+def test_episode_unit_is_one_gradient_step_per_train_every_episodes(monkeypatch):
+    env = _CountingCartPole("CartPole-v0")
+    calls = _spy_replays(monkeypatch, env)
+    run = GUIDE_RUN.replace(max_episodes=12)
+    result = train_dqn(env, GUIDE, seed=0, run=run, progress=False)
+    ends = np.cumsum(result.lengths).tolist()
+    assert [c["step"] for c in calls] == ends  # one after each episode, at its last step
+    assert [c["loss"] for c in calls] == result.losses.tolist()
+    # batches of all the memory until it holds 64 transitions
+    assert [c["batch"] for c in calls] == [min(64, n) for n in ends]
+    # the guide's Keras-style decay: lr / (1 + 0.01 k) for the k-th step
+    np.testing.assert_allclose(
+        [c["lr"] for c in calls], [0.01 / (1 + 0.01 * k) for k in range(12)], rtol=1e-12
+    )
+    assert all(isinstance(c["optimizer"], torch.optim.Adam) for c in calls)
+    assert len({id(c["optimizer"]) for c in calls}) == 1  # one optimiser for the run
+    assert all(c["target_is_online"] for c in calls)  # the guide has no target network
+    calls.clear()
+    env.actions.clear()
+    every3 = train_dqn(env, GUIDE.replace(train_every=3), seed=0, run=run, progress=False)
+    assert [c["step"] for c in calls] == np.cumsum(every3.lengths).tolist()[2::3]
+    assert len(every3.losses) == 4
+
+
+def test_step_unit_is_one_gradient_step_per_train_every_steps(monkeypatch):
+    env = _CountingCartPole("CartPole-v1")
+    calls = _spy_replays(monkeypatch, env)
+    cfg = TUNED.replace(hidden=(16,), n_step=1, learning_starts=50, train_every=4)
+    run = TUNED_RUN.replace(max_steps=300)
+    result = train_dqn(env, cfg, seed=0, run=run, progress=False)
+    assert result.steps == 300
+    # n = 1: the memory holds one transition per step, so learning starts at step 50,
+    # then every 4th step: 52, 56, ..., 300
+    assert [c["step"] for c in calls] == list(range(52, 301, 4))
+    assert len(result.losses) == len(calls) == 63  # about (300 - 50) / 4
+    assert [c["loss"] for c in calls] == result.losses.tolist()
+    assert [c["batch"] for c in calls] == [min(64, c["step"]) for c in calls]
+    assert all(c["lr"] == 5e-3 for c in calls)  # no decay
+
+
+def test_target_network_is_a_copy_synced_every_target_update_every_steps(monkeypatch):
+    calls = _spy_replays(monkeypatch)
+    cfg = TUNED.replace(hidden=(16,), learning_starts=32, train_every=1, target_update_every=5)
+    result = train_dqn(
+        "CartPole-v1", cfg, seed=0, run=TUNED_RUN.replace(max_steps=120), progress=False
+    )
+    assert len(calls) >= 60 and not any(c["target_is_online"] for c in calls)
+    fresh = make_network(4, 2, cfg, seed=0)
+    assert _same(calls[0]["online"], _params(fresh)) and _same(calls[0]["target"], _params(fresh))
+    for k, call in enumerate(calls):
+        # the target holds the online weights as they were after the last multiple of 5 steps
+        synced = calls[(k // 5) * 5]["online"]
+        assert _same(call["target"], synced), k
+        if k % 5:
+            assert not _same(call["target"], call["online"])  # the online network moved on
+    assert not _same(_params(result.network), _params(fresh))  # training changed the network
 
 
 # --- training ------------------------------------------------------------------
 
 
 def test_train_is_reproducible_and_seed_dependent():
-    cfg = GUIDE.replace(max_episodes=25)
-    a = train_dqn("CartPole-v0", cfg, seed=3, progress=False)
-    b = train_dqn("CartPole-v0", cfg, seed=3, progress=False)
-    c = train_dqn("CartPole-v0", cfg, seed=4, progress=False)
+    run = GUIDE_RUN.replace(max_episodes=25)
+    a = train_dqn("CartPole-v0", GUIDE, seed=3, run=run, progress=False)
+    b = train_dqn("CartPole-v0", GUIDE, seed=3, run=run, progress=False)
+    c = train_dqn("CartPole-v0", GUIDE, seed=4, run=run, progress=False)
     assert np.array_equal(a.returns, b.returns) and np.array_equal(a.losses, b.losses)
+    assert _same(_params(a.network), _params(b.network))
     assert not np.array_equal(a.returns, c.returns)
     assert len(a.returns) == 25 and len(a.losses) == 25  # one replay per episode
     assert a.steps == a.lengths.sum() == a.returns.sum()  # +1 per step on CartPole
-    assert a.eval_time_s == 0.0  # the guide's solved check is the training mean: no evaluation
+    assert a.eval_time_s == 0.0 and a.eval_returns is None  # solved by the training mean
     np.testing.assert_allclose(a.epsilons[:9], [guide_epsilon(e) for e in range(9)])
-    assert a.wall_time_s > 0 and a.network is not None
+    assert a.wall_time_s > 0 and isinstance(a.network, QNetwork)
+    assert a.config is GUIDE and a.run == run and a.seed == 3 and not a.interrupted
+
+
+def test_default_run_is_run_config():
+    result = train_dqn("CartPole-v1", GUIDE, seed=0, progress=False, callback=lambda e, r: e == 1)
+    assert result.run == RunConfig() and len(result.returns) == 2
 
 
 def test_solved_by_training_mean_and_early_stop():
     # a 3-episode mean of 12 is within reach of any early agent (seed 0's first returns
     # are 19, 17, 10 on this machine; not asserted: a greedy action may flip elsewhere)
-    cfg = GUIDE.replace(
+    run = GUIDE_RUN.replace(
         max_episodes=30, solved_threshold=12.0, solved_window=3, stop_when_solved=True
     )
-    result = train_dqn("CartPole-v0", cfg, seed=0, progress=False)
-    means = [np.mean(result.returns[e - 2 : e + 1]) for e in range(2, len(result.returns))]
-    first = 2 + next(i for i, m in enumerate(means) if m >= 12.0)  # the first full window
+    result = train_dqn("CartPole-v0", GUIDE, seed=0, run=run, progress=False)
+    means = [np.mean(result.returns[e - 3 : e]) for e in range(3, len(result.returns) + 1)]
+    first = 3 + next(i for i, m in enumerate(means) if m >= 12.0)  # episodes in the first solve
     assert result.solved and result.solved_episode == first
-    assert len(result.returns) == first + 1  # stopped there
-    assert result.solved_step == result.lengths.sum()
-    assert result.returns.mean() >= 12.0 and result.solved_wall_time_s <= result.wall_time_s
+    assert len(result.returns) == first  # stopped there
+    assert result.solved_step == result.lengths.sum() == result.steps
+    assert result.returns[-3:].mean() >= 12.0 and result.solved_wall_time_s <= result.wall_time_s
     # a threshold it cannot reach in 30 episodes: never solved, runs the whole budget
-    never = train_dqn("CartPole-v0", cfg.replace(solved_threshold=150.0), seed=0, progress=False)
+    never = train_dqn(
+        "CartPole-v0", GUIDE, seed=0, run=run.replace(solved_threshold=150.0), progress=False
+    )
     assert not never.solved and never.solved_step is None and len(never.returns) == 30
+    assert never.solved_wall_time_s is None
     means = [np.mean(never.returns[max(0, e - 2) : e + 1]) for e in range(30)]
     np.testing.assert_allclose(never.running_mean(3), means)
 
 
+def test_solved_episode_counts_episodes():
+    # any return passes a threshold of 1 with a window of 1: solved after the first episode
+    run = GUIDE_RUN.replace(max_episodes=5, solved_threshold=1.0, solved_window=1)
+    kept_on = train_dqn("CartPole-v0", GUIDE, seed=0, run=run, progress=False)
+    assert kept_on.solved_episode == 1 and kept_on.solved_step == kept_on.lengths[0]
+    assert len(kept_on.returns) == 5  # not stop_when_solved: the whole budget
+    assert kept_on.solved_wall_time_s < kept_on.wall_time_s
+    stopped = train_dqn(
+        "CartPole-v0", GUIDE, seed=0, run=run.replace(stop_when_solved=True), progress=False
+    )
+    assert stopped.solved_episode == 1 and len(stopped.returns) == 1
+    assert stopped.returns[0] == kept_on.returns[0]
+
+
 def test_greedy_eval_solve_check():
-    # a threshold so low any greedy policy passes it: solved on the first episode
-    cfg = TUNED.replace(max_steps=2000, solved_threshold=5.0, eval_episodes=10)
-    result = train_dqn("CartPole-v1", cfg, seed=0, progress=False)
-    assert result.solved_episode == 0 and len(result.returns) == 1
+    # a threshold so low any greedy policy passes it: solved after the first episode
+    run = TUNED_RUN.replace(max_steps=2000, solved_threshold=5.0, eval_episodes=10)
+    result = train_dqn("CartPole-v1", TUNED, seed=0, run=run, progress=False)
+    assert result.solved_episode == 1 and len(result.returns) == 1
+    assert result.solved_step == result.steps == result.lengths[0]
     assert result.eval_returns.shape == (10,) and result.eval_returns.mean() >= 5.0
     # the check's time is counted, and is part of the run's time
     assert 0.0 < result.eval_time_s < result.solved_wall_time_s <= result.wall_time_s
 
 
 def test_greedy_eval_is_tried_from_eval_trigger(monkeypatch):
-    from tutorial_lib import dqn
-
     tried = []
-    real = dqn._greedy_check
+    real = dqn.evaluate
 
-    def spy(network, env, config, episode, threshold):
-        tried.append(episode)
-        return real(network, env, config, episode, threshold)
+    def spy(network, env, episodes, seed, stop_below=None):
+        tried.append(seed - 10_000)  # the check of episode e runs from seed 10 000 + e
+        assert isinstance(network, QNetwork) and env == "CartPole-v1"
+        assert episodes == 5 and stop_below == 475.0  # the env's threshold, stopping early
+        return real(network, env, episodes, seed, stop_below)
 
-    monkeypatch.setattr(dqn, "_greedy_check", spy)
-    base = TUNED.replace(max_steps=600, eval_episodes=5)
+    monkeypatch.setattr(dqn, "evaluate", spy)
+    base = TUNED_RUN.replace(max_steps=600, eval_episodes=5)
     # an agent this new never reaches 475 in training: with the default trigger
     # (the threshold) no evaluation runs
-    plain = train_dqn("CartPole-v1", base, seed=0, progress=False)
+    plain = train_dqn("CartPole-v1", TUNED, seed=0, run=base, progress=False)
     assert tried == [] and plain.eval_returns is None and plain.eval_time_s == 0.0
     # from a return of 20: after exactly the episodes that reached 20
-    low = train_dqn("CartPole-v1", base.replace(eval_trigger=20.0), seed=0, progress=False)
+    low = train_dqn(
+        "CartPole-v1", TUNED, seed=0, run=base.replace(eval_trigger=20.0), progress=False
+    )
     reached = [e for e, r in enumerate(low.returns) if r >= 20]
     assert 0 < len(reached) < len(low.returns) and tried == reached
     assert low.eval_returns.shape == (5,) and low.eval_time_s > 0.0 and not low.solved
     # the evaluations change nothing in training: the same episodes, the same losses
     assert np.array_equal(low.returns, plain.returns)
     assert np.array_equal(low.losses, plain.losses)
-    with pytest.raises(ValueError, match="eval_trigger"):
-        TUNED.replace(eval_trigger=float("nan"))
+    # the training mean never evaluates, whatever the trigger
+    tried.clear()
+    mean = base.replace(solved_by="train_mean", eval_trigger=1.0, solved_window=2)
+    train_dqn("CartPole-v1", TUNED, seed=0, run=mean, progress=False)
+    assert tried == []
 
 
 def test_callback_can_stop_and_ctrl_c_returns_what_was_learnt():
     seen = []
     result = train_dqn(
         "CartPole-v0",
-        GUIDE.replace(max_episodes=50),
+        GUIDE,
         seed=0,
+        run=GUIDE_RUN.replace(max_episodes=50),
         progress=False,
-        callback=lambda e, r: seen.append(e) or e == 4,
+        callback=lambda e, r: seen.append((e, len(r))) or e == 4,
     )
-    assert seen == [0, 1, 2, 3, 4] and len(result.returns) == 5 and not result.interrupted
+    assert seen == [(e, e + 1) for e in range(5)] and len(result.returns) == 5
+    assert not result.interrupted
 
     def interrupt(episode, returns):
         if episode == 2:
             raise KeyboardInterrupt
 
     torch.set_num_threads(2)  # train_dqn runs on one thread, then restores this
-    result = train_dqn("CartPole-v0", GUIDE, seed=0, progress=False, callback=interrupt)
-    assert result.interrupted and len(result.returns) == 3
+    result = train_dqn(
+        "CartPole-v0", GUIDE, seed=0, run=GUIDE_RUN, progress=False, callback=interrupt
+    )
+    assert result.interrupted and len(result.returns) == 3 and len(result.losses) == 3
     assert torch.get_num_threads() == 2
 
 
@@ -578,14 +1065,34 @@ def test_evaluate_on_a_cartpole_id_is_gymnasiums_vector_env():
 
 
 def test_checkpoint_round_trip(tmp_path):
-    cfg = TUNED.replace(hidden=(16, 8))
+    cfg = TUNED.replace(hidden=(16, 8), activation="elu", output_activation="tanh")
+    run = TUNED_RUN.replace(max_steps=1234, eval_trigger=300.0)
     net = make_network(4, 2, cfg, seed=0)
     path = tmp_path / "agent.pt"
-    save_checkpoint(path, net, cfg)
-    loaded, loaded_cfg = load_checkpoint(path)
-    assert loaded_cfg == cfg
-    x = torch.randn(5, 4)
-    torch.testing.assert_close(loaded(x), net(x), rtol=0, atol=0)
+    save_checkpoint(path, net, cfg, run)
+    loaded, loaded_cfg, loaded_run = load_checkpoint(path)
+    assert loaded_cfg == cfg and loaded_run == run
+    assert isinstance(loaded_cfg.hidden, tuple) and type(loaded) is QNetwork
+    assert loaded.architecture() == net.architecture()
+    x = torch.randn(5, 4, generator=torch.Generator().manual_seed(0))
+    assert torch.equal(loaded(x), net(x))
+    # only tensors, strings and numbers: torch's safe loader reads it
+    data = torch.load(path, weights_only=True)
+    assert data["format"] == "tutorial_lib.dqn/2"
+    # without a run: the default RunConfig
+    save_checkpoint(path, net, GUIDE)
+    _, guide, default_run = load_checkpoint(path)
+    assert guide == GUIDE and default_run == RunConfig()
+
+
+def test_checkpoint_of_a_trained_network(tmp_path):
+    run = GUIDE_RUN.replace(max_episodes=3)
+    result = train_dqn("CartPole-v0", GUIDE, seed=0, run=run, progress=False)
+    path = tmp_path / "trained.pt"
+    save_checkpoint(path, result.network, result.config, result.run)
+    loaded, cfg, loaded_run = load_checkpoint(path)
+    assert (cfg, loaded_run) == (GUIDE, run)
+    assert _same(_params(loaded), _params(result.network))
 
 
 def test_checkpoint_errors(tmp_path):
@@ -594,6 +1101,8 @@ def test_checkpoint_errors(tmp_path):
     bad.write_bytes(b"this is not a checkpoint")
     with pytest.raises(ValueError, match="not a readable DQN checkpoint"):
         load_checkpoint(bad)
+    with pytest.raises(FileNotFoundError):
+        load_checkpoint(tmp_path / "missing.pt")
     # a file whose weights belong to another architecture
     path = tmp_path / "agent.pt"
     save_checkpoint(path, net, GUIDE)
@@ -602,13 +1111,31 @@ def test_checkpoint_errors(tmp_path):
     torch.save(data, path)
     with pytest.raises(ValueError, match="do not fit the recorded architecture"):
         load_checkpoint(path)
+    # a checkpoint of the previous format: says which format it found and what to do
+    save_checkpoint(path, net, GUIDE)
+    data = torch.load(path, weights_only=True)
+    data["format"] = "tutorial_lib.dqn/1"
+    torch.save(data, path)
+    with pytest.raises(
+        ValueError, match=r"format 'tutorial_lib.dqn/2' \(found 'tutorial_lib.dqn/1'\)"
+    ) as info:
+        load_checkpoint(path)
+    assert "train it again" in str(info.value)
     # something torch can read but that is not ours
     other = tmp_path / "other.pt"
     torch.save({"weights": torch.zeros(3)}, other)
+    with pytest.raises(ValueError, match=r"not a tutorial_lib DQN checkpoint.*found None"):
+        load_checkpoint(other)
+    torch.save([1, 2, 3], other)
     with pytest.raises(ValueError, match="not a tutorial_lib DQN checkpoint"):
         load_checkpoint(other)
+    # what save_checkpoint refuses
     with pytest.raises(ValueError, match="network"):
         save_checkpoint(path, torch.nn.Linear(2, 2), GUIDE)
+    with pytest.raises(ValueError, match="config"):
+        save_checkpoint(path, net, GUIDE_RUN)
+    with pytest.raises(ValueError, match="run"):
+        save_checkpoint(path, net, GUIDE, TUNED)
 
 
 def test_bellman_target_is_what_the_replay_uses():
@@ -619,120 +1146,3 @@ def test_bellman_target_is_what_the_replay_uses():
         expected = bellman_target(batch.rewards, net(batch.next_obs), batch.terminated, 0.95)
     assert torch.equal(dqn_targets(batch, net, 0.95), expected)
     assert math.isclose(float(expected[0]), float(dqn_targets(batch, net, 0.95)[0]))
-
-
-@pytest.mark.parametrize(
-    "activation, output",
-    [("tanh", None), ("relu", None), ("sigmoid", "tanh"), ("elu", "sigmoid"), ("linear", "elu")],
-)
-def test_act_is_the_argmax_of_forward(activation, output):
-    torch.manual_seed(0)
-    net = QNetwork(6, 5, hidden=(16, 8), activation=activation, output_activation=output)
-    with torch.no_grad():
-        for p in net.parameters():  # large weights, so that every action wins somewhere
-            p.normal_()
-    obs = np.random.default_rng(0).normal(size=(200, 6)).astype(np.float32)
-    with torch.no_grad():
-        q = net(torch.from_numpy(obs))
-    expected = q.argmax(dim=1).numpy()
-    assert [net.act(o) for o in obs] == expected.tolist()
-    assert len(set(expected.tolist())) > 1  # the check covers more than one action
-    # act reads the live weights: after an in-place change it follows
-    last = [m for m in net.layers if isinstance(m, torch.nn.Linear)][-1]
-    with torch.no_grad():
-        last.weight.zero_()
-        last.bias.copy_(torch.tensor([0, 0, 0, 5.0, 0]))
-    assert net.act(obs[0]) == 3
-    with pytest.raises(ValueError, match=r"obs must have shape \(6,\)"):
-        net.act(np.zeros(4))
-
-
-def test_clip_gradient_norm_matches_torch():
-    from tutorial_lib.dqn import clip_gradient_norm
-
-    for max_norm in (0.05, 1e6):  # clipped, and left alone
-        a = QNetwork(4, 2, hidden=(8,))
-        b = QNetwork(4, 2, hidden=(8,))
-        b.load_state_dict(a.state_dict())
-        x = torch.randn(16, 4, generator=torch.Generator().manual_seed(1))
-        for net in (a, b):
-            net(x).pow(2).sum().backward()
-        norm = clip_gradient_norm(a.parameters(), max_norm)
-        torch_norm = torch.nn.utils.clip_grad_norm_(b.parameters(), max_norm)
-        assert norm == pytest.approx(float(torch_norm), rel=1e-6)
-        for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
-            torch.testing.assert_close(pa.grad, pb.grad, rtol=1e-6, atol=1e-8)
-        total = torch.linalg.vector_norm(torch.cat([p.grad.flatten() for p in a.parameters()]))
-        assert float(total) == pytest.approx(min(norm, max_norm), rel=1e-4)
-
-
-def test_network_pickles_and_acts_the_same():
-    import pickle
-
-    net = QNetwork(4, 2, hidden=(8, 8), activation="elu")
-    copy = pickle.loads(pickle.dumps(net))
-    obs = np.array([0.1, -0.2, 0.03, 0.4], dtype=np.float32)
-    assert copy.act(obs) == net.act(obs)
-    torch.testing.assert_close(copy(torch.from_numpy(obs)[None]), net(torch.from_numpy(obs)[None]))
-
-
-def test_lean_adam_is_torch_fused_adam_bit_for_bit():
-    from tutorial_lib.dqn import LeanAdam
-
-    a = QNetwork(4, 3, hidden=(16, 8), activation="relu")
-    b = QNetwork(4, 3, hidden=(16, 8), activation="relu")
-    b.load_state_dict(a.state_dict())
-    ours = LeanAdam(a.parameters(), lr=0.01, eps=1e-7)
-    theirs = torch.optim.Adam(b.parameters(), lr=0.01, eps=1e-7, fused=True)
-    gen = torch.Generator().manual_seed(0)
-    for step in range(30):
-        lr = 0.01 / (1.0 + 0.1 * step)  # a changing learning rate, as GUIDE's decay
-        ours.param_groups[0]["lr"] = lr
-        theirs.param_groups[0]["lr"] = lr
-        x = torch.randn(32, 4, generator=gen)
-        for net, opt in ((a, ours), (b, theirs)):
-            opt.zero_grad()
-            net(x).pow(2).mean().backward()
-            opt.step()
-    for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
-        assert torch.equal(pa, pb)
-    assert not torch.equal(a.layers[0].weight, QNetwork(4, 3, hidden=(16, 8)).layers[0].weight)
-    ours.zero_grad()
-    assert all(p.grad is None for p in a.parameters())
-    with pytest.raises(RuntimeError, match="no gradient; call backward"):
-        ours.step()
-
-
-@pytest.mark.parametrize(
-    "kwargs, name",
-    [(dict(lr=0.0), "lr"), (dict(lr=-1e-3), "lr"), (dict(lr=1e-3, eps=-1.0), "eps"),
-     (dict(lr=1e-3, betas=(0.9, 1.0)), "betas")],
-)  # fmt: skip
-def test_lean_adam_bad_arguments_name_the_argument(kwargs, name):
-    from tutorial_lib.dqn import LeanAdam
-
-    with pytest.raises(ValueError, match=name):
-        LeanAdam(QNetwork(4, 2).parameters(), **kwargs)
-    with pytest.raises(ValueError, match="params"):
-        LeanAdam([], lr=1e-3)
-
-
-def test_act_follows_new_weight_tensors():
-    import copy
-
-    net = QNetwork(4, 2, hidden=(8,), activation="relu")
-    obs = np.array([0.1, -0.2, 0.03, 0.4], dtype=np.float32)
-    first = net.act(obs)
-    out = net.layers[-2]  # the output Linear
-    # a new tensor (not an in-place change): act must not keep the old views
-    push = [-50.0, 50.0] if first == 0 else [50.0, -50.0]  # towards the other action
-    out.bias = torch.nn.Parameter(torch.tensor(push))
-    assert net.act(obs) == 1 - first
-    net.double()  # every parameter becomes a new float64 tensor
-    with torch.no_grad():
-        expected = int(net(torch.from_numpy(obs).double()[None]).argmax())
-    assert net.act(obs) == expected == 1 - first
-    twin = copy.deepcopy(net)
-    with torch.no_grad():
-        twin.layers[-2].bias.copy_(-twin.layers[-2].bias)  # trains the copy only
-    assert twin.act(obs) == first and net.act(obs) == 1 - first

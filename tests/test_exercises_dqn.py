@@ -5,7 +5,7 @@ import torch
 from torch import nn
 
 from tutorial_lib.bellman import bellman_target
-from tutorial_lib.dqn import GUIDE, QNetwork, train_dqn
+from tutorial_lib.dqn import GUIDE, GUIDE_RUN, QNetwork, RunConfig, train_dqn
 from tutorial_lib.exercises import ExerciseFailed
 from tutorial_lib.exercises.dqn import (
     TrainingWidget,
@@ -68,20 +68,26 @@ def test_check_guide_network():
 
 
 def test_check_one_change():
-    assert "gamma: 1.0 -> 0.99" in check_one_change(GUIDE.replace(gamma=0.99, max_episodes=50))
+    assert "gamma: 1.0 -> 0.99" in check_one_change(GUIDE.replace(gamma=0.99))
     with pytest.raises(ExerciseFailed, match=r"got 2: \['lr', 'gamma'\]"):
         check_one_change(GUIDE.replace(lr=0.001, gamma=0.99))
     with pytest.raises(ExerciseFailed, match="got 0"):
-        check_one_change(GUIDE.replace(max_episodes=10))
+        check_one_change(GUIDE)
     with pytest.raises(ExerciseFailed, match="DQNConfig"):
         check_one_change({"gamma": 0.9})
+    # The budget is no hyperparameter: it is the run's, and the message says where it goes.
+    with pytest.raises(ExerciseFailed, match=r"got a RunConfig: the budget goes in the RunConfig"):
+        check_one_change(GUIDE_RUN.replace(max_episodes=50))
+    with pytest.raises(ValueError, match="max_episodes belongs to RunConfig"):
+        GUIDE.replace(max_episodes=50)
 
 
 def test_check_seed_study():
-    cfg = GUIDE.replace(max_episodes=5)
-    base = [train_dqn("CartPole-v0", cfg, seed=s, progress=False) for s in range(3)]
+    short = GUIDE_RUN.replace(max_episodes=5)
+    base = [train_dqn("CartPole-v0", GUIDE, seed=s, run=short, progress=False) for s in range(3)]
     changed = [
-        train_dqn("CartPole-v0", cfg.replace(gamma=0.9), seed=s, progress=False) for s in range(3)
+        train_dqn("CartPole-v0", GUIDE.replace(gamma=0.9), seed=s, run=short, progress=False)
+        for s in range(3)
     ]
     message = check_seed_study(base, changed)
     assert "over 3 seeds" in message and "baseline" in message
@@ -102,16 +108,25 @@ def test_training_widget_trains_with_its_controls_and_draws_the_curve():
     widget.episodes.value = 20
     widget.seed.value = 3
     cfg = widget.config()
-    assert (cfg.lr, cfg.gamma, cfg.activation, cfg.max_episodes) == (0.001, 0.95, "relu", 20)
-    assert cfg.target_update_every == 10
+    assert cfg == GUIDE.replace(lr=0.001, gamma=0.95, activation="relu", target_update_every=10)
+    # the budget and the environment are the run's
+    run = widget.run_config()
+    assert run == RunConfig(env_id="CartPole-v0", max_episodes=20)
     result = widget.run()
     assert len(result.returns) == 20 and result.seed == 3
+    assert result.config == cfg and result.run == run
     # the curve drawn is the running mean of what was trained
     episodes, means = zip(*widget.curve_points, strict=True)
     assert list(episodes) == list(range(20))
     assert means[-1] == pytest.approx(result.running_mean()[-1])
     assert widget.status.value.startswith("done: 20 episodes") and not widget.button.disabled
     # the same settings give the same run
-    direct = train_dqn("CartPole-v0", cfg, seed=3, progress=False)
+    direct = train_dqn("CartPole-v0", cfg, seed=3, run=run, progress=False)
     assert (direct.returns == result.returns).all()
     torch.testing.assert_close(direct.network.layers[0].weight, result.network.layers[0].weight)
+
+
+def test_training_widget_wants_hyperparameters_as_its_base():
+    assert TrainingWidget(base=GUIDE.replace(lr=0.001)).config().lr == 0.001
+    with pytest.raises(ValueError, match="base must be a DQNConfig.*got RunConfig"):
+        TrainingWidget(base=GUIDE_RUN)

@@ -6,11 +6,12 @@ import pytest
 
 from tutorial_lib.exercises import ExerciseFailed
 from tutorial_lib.exercises.swing import (
+    ControllerExplorer,
     check_pumping_controller,
     check_reward_design,
     score_reward,
 )
-from tutorial_lib.swing import ControllerExplorer, PumpingController, make_swing, run_swing_episode
+from tutorial_lib.swing import PumpingController, make_swing, run_swing_episode
 
 
 def apex_theta2(obs, action, next_obs):

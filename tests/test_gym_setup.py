@@ -1,5 +1,9 @@
 """Tests of tutorial_lib.gym_setup (Chapter 1)."""
 
+import base64
+import io
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -165,16 +169,54 @@ def _frames(n=5):
     return [np.full((40, 60, 3), (20 * i) % 256, dtype=np.uint8) for i in range(n)]
 
 
+# One embedded frame of matplotlib's player: `frames[i] = "data:image/png;base64,..."`, its
+# base64 broken into lines that end with a backslash (a JavaScript line continuation).
+EMBEDDED_FRAME = re.compile(r'frames\[(\d+)\] = "data:image/png;base64,([^"]*)"')
+
+
+def _embedded(html):
+    """The frames of a ``frames_to_html`` player, in order, as ``(H, W, 4)`` arrays."""
+    from PIL import Image
+
+    found = EMBEDDED_FRAME.findall(html)
+    assert [int(i) for i, _ in found] == list(range(len(found)))
+    return [
+        np.asarray(Image.open(io.BytesIO(base64.b64decode(data.replace("\\\n", "")))))
+        for _, data in found
+    ]
+
+
 def test_frames_to_html_embeds_every_frame():
     html = frames_to_html(_frames(5), fps=10, scale=0.5).data
-    assert html.count("data:image/png;base64,") == 6  # five in the data, one as the first image
-    assert 'data-frames="5"' in html and 'width="30" height="20"' in html
-    assert "setInterval" in html and "100);" in html  # 10 fps
+    assert html.startswith('<div class="tl-animation">') and html.endswith("</div>")
+    assert html.count('<div class="tl-animation">') == 1
+    frames = _embedded(html)
+    assert len(frames) == 5 and "var frames = new Array(5);" in html
+    for i, frame in enumerate(frames):
+        assert frame.shape == (20, 30, 4)  # 60 x 40 frames at scale 0.5
+        assert np.abs(frame[..., :3].astype(int) - 20 * i).max() <= 1  # frame i, in order
+    assert re.search(r"new Animation\(frames, img_id, slider_id, 100(\.0)?,", html)  # 10 fps
+    assert re.search(r'value="loop" id="[^"]+"\s+checked>', html)  # loops once played
+    assert "http://" not in html and "https://" not in html  # nothing loads from the internet
 
 
 def test_frames_to_html_caps_frame_count():
-    html = frames_to_html(_frames(50), max_frames=10).data
-    assert 'data-frames="10"' in html
+    frames = _embedded(frames_to_html(_frames(50), max_frames=10).data)
+    kept = np.linspace(0, 49, 10).round().astype(int)  # even_frames: first and last kept
+    assert len(frames) == 10
+    shown = np.array([f[..., 0].mean() for f in frames])
+    assert np.abs(shown - (20 * kept) % 256).max() <= 1
+    assert len(_embedded(frames_to_html(_frames(3), max_frames=10).data)) == 3
+
+
+def test_frames_to_html_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="fps must be > 0, got 0"):
+        frames_to_html(_frames(2), fps=0)
+    for scale in (0, 1.5):
+        with pytest.raises(ValueError, match=r"scale must be in \(0, 1\]"):
+            frames_to_html(_frames(2), scale=scale)
+    with pytest.raises(ValueError, match=r"max_frames must be an integer >= 1"):
+        frames_to_html(_frames(2), max_frames=0)
 
 
 def test_empty_frames_are_refused(tmp_path):

@@ -1,8 +1,8 @@
 """The library installs on its own: ``pip install .`` (not editable) into a bare virtualenv.
 
 A reader who only wants ``tutorial_lib`` must get the library and its runtime dependencies, none
-of the book's tools (Jupyter Book, myst-nb, pytest, selenium), and every module of the package
-must be in the installed copy. This installs torch into a fresh environment, so it takes about a
+of the book's tools (Jupyter Book, myst-nb, pytest, selenium); every module of the package
+must be in the installed copy, and so must the shipped results its experiments read. This installs torch into a fresh environment, so it takes about a
 minute; it is the one slow test of ``make unit``.
 """
 
@@ -24,7 +24,19 @@ names = sorted(m.name for m in pkgutil.walk_packages(tutorial_lib.__path__, "tut
 for name in names:
     if not name.endswith(".__main__"):  # importing it would run the command
         importlib.import_module(name)
+# The shipped results come with the library: the loaders work from the installed copy.
+from tutorial_lib.experiments import ch4, ch5
+study, ladder, runs = ch4.load_study(), ch4.load_ladder(), ch5.load_runs()
+agent = ch5.load_agent()
+shipped = {
+    "study_runs": sum(len(r) for r in study["runs"].values()),
+    "ladder_stages": len(ladder["stages"]),
+    "swing_seeds": len(runs["seeds"]),
+    "agent_action": int(agent([0.0] * 6)),
+    "dir": str(ch4.STUDY_FILE.parent),
+}
 print(json.dumps({
+    "shipped": shipped,
     "file": tutorial_lib.__file__,
     "modules": names,
     "swing_registered": tutorial_lib.SWING_ENV_ID in gymnasium.registry,
@@ -75,6 +87,10 @@ def test_pip_install_gives_the_library_alone(tmp_path):
     assert Path(found["file"]).is_relative_to(env), f"imported {found['file']}, not the install"
     assert found["modules"] == source_modules()
     assert found["swing_registered"]
+    shipped = found["shipped"]
+    assert Path(shipped["dir"]).is_relative_to(env), "the shipped results were read elsewhere"
+    assert shipped["study_runs"] == 30 and shipped["ladder_stages"] == 7
+    assert shipped["swing_seeds"] >= 3 and 0 <= shipped["agent_action"] <= 4
     assert found["absent"] == BOOK_TOOLS, "book tools installed with the library"
 
     # The console script of [project.scripts] is installed and runs.

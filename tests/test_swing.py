@@ -328,14 +328,14 @@ def test_amplitude_recorder_and_episode_frames():
 
 
 # ----------------------------------------------------------------- the shipped DQN
-CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
+CHECKPOINTS = Path(tutorial_lib.__file__).resolve().parent / "checkpoints"
 
 
 def test_swing_preset_is_a_valid_dqn_config_for_this_env():
-    from tutorial_lib.swing import SWING
+    from tutorial_lib.swing import SWING, SWING_RUN
 
-    assert SWING.env_id == tutorial_lib.SWING_ENV_ID
-    assert SWING.max_steps == 120_000 and SWING.max_episodes is None
+    assert SWING_RUN.env_id == tutorial_lib.SWING_ENV_ID
+    assert SWING_RUN.max_steps == 120_000 and SWING_RUN.max_episodes is None
     assert not SWING.truncation_is_terminal  # the time limit is not the end of the future
 
 
@@ -351,6 +351,7 @@ def test_shipped_runs_match_the_code():
     from tutorial_lib.dqn import load_checkpoint
     from tutorial_lib.swing import (
         SWING,
+        SWING_RUN,
         TRAIN_EPISODE_STEPS,
         evaluate_amplitude,
         greedy_policy,
@@ -363,13 +364,13 @@ def test_shipped_runs_match_the_code():
     # Same seed and same schedule, a budget of three training episodes (1 800 steps; the
     # gradient steps start after 1 000).
     steps = 3 * TRAIN_EPISODE_STEPS
-    replay = train_swing_dqn(seed, SWING.replace(max_steps=steps))
+    replay = train_swing_dqn(seed, SWING, SWING_RUN.replace(max_steps=steps))
     assert len(replay.max_angles_deg) == 3
     np.testing.assert_allclose(replay.max_angles_deg, runs["max_angles_deg"][row][:3], rtol=0.05)
     np.testing.assert_allclose(replay.result.returns, runs["returns"][row][:3], rtol=0.05, atol=0.5)
 
-    network, config = load_checkpoint(CHECKPOINTS / "swing_dqn.pt")
-    assert config == SWING
+    network, config, run = load_checkpoint(CHECKPOINTS / "swing_dqn.pt")
+    assert config == SWING and run == SWING_RUN
     greedy = evaluate_amplitude(greedy_policy(network), runs["eval_seeds"])
     np.testing.assert_allclose(greedy, runs["greedy_deg"][row], rtol=0.02)
     assert greedy.mean() >= 20.0  # beats the guide's 20 degrees

@@ -6,7 +6,13 @@ One module per chapter, each naming the chapter that teaches it:
 - :mod:`tutorial_lib.qtable` -- Chapter 2, Q-tables
 - :mod:`tutorial_lib.bellman` -- Chapter 3, the Bellman update
 - :mod:`tutorial_lib.dqn` -- Chapter 4, the Deep Q-Network
-- :mod:`tutorial_lib.swing` -- Chapter 5, the pymunk swing
+- :mod:`tutorial_lib.swing_env` and :mod:`tutorial_lib.swing` -- Chapter 5, the
+  pymunk swing (the environment, and what is built on it)
+
+Beside them: :mod:`tutorial_lib.exercises` (the labs' checks and widgets),
+:mod:`tutorial_lib.experiments` (each chapter's runs over seeds, shipped
+results, figures and glued numbers) and :mod:`tutorial_lib.cli` (the
+``tutorial-lib`` command).
 
 Importing the package is cheap (torch and pymunk load only with the modules
 that need them) and registers the swing environment with Gymnasium as
@@ -22,6 +28,6 @@ SWING_ENV_ID = "tutorial_lib/Swing-v0"
 if SWING_ENV_ID not in gymnasium.registry:
     gymnasium.register(
         id=SWING_ENV_ID,
-        entry_point="tutorial_lib.swing:SwingEnv",
+        entry_point="tutorial_lib.swing_env:SwingEnv",
         max_episode_steps=1800,
     )

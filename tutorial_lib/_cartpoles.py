@@ -1,8 +1,10 @@
 """Many CartPoles at once, without the per-step overhead of Gymnasium's vector env.
 
 Used where speed matters and Gymnasium's automatic resets are not wanted: the
-many-seed trainer of :mod:`tutorial_lib.dqn_batched`, and the solved check of
-:func:`tutorial_lib.dqn.evaluate` (100 greedy episodes of a CartPole id).
+solved check of :func:`tutorial_lib.dqn.evaluate` (100 greedy episodes of a
+CartPole id). Gymnasium's ``CartPoleVectorEnv`` gives the same states (a test
+checks it bit for bit) but spends most of a step on its action check and
+autoresets, which the check does not want.
 """
 
 import numpy as np

@@ -14,10 +14,11 @@ missing): the agent (``checkpoint.npz`` for a Q-table, ``checkpoint.pt`` for a D
 metrics with one row per finished training episode (``metrics.csv``: ``episode``, ``return``,
 ``length``, ``epsilon`` at the start of the episode, plus ``alpha`` for the Q-table and
 ``max_angle_deg`` and ``wall_time_s`` for the swing) and ``learning_curve.png`` (the returns,
-their 100-episode running mean and the solved threshold). ``evaluate`` reads such a folder (or
-the checkpoint file itself) and can save one greedy episode as an animated GIF. ``figures``
+their 100-episode running mean and the solved threshold); a folder that already holds a run (any
+of these files) is not overwritten unless ``--force`` is given. ``evaluate`` reads such a folder
+(or the checkpoint file itself) and can save one greedy episode as an animated GIF. ``figures``
 redraws every figure of the book (or of one chapter) with the functions the pages call
-(:mod:`tutorial_lib.figures`) and prints the numbers the pages quote.
+(:mod:`tutorial_lib.experiments`) and prints the numbers the pages quote.
 
 ``python -m tutorial_lib`` is the same command. Every subcommand has ``--help``. A bad argument
 (an unknown recipe, a missing or corrupt checkpoint, a folder that cannot be written, a count
@@ -36,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tutorial_lib.figures import CHAPTERS
+from tutorial_lib.experiments import CHAPTERS
 
 PROG = "tutorial-lib"
 
@@ -49,6 +50,7 @@ TABULAR_CHECKPOINT = "checkpoint.npz"
 DQN_CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.csv"
 LEARNING_CURVE = "learning_curve.png"
+RUN_FILES = (TABULAR_CHECKPOINT, DQN_CHECKPOINT, METRICS, LEARNING_CURVE)
 
 # An evaluation GIF keeps at most this many frames (one every few steps), so that a 60 s swing
 # episode stays a small file that is written in seconds.
@@ -146,13 +148,13 @@ def _csv_value(value):
 
 
 def save_learning_curve(path, returns, threshold, title, window=100, angles_deg=None):
-    """Draw :func:`tutorial_lib.figures.common.plot_learning_curve` into the PNG file ``path``."""
+    """Draw :func:`tutorial_lib.experiments.common.plot_learning_curve` into the PNG file ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")  # files only, no window
     import matplotlib.pyplot as plt
 
-    from tutorial_lib.figures.common import plot_learning_curve
+    from tutorial_lib.experiments.common import plot_learning_curve
 
     fig = plot_learning_curve(
         returns, threshold=threshold, window=window, title=title, angles_deg=angles_deg
@@ -163,13 +165,41 @@ def save_learning_curve(path, returns, threshold, title, window=100, angles_deg=
         plt.close(fig)
 
 
+def earlier_run_files(folder):
+    """The files of a ``train`` run (:data:`RUN_FILES`) that ``folder`` already holds."""
+    return [name for name in RUN_FILES if (Path(folder) / name).exists()]
+
+
 def _train_out_dir(args):
+    """The ``--out`` folder, checked before training; it may hold an earlier run only with --force.
+
+    Raises:
+        UsageError: ``--out`` names a file, holds an earlier run (without ``--force``), or
+            cannot be written.
+    """
     if args.out.suffix in (".npz", ".pt"):
         raise UsageError(
             f"--out names a folder (it receives the checkpoint, {METRICS} and {LEARNING_CURVE}), "
             f"not a file: got {args.out}"
         )
+    earlier = earlier_run_files(args.out)
+    if earlier and not args.force:
+        raise UsageError(
+            f"the output folder {args.out} already holds an earlier run ({', '.join(earlier)}): "
+            "pass --force to overwrite it, or choose another --out"
+        )
     return prepare_out_dir(args.out, args.created)
+
+
+def _replace_checkpoint(out, name):
+    """The path of the checkpoint ``name`` in ``out``, with an earlier run's other checkpoint gone.
+
+    After ``--force`` the folder holds one run: a Q-table run over a DQN run (or the reverse)
+    must not leave two checkpoints, which ``evaluate`` would refuse to choose between.
+    """
+    other = DQN_CHECKPOINT if name == TABULAR_CHECKPOINT else TABULAR_CHECKPOINT
+    (out / other).unlink(missing_ok=True)
+    return out / name
 
 
 def _remove_if_empty(folders):
@@ -215,7 +245,7 @@ def train_tabular(args):
         env.close()
     d = result.discretizer
     np.savez(
-        out / TABULAR_CHECKPOINT,
+        _replace_checkpoint(out, TABULAR_CHECKPOINT),
         format=TABULAR_FORMAT,
         env_id=args.env,
         q_table=result.q_table,
@@ -253,14 +283,14 @@ def train_tabular(args):
 # ---------------------------------------------------------------- train dqn / swing (Ch. 4, 5)
 
 
-def _budget(config, args):
-    """The recipe with the command line's budget and environment, checked by DQNConfig."""
+def _budget(run, args):
+    """The recipe's run protocol with the command line's budget and env, checked by RunConfig."""
     changes = {}
     if args.max_steps is not None or args.max_episodes is not None:
         changes.update(max_steps=args.max_steps, max_episodes=args.max_episodes)
     if getattr(args, "env", None):
         changes["env_id"] = args.env
-    return config.replace(**changes) if changes else config
+    return run.replace(**changes) if changes else run
 
 
 def _report(kind, env_id, seed, result):
@@ -289,40 +319,41 @@ def train_dqn_command(args):
     """Train a DQN on CartPole (or another discrete-action env); write checkpoint, metrics, plot."""
     import gymnasium as gym
 
-    from tutorial_lib.dqn import GUIDE, TUNED, save_checkpoint, train_dqn
+    from tutorial_lib.dqn import GUIDE, GUIDE_RUN, TUNED, TUNED_RUN, save_checkpoint, train_dqn
 
-    config = _budget({"tuned": TUNED, "guide": GUIDE}[args.recipe], args)
+    config, run = {"tuned": (TUNED, TUNED_RUN), "guide": (GUIDE, GUIDE_RUN)}[args.recipe]
+    run = _budget(run, args)
     out = _train_out_dir(args)
-    result = train_dqn(config.env_id, config, seed=args.seed, progress=args.progress)
-    save_checkpoint(out / DQN_CHECKPOINT, result.network, config)
+    result = train_dqn(run.env_id, config, seed=args.seed, run=run, progress=args.progress)
+    save_checkpoint(_replace_checkpoint(out, DQN_CHECKPOINT), result.network, config, run)
     write_metrics(out / METRICS, _dqn_columns(result, len(result.returns)))
-    threshold = config.solved_threshold
+    threshold = run.solved_threshold
     if threshold is None:
-        threshold = gym.spec(config.env_id).reward_threshold
+        threshold = gym.spec(run.env_id).reward_threshold
     save_learning_curve(
         out / LEARNING_CURVE,
         result.returns,
         threshold,
-        f"DQN ({args.recipe}) on {config.env_id}, seed {args.seed}",
+        f"DQN ({args.recipe}) on {run.env_id}, seed {args.seed}",
     )
-    _report("DQN", config.env_id, args.seed, result)
+    _report("DQN", run.env_id, args.seed, result)
     _report_written(out, [DQN_CHECKPOINT, METRICS, LEARNING_CURVE])
 
 
 def train_swing_command(args):
     """Train the swing's DQN; write its checkpoint, metrics (with the angles) and plot."""
     from tutorial_lib.dqn import save_checkpoint
-    from tutorial_lib.swing import SWING, train_swing_dqn
+    from tutorial_lib.swing import SWING, SWING_RUN, train_swing_dqn
 
-    config = _budget(SWING, args)
+    run = _budget(SWING_RUN, args)
     out = _train_out_dir(args)
-    run = train_swing_dqn(args.seed, config, progress=args.progress, reward=args.reward)
-    result = run.result
-    save_checkpoint(out / DQN_CHECKPOINT, result.network, config)
-    n = min(len(result.returns), len(run.max_angles_deg))
+    training = train_swing_dqn(args.seed, SWING, run, progress=args.progress, reward=args.reward)
+    result = training.result
+    save_checkpoint(_replace_checkpoint(out, DQN_CHECKPOINT), result.network, SWING, run)
+    n = min(len(result.returns), len(training.max_angles_deg))
     columns = _dqn_columns(result, n)
-    columns["max_angle_deg"] = run.max_angles_deg[:n]
-    columns["wall_time_s"] = run.episode_end_s[:n]
+    columns["max_angle_deg"] = training.max_angles_deg[:n]
+    columns["wall_time_s"] = training.episode_end_s[:n]
     write_metrics(out / METRICS, columns)
     save_learning_curve(
         out / LEARNING_CURVE,
@@ -330,11 +361,11 @@ def train_swing_command(args):
         None,  # the swing has no "solved" return
         f"DQN on the swing (reward {args.reward}), seed {args.seed}",
         window=10,  # a swing run has tens of episodes (60 s each), not hundreds
-        angles_deg=run.max_angles_deg[:n],
+        angles_deg=training.max_angles_deg[:n],
     )
-    _report(f"DQN (reward {args.reward})", config.env_id, args.seed, result)
+    _report(f"DQN (reward {args.reward})", run.env_id, args.seed, result)
     if n:
-        print(f"largest swing angle of a training episode: {run.max_angles_deg.max():.1f} deg")
+        print(f"largest swing angle of a training episode: {training.max_angles_deg.max():.1f} deg")
     _report_written(out, [DQN_CHECKPOINT, METRICS, LEARNING_CURVE])
 
 
@@ -365,7 +396,7 @@ def find_checkpoint(path):
 
 
 def _load(path):
-    """Return ``("tabular", arrays)`` or ``("dqn", (network, config))`` for a checkpoint file."""
+    """``("tabular", arrays)`` or ``("dqn", (network, config, run))`` for a checkpoint file."""
     try:
         with np.load(path, allow_pickle=False) as data:
             if "format" in data.files and str(data["format"]) == TABULAR_FORMAT:
@@ -382,6 +413,10 @@ def _load(path):
     try:
         return "dqn", load_checkpoint(path)
     except ValueError as error:
+        if error.__cause__ is None:
+            # torch read the file, but it is no checkpoint of this version (e.g. an older
+            # format): the library's message says so, and to train again
+            raise UsageError(str(error)) from None
         raise UsageError(
             f"{path} is neither a Q-table (checkpoint.npz from `train tabular`) nor a DQN "
             f"checkpoint (checkpoint.pt from `train dqn` / `train swing`), or it is damaged"
@@ -492,11 +527,11 @@ def evaluate_command(args):
         policy = greedy_policy(q_table, discretizer)
     else:
         import tutorial_lib
-        from tutorial_lib.dqn import evaluate
-        from tutorial_lib.swing import greedy_policy, make_swing, run_swing_episode
+        from tutorial_lib.dqn import evaluate, greedy_policy
+        from tutorial_lib.swing import make_swing, run_swing_episode
 
-        network, config = loaded
-        env_id = args.env or config.env_id
+        network, _, run = loaded
+        env_id = args.env or run.env_id
         if env_id is None:
             raise UsageError("the checkpoint names no environment: pass --env")
         _check_fits(env_id, network.obs_dim, network.n_actions)
@@ -543,7 +578,7 @@ def _files_of(folder, chapter):
 
 def figures_command(args):
     """Redraw the book's figures (all chapters or one) and print the numbers the pages quote."""
-    from tutorial_lib.figures import save_items
+    from tutorial_lib.experiments import save_items
 
     out = prepare_out_dir(args.out, args.created)
     chapters = [args.chapter] if args.chapter is not None else sorted(CHAPTERS)
@@ -594,7 +629,8 @@ def build_parser():
         description=(
             "Train one of the book's agents with a progress bar. The --out folder (created if "
             f"missing) receives the agent ({TABULAR_CHECKPOINT} or {DQN_CHECKPOINT}, which "
-            f"`evaluate` reads), {METRICS} (one row per training episode) and {LEARNING_CURVE}."
+            f"`evaluate` reads), {METRICS} (one row per training episode) and {LEARNING_CURVE}. "
+            "A folder that already holds a run is refused unless --force is given."
         ),
     )
     kinds = train.add_subparsers(dest="kind", required=True, metavar="AGENT")
@@ -606,7 +642,13 @@ def build_parser():
             type=Path,
             default=Path(default_out),
             metavar="DIR",
-            help=f"folder to write the checkpoint, metrics and plot into (default {default_out})",
+            help=f"folder to write the checkpoint, metrics and plot into (default {default_out}); "
+            "it must not hold an earlier run, unless --force",
+        )
+        sub.add_argument(
+            "--force",
+            action="store_true",
+            help="overwrite an earlier run in the --out folder",
         )
         sub.add_argument(
             "--no-progress",
@@ -642,7 +684,7 @@ def build_parser():
     tabular.set_defaults(run=train_tabular)
 
     def budget(sub):
-        """The DQN trainers' budgets (checked again by DQNConfig)."""
+        """The DQN trainers' budgets (checked again by RunConfig)."""
         sub.add_argument(
             "--max-steps",
             type=positive_int,
@@ -733,7 +775,7 @@ def build_parser():
         "figures",
         help="redraw the book's figures and print the numbers it quotes",
         description=(
-            "Run the functions the book's pages call (tutorial_lib.figures) and save every "
+            "Run the functions the book's pages call (tutorial_lib.experiments) and save every "
             "figure as chN_<name>.png, every animation as chN_<name>.gif, and the numbers the "
             "pages quote in numbers.json. With the book's budgets some chapters take minutes."
         ),

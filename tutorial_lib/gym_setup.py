@@ -8,6 +8,7 @@ and :func:`save_gif`.
 """
 
 import os
+import re
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -301,38 +302,9 @@ def _check_frames(frames):
     return frames
 
 
-_PLAYER_TEMPLATE = """
-<div class="tl-animation" id="{uid}" data-frames="{n}">
-  <img class="tl-frame" src="{first}" width="{width}" height="{height}" alt="animation frame">
-  <div class="tl-controls">
-    <button type="button" class="tl-play">&#9654; Play</button>
-    <input type="range" class="tl-slider" min="0" max="{last}" value="0" step="1">
-    <span class="tl-counter">frame 1 / {n}</span>
-  </div>
-  <script type="application/json" class="tl-data">{frames_json}</script>
-  <script>
-  (function () {{
-    var root = document.getElementById("{uid}");
-    var frames = JSON.parse(root.querySelector(".tl-data").textContent);
-    var img = root.querySelector(".tl-frame"), slider = root.querySelector(".tl-slider");
-    var button = root.querySelector(".tl-play"), counter = root.querySelector(".tl-counter");
-    var timer = null, i = 0;
-    function show(k) {{
-      i = k; img.src = frames[k]; slider.value = k; root.dataset.current = k;
-      counter.textContent = "frame " + (k + 1) + " / " + frames.length;
-    }}
-    function stop() {{ clearInterval(timer); timer = null; button.innerHTML = "&#9654; Play"; }}
-    button.addEventListener("click", function () {{
-      if (timer) {{ stop(); return; }}
-      button.innerHTML = "&#10074;&#10074; Pause";
-      timer = setInterval(function () {{ show((i + 1) % frames.length); }}, {interval});
-    }});
-    slider.addEventListener("input", function () {{ stop(); show(parseInt(slider.value, 10)); }});
-    root.dataset.current = 0;
-  }})();
-  </script>
-</div>
-"""
+# Dots per inch of the animation's figure: it is sized in inches so that its pixels are the
+# frames' pixels times ``scale``.
+_DPI = 100
 
 
 def even_frames(frames, max_frames):
@@ -353,11 +325,11 @@ def even_frames(frames, max_frames):
 
 
 def frames_to_html(frames, fps=30, scale=0.5, max_frames=300):
-    """Turn rendered frames into an HTML animation with a play button and a slider.
+    """Turn rendered frames into an HTML animation with play/pause/step buttons and a slider.
 
-    The frames are embedded in the page as PNG images with a few lines of
-    JavaScript, so the animation plays in a notebook and in the built book
-    without a running kernel.
+    Uses matplotlib's JavaScript player (``Animation.to_jshtml``): the frames are embedded
+    in the page as base64 PNG images, so the animation plays in a notebook and in the built
+    book without a running kernel. It starts paused and loops once played.
 
     Args:
         frames: a non-empty list of ``(H, W, 3)`` uint8 frames.
@@ -368,16 +340,13 @@ def frames_to_html(frames, fps=30, scale=0.5, max_frames=300):
             episode does not make a huge page.
 
     Returns:
-        An ``IPython.display.HTML`` object; display it (or make it a cell's last
-        expression) to show the animation.
+        An ``IPython.display.HTML`` object (the player inside ``<div class="tl-animation">``);
+        display it (or make it a cell's last expression) to show the animation.
     """
-    import base64
-    import io
-    import json
-    import uuid
-
+    import matplotlib
     from IPython.display import HTML
-    from PIL import Image
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.figure import Figure
 
     frames = _check_frames(frames)
     if fps <= 0:
@@ -386,26 +355,32 @@ def frames_to_html(frames, fps=30, scale=0.5, max_frames=300):
         raise ValueError(f"scale must be in (0, 1], got {scale!r}")
     frames = even_frames(frames, max_frames)
     height, width = np.asarray(frames[0]).shape[:2]
-    size = (max(1, round(width * scale)), max(1, round(height * scale)))
-    uris = []
-    for frame in frames:
-        image = Image.fromarray(np.asarray(frame))
-        if size != (width, height):
-            image = image.resize(size, Image.Resampling.BILINEAR)
-        buffer = io.BytesIO()
-        image.save(buffer, format="PNG", optimize=False)
-        uris.append("data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode())
-    html = _PLAYER_TEMPLATE.format(
-        uid="tl-anim-" + uuid.uuid4().hex[:12],
-        n=len(uris),
-        last=len(uris) - 1,
-        first=uris[0],
-        width=size[0],
-        height=size[1],
-        frames_json=json.dumps(uris),
-        interval=round(1000 / fps),
-    )
-    return HTML(html)
+    # A Figure made without pyplot: no GUI backend is involved (it renders with Agg, also on a
+    # machine without a screen) and a notebook never shows it as an extra static image.
+    fig = Figure(figsize=(width * scale / _DPI, height * scale / _DPI), dpi=_DPI)
+    ax = fig.add_axes([0, 0, 1, 1])
+    ax.set_axis_off()
+    image = ax.imshow(np.asarray(frames[0]))
+
+    def show(i):
+        image.set_data(np.asarray(frames[i]))
+        return (image,)
+
+    anim = FuncAnimation(fig, show, frames=len(frames), interval=1000 / fps)
+    # Locally: PNG frames at the figure's dpi, and room for every frame (matplotlib otherwise
+    # drops the frames past 20 MB). A frame's PNG is at most about its RGBA size.
+    limit_mb = max(20, 2 * len(frames) * fig.bbox.width * fig.bbox.height * 4 / 2**20)
+    rc = {
+        "animation.embed_limit": limit_mb,
+        "animation.frame_format": "png",
+        "savefig.dpi": "figure",
+    }
+    with matplotlib.rc_context(rc):
+        player = anim.to_jshtml(default_mode="loop")
+    # The player links its button icons from a CDN; nothing here loads from the internet
+    # (the book's theme and Jupyter bring Font Awesome, and each button has a title).
+    player = re.sub(r'<link rel="stylesheet"[^>]*font-awesome[^>]*>', "", player)
+    return HTML(f'<div class="tl-animation">{player}</div>')
 
 
 def save_gif(frames, path, fps=30):

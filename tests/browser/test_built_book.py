@@ -10,8 +10,10 @@ followed until no new page turns up), never from a hard-coded list. For each pag
 
 * it loads with no browser console message of level SEVERE (JavaScript errors, failed loads);
 * every ``<img>`` has loaded, with a non-zero natural width;
-* every animation made by ``tutorial_lib.gym_setup.frames_to_html`` (``div.tl-animation``)
-  changes frame (``data-current`` and the image source) within a second of clicking Play;
+* every animation made by ``tutorial_lib.gym_setup.frames_to_html`` (``div.tl-animation``
+  around matplotlib's ``to_jshtml`` player) has at least two frames, shows an icon on each of
+  its buttons, and changes frame (its slider's value and its image's source) within a second of
+  clicking Play;
 * every code cell whose output the executed notebook (``jupyter_execute/<page>.ipynb``) says is
   shown has a non-empty ``div.cell_output``, and no other cell has one;
 * every link to the same site answers HTTP 200 and its ``#fragment`` names an id in the target;
@@ -356,9 +358,39 @@ return {
 
 IMAGES_LOADED = "return Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)"
 
+# matplotlib's player (matplotlib/_animation_data.py): <img id="_anim_img<id>">, a slider
+# <input class="anim-slider" id="_anim_slider<id>">, buttons in div.anim-buttons (titled "Play",
+# "Pause", ...) and its JavaScript object, the global anim<id>, made by a setTimeout(0) after
+# the page's script ran; its set_frame(k) sets both the image's src and the slider's value.
+ANIMATION_STATE = """
+const root = arguments[0];
+const img = root.querySelector("img[id^='_anim_img']");
+const slider = root.querySelector("input.anim-slider[id^='_anim_slider']");
+if (img === null || slider === null) return {markup: false};
+const player = window["anim" + img.id.slice("_anim_img".length)];
+const icons = Array.from(root.querySelectorAll(".anim-buttons button")).map(b =>
+  Array.from(b.querySelectorAll("svg, i")).some(i => i.getBoundingClientRect().width > 0));
+return {
+  markup: true,
+  ran: Boolean(player && player.frames && img.getAttribute("src")),
+  frames: player && player.frames ? player.frames.length : 0,
+  slider: slider.value,
+  src: img.src,
+  buttons: icons.length,
+  icons: icons.filter(Boolean).length,
+};
+"""
+
+# The player exists and every button shows its icon (or the markup is not the player's at all).
+ANIMATION_READY = f"""
+const s = (function () {{ {ANIMATION_STATE} }}).apply(null, arguments);
+return s.markup === false || (s.ran && s.icons === s.buttons);
+"""
+
 FRAME_CHANGED = """
 const [root, before, src] = arguments;
-return root.dataset.current !== before && root.querySelector("img.tl-frame").src !== src;
+return root.querySelector("input.anim-slider").value !== before
+  && root.querySelector("img[id^='_anim_img']").src !== src;
 """
 
 
@@ -441,22 +473,30 @@ def check_animations(browser):
     animations = browser.find_elements("css selector", "div.tl-animation")
     for k, root in enumerate(animations):
         browser.execute_script("arguments[0].scrollIntoView({block: 'center'})", root)
-        frames = int(root.get_attribute("data-frames") or 0)
-        before = root.get_attribute("data-current")
-        src = root.find_element("css selector", "img.tl-frame").get_attribute("src")
-        if frames < 2:
-            problems.append(f"animation {k}: {frames} frame(s), nothing to play")
+        # The player is made by a setTimeout(0), and the theme's Font Awesome replaces the
+        # buttons' <i> icons by <svg> ones on its own time: give both a few seconds.
+        wait_for(browser, ANIMATION_READY, 5, root)
+        state = browser.execute_script(ANIMATION_STATE, root)
+        if not state["markup"]:
+            problems.append(f"animation {k}: no img#_anim_img* or input.anim-slider in it")
             continue
-        if before is None:
-            problems.append(f"animation {k}: its script never ran (no data-current)")
+        if not state["ran"]:
+            problems.append(f"animation {k}: its script never ran (no anim* player, no image)")
             continue
-        play = root.find_element("css selector", ".tl-play")
-        play.click()
-        advanced = wait_for(browser, FRAME_CHANGED, 1.0, root, before, src)
-        play.click()  # pause again, so the page is still while the screenshot is taken
+        if state["frames"] < 2:
+            problems.append(f"animation {k}: {state['frames']} frame(s), nothing to play")
+            continue
+        if state["buttons"] == 0 or state["icons"] != state["buttons"]:
+            problems.append(
+                f"animation {k}: {state['icons']} of its {state['buttons']} buttons show an icon"
+            )
+        root.find_element("css selector", ".anim-buttons button[title='Play']").click()
+        advanced = wait_for(browser, FRAME_CHANGED, 1.0, root, state["slider"], state["src"])
+        # pause again, so the page is still while the screenshot is taken
+        root.find_element("css selector", ".anim-buttons button[title='Pause']").click()
         if not advanced:
             problems.append(
-                f"animation {k}: still on frame {before} one second after clicking Play"
+                f"animation {k}: still on frame {state['slider']} one second after clicking Play"
             )
     return problems
 

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from tutorial_lib.bellman import bellman_target
-from tutorial_lib.dqn import GUIDE, DQNConfig, TrainResult, train_dqn
+from tutorial_lib.dqn import GUIDE, DQNConfig, RunConfig, TrainResult, train_dqn
 from tutorial_lib.exercises import ExerciseFailed, passed
 
 __all__ = [
@@ -110,22 +110,27 @@ def _output_clamped(network, linears):
 def check_one_change(config, baseline=GUIDE):
     """Check ``config`` is the guide's recipe with exactly one hyperparameter changed.
 
-    The budget (``max_episodes``, ``max_steps``) may also differ, to keep runs short.
+    The budget (``max_episodes``, ``max_steps``) is not a hyperparameter: it belongs to the
+    run's :class:`~tutorial_lib.dqn.RunConfig`, so it may differ freely.
     """
+    if isinstance(config, RunConfig):
+        raise ExerciseFailed(
+            "expected a DQNConfig (e.g. GUIDE.replace(...)), got a RunConfig: the budget goes "
+            "in the RunConfig (GUIDE_RUN.replace(max_episodes=...)), the hyperparameter you "
+            "change in the DQNConfig"
+        )
     if not isinstance(config, DQNConfig):
         raise ExerciseFailed(
             f"expected a DQNConfig (e.g. GUIDE.replace(...)), got {type(config).__name__}"
         )
-    ignore = {"max_episodes", "max_steps"}
     changed = [
         f.name
         for f in dataclasses.fields(DQNConfig)
-        if f.name not in ignore and getattr(config, f.name) != getattr(baseline, f.name)
+        if getattr(config, f.name) != getattr(baseline, f.name)
     ]
     if len(changed) != 1:
         raise ExerciseFailed(
-            f"expected exactly one hyperparameter changed from GUIDE (besides the budget), "
-            f"got {len(changed)}: {changed}"
+            f"expected exactly one hyperparameter changed from GUIDE, got {len(changed)}: {changed}"
         )
     return passed(f"one change ({changed[0]}: {getattr(baseline, changed[0])!r} -> "
                   f"{getattr(config, changed[0])!r})")  # fmt: skip
@@ -169,6 +174,10 @@ class TrainingWidget:
     ``target_network``, ``episodes``, ``seed``, ``button``) so tests and
     notebooks can set them and call :meth:`run` directly.
 
+    The hyperparameters form a :class:`~tutorial_lib.dqn.DQNConfig` (:meth:`config`); the
+    episode budget and the environment form a :class:`~tutorial_lib.dqn.RunConfig`
+    (:meth:`run_config`).
+
     Args:
         env_id: Gymnasium id to train on.
         base: the :class:`~tutorial_lib.dqn.DQNConfig` the controls modify
@@ -179,7 +188,12 @@ class TrainingWidget:
     def __init__(self, env_id="CartPole-v1", base=None, update_every=10):
         import ipywidgets as w
 
-        base = GUIDE.replace(env_id=env_id) if base is None else base
+        base = GUIDE if base is None else base
+        if not isinstance(base, DQNConfig):
+            raise ValueError(
+                f"base must be a DQNConfig (the hyperparameters; the widget sets the budget), "
+                f"got {type(base).__name__}"
+            )
         self.env_id, self.base, self.update_every = env_id, base, update_every
         self.lr = w.FloatLogSlider(value=base.lr, base=10, min=-4, max=-1, description="lr")
         self.gamma = w.FloatSlider(value=min(base.gamma, 1.0), min=0.8, max=1.0, step=0.01,
@@ -207,8 +221,11 @@ class TrainingWidget:
             gamma=float(self.gamma.value),
             activation=self.activation.value,
             target_update_every=10 if self.target_network.value else 0,
-            max_episodes=int(self.episodes.value),
         )
+
+    def run_config(self):
+        """The :class:`~tutorial_lib.dqn.RunConfig` of a run: ``env_id``, ``episodes`` episodes."""
+        return RunConfig(env_id=self.env_id, max_episodes=int(self.episodes.value))
 
     def _draw(self, returns):
         import matplotlib.pyplot as plt
@@ -238,7 +255,8 @@ class TrainingWidget:
 
         try:
             self.result = train_dqn(self.env_id, self.config(), int(self.seed.value),
-                                    progress=False, callback=live)  # fmt: skip
+                                    run=self.run_config(), progress=False,
+                                    callback=live)  # fmt: skip
         finally:
             self.button.disabled = False
         self._draw(self.result.returns)

@@ -2,7 +2,7 @@
 
 Exercise 1 asks for a pumping controller that beats a given amplitude;
 exercise 2 for a reward that makes pumping, not jiggling, the behaviour an
-agent should prefer.
+agent should prefer. :class:`ControllerExplorer` is the lab's widget.
 """
 
 import numpy as np
@@ -14,6 +14,7 @@ from tutorial_lib.swing import (
     PumpingController,
     discounted_return,
     make_swing,
+    plot_angles,
     run_swing_episode,
 )
 
@@ -126,3 +127,84 @@ def check_reward_design(reward_fn, gamma=0.995):
             f"on this reward would learn {best}: pay for swing that lasts, not for each apex."
         )
     return passed(f"your reward ({table})")
+
+
+class ControllerExplorer:
+    """A widget: set the pumping controller's phase and amplitude, run 60 s, see the swing.
+
+    The controls are attributes, so code (and tests) can drive the widget:
+    set ``explorer.phase.value`` and ``explorer.amplitude.value`` and call
+    :meth:`run` (the button does the same). ``episode`` is the last
+    :class:`SwingEpisode` and ``label.value`` the text shown.
+
+    Args:
+        seed: the seed of the episodes.
+        phase_deg: the starting value of the phase slider (see :class:`PumpingController`).
+        pump_range: the starting value of the amplitude slider (the env's ``pump_range``).
+        animate: also show an animation of each run (slower).
+    """
+
+    def __init__(self, seed=0, phase_deg=25.0, pump_range=1.0, animate=False):
+        import ipywidgets as widgets
+
+        self.seed = seed
+        self.phase = widgets.FloatSlider(
+            value=phase_deg, min=-180, max=180, step=5, description="phase (deg)"
+        )
+        self.amplitude = widgets.FloatSlider(
+            value=pump_range, min=0.1, max=1.0, step=0.05, description="amplitude"
+        )
+        self.animate = widgets.Checkbox(value=animate, description="animation")
+        self.run_button = widgets.Button(description="Run 60 s")
+        self.label = widgets.HTML()
+        self.output = widgets.Output()
+        self.run_button.on_click(lambda _: self.run())
+        self.widget = widgets.VBox(
+            [
+                widgets.HBox([self.phase, self.amplitude]),
+                widgets.HBox([self.animate, self.run_button]),
+                self.label,
+                self.output,
+            ]
+        )
+        self.episode = None
+        self.run()
+
+    def run(self):
+        """Run a 60 s episode with the current settings and show it.
+
+        Returns:
+            The :class:`SwingEpisode`.
+        """
+        import matplotlib.pyplot as plt
+        from IPython.display import clear_output, display
+
+        from tutorial_lib.gym_setup import frames_to_html
+
+        animate = bool(self.animate.value)
+        env = make_swing(
+            render_mode="rgb_array" if animate else None, pump_range=self.amplitude.value
+        )
+        controller = PumpingController.for_env(env, phase_deg=self.phase.value)
+        self.episode = run_swing_episode(
+            env, controller, seed=self.seed, record_frames=animate, frame_every=3
+        )
+        env.close()
+        self.label.value = (
+            f"<b>largest angle {self.episode.max_amplitude_deg:.1f} deg</b> "
+            f"(phase {self.phase.value:.0f} deg, amplitude {self.amplitude.value:.2f})"
+        )
+        with self.output:
+            clear_output(wait=True)
+            fig, ax = plt.subplots(figsize=(8, 2.5))
+            plot_angles({"pumping controller": self.episode}, ax=ax)
+            plt.show()
+            plt.close(fig)
+            if animate:
+                display(frames_to_html(self.episode.frames, fps=10))
+        return self.episode
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)

@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.figures.ch1 (Chapter 1's figures and numbers)."""
+"""Tests of tutorial_lib.experiments.ch1 (Chapter 1's figures and numbers)."""
 
 import re
 from pathlib import Path
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from tutorial_lib.figures import ch1
+from tutorial_lib.experiments import ch1
 from tutorial_lib.gym_setup import evaluate_policy, make_cartpole
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "01_gym_setup.md"

@@ -16,7 +16,7 @@ from tutorial_lib.bellman import (
     q_value_iteration,
     td_error,
 )
-from tutorial_lib.figures import Item
+from tutorial_lib.experiments import Item
 from tutorial_lib.qtable import (
     TUNED_CONFIG,
     exponential_schedule,
@@ -360,7 +360,7 @@ def items(quick=False):
         quick: accepted for the common interface of the chapter modules.
 
     Yields:
-        :class:`~tutorial_lib.figures.Item` objects.
+        :class:`~tutorial_lib.experiments.Item` objects.
     """
     yield Item("worked_example", numbers=worked_example_numbers())
     mdp = corridor(n_states=5)

@@ -1,12 +1,15 @@
-"""The book's figures and the numbers its pages quote, one module per chapter.
+"""Each chapter's experiments: its runs over many seeds, shipped-data loaders, plots and numbers.
 
-A chapter page does not draw or compute anything itself: it calls the functions
-of its module here (``tutorial_lib.figures.ch1`` ... ``ch5``) and glues the
-numbers they return. ``tutorial-lib figures`` calls the *same* functions, in
-the same order, through each module's :func:`items` generator, and saves every
-figure as a PNG (every animation as a GIF) and every number in
-``numbers.json``. So a figure in the book and the file the command writes come
-from one piece of code.
+One module per chapter (``tutorial_lib.experiments.ch1`` ... ``ch5``). The
+teaching code a page shows lives in the chapter's library module
+(:mod:`tutorial_lib.dqn`, ...); this layer runs it over seeds and
+configurations, reads the results shipped in ``tutorial_lib/checkpoints/``, draws the
+figures and returns the numbers a page glues. A page computes nothing itself:
+it calls its module here and glues what comes back. ``tutorial-lib figures``
+calls the *same* functions, in the same order, through each module's
+:func:`items` generator, and saves every figure as a PNG (every animation as a
+GIF) and every number in ``numbers.json``. So a figure in the book and the
+file the command writes come from one piece of code.
 
 Every chapter module defines::
 
@@ -25,14 +28,14 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-#: Chapter number -> module name under ``tutorial_lib.figures``.
+#: Chapter number -> module name under ``tutorial_lib.experiments``.
 CHAPTERS = {1: "ch1", 2: "ch2", 3: "ch3", 4: "ch4", 5: "ch5"}
 
-#: The folder of the results too long to make at build time (Chapters 4 and 5):
-#: ``checkpoints/`` beside the package.
+#: The folder of the results too long to make at build time (Chapters 4 and 5),
+#: ``tutorial_lib/checkpoints/``: package data, so they come with ``pip install`` too.
 #:
 #: :meta hide-value:
-CHECKPOINT_DIR = Path(__file__).resolve().parents[2] / "checkpoints"
+CHECKPOINT_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 
 __all__ = [
     "CHAPTERS",
@@ -86,7 +89,7 @@ def chapter_items(chapter, quick=False):
     """The :class:`Item` generator of chapter ``chapter`` (1 to 5)."""
     if chapter not in CHAPTERS:
         raise ValueError(f"chapter must be one of {sorted(CHAPTERS)}, got {chapter!r}")
-    module = importlib.import_module(f"tutorial_lib.figures.{CHAPTERS[chapter]}")
+    module = importlib.import_module(f"tutorial_lib.experiments.{CHAPTERS[chapter]}")
     return module.items(quick=quick)
 
 

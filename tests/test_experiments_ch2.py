@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.figures.ch2 (Chapter 2's figures, tables and numbers).
+"""Tests of tutorial_lib.experiments.ch2 (Chapter 2's figures, tables and numbers).
 
 The page's own training study takes about half a minute, so :func:`items` is
 run here on a hand-made table instead (its ``training_study`` replaced); the
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from tutorial_lib.figures import ch2
+from tutorial_lib.experiments import ch2
 from tutorial_lib.gym_setup import (
     evaluate_policy,
     heuristic_policy,

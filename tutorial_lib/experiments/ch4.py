@@ -1,9 +1,10 @@
-"""Chapter 4 (the Deep Q-Network): its figures and the numbers its page quotes.
+"""Chapter 4 (the Deep Q-Network): its experiments, figures and the numbers its page quotes.
 
 In page order: the size of the guide's network, the looped and batched replay
 targets side by side (:func:`replay_targets_demo`), the two epsilon schedules
 (:func:`plot_epsilon_schedules`), the guide's activation study over ten seeds
-(:func:`guide_study`, :func:`plot_guide_study`), why its recipe is unreliable
+(:func:`guide_study`, shipped and read back by :func:`load_study`, a seed of it
+re-run by :func:`rerun_sample`, and :func:`plot_guide_study`), why its recipe is unreliable
 (:func:`diagnose_study`, :func:`plot_diagnosis`), the fixes added one at a time
 (:func:`run_ladder`, read back from its shipped file by :func:`load_ladder`,
 and :func:`plot_ladder`), the tuned preset over ten seeds
@@ -15,10 +16,12 @@ glue names. :func:`items` yields all of it, as ``tutorial-lib figures`` wants.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -28,18 +31,21 @@ import torch
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.dqn import (
     GUIDE,
+    GUIDE_RUN,
     TUNED,
+    TUNED_RUN,
     ReplayBuffer,
     dqn_targets,
     evaluate,
+    greedy_policy,
     guide_epsilon,
     guide_replay_targets,
     linear_epsilon,
     make_network,
     train_dqn,
 )
-from tutorial_lib.dqn_batched import train_dqn_batched
-from tutorial_lib.figures import CHECKPOINT_DIR, Item
+from tutorial_lib.experiments import CHECKPOINT_DIR, Item
+from tutorial_lib.experiments.common import running_mean
 from tutorial_lib.gym_setup import (
     even_frames,
     make_cartpole,
@@ -61,6 +67,8 @@ __all__ = [
     "epsilon_floor_episode",
     "epsilon_numbers",
     "greedy_episode",
+    "StudyRun",
+    "STUDY_FILE",
     "guide_study",
     "items",
     "ladder_configs",
@@ -69,14 +77,20 @@ __all__ = [
     "ladder_numbers",
     "ladder_run",
     "load_ladder",
+    "load_study",
     "network_numbers",
     "plot_diagnosis",
     "plot_epsilon_schedules",
     "plot_guide_study",
     "plot_ladder",
     "replay_targets_demo",
+    "rerun_numbers",
+    "rerun_sample",
+    "plot_rerun",
     "run_ladder",
     "save_ladder",
+    "save_study",
+    "study_run",
     "study_configs",
     "study_numbers",
     "study_summary",
@@ -118,7 +132,7 @@ def budgets(quick=False):
     """
     return {
         "study_episodes": 60 if quick else 2000,
-        "tuned_budget": 1_500 if quick else TUNED.max_steps,
+        "tuned_budget": 1_500 if quick else TUNED_RUN.max_steps,
     }
 
 
@@ -158,7 +172,8 @@ def replay_targets_demo(repeat=20):
     torch.set_num_threads(1)  # timings are for one core
     try:
         with _quiet_v0():
-            short = train_dqn("CartPole-v0", GUIDE.replace(max_episodes=20), seed=0, progress=False)
+            run = GUIDE_RUN.replace(max_episodes=20)
+            short = train_dqn("CartPole-v0", GUIDE, seed=0, run=run, progress=False)
             env = make_cartpole("v0", seed=0)
         network = short.network
         memory = ReplayBuffer(1000, 4)
@@ -247,43 +262,257 @@ def plot_epsilon_schedules():
 # ---------------------------------------------------------------------------
 
 
-def study_configs(episodes=2000):
-    """The three activation choices of the guide's study, each with ``episodes`` episodes.
+def study_configs():
+    """The three activation choices of the guide's study (the guide's recipe otherwise).
 
     Returns:
         dict: name -> :class:`~tutorial_lib.dqn.DQNConfig`, in the order of
         :data:`STUDY_KEYS`.
     """
-    guide = GUIDE.replace(max_episodes=episodes)
     return {
-        "relu / relu (Figure 8)": guide.replace(activation="relu", output_activation="relu"),
-        "relu / linear (Figure 9)": guide.replace(activation="relu"),
-        "tanh / linear (Figure 10)": guide,
+        "relu / relu (Figure 8)": GUIDE.replace(activation="relu", output_activation="relu"),
+        "relu / linear (Figure 9)": GUIDE.replace(activation="relu"),
+        "tanh / linear (Figure 10)": GUIDE,
     }
 
 
-def guide_study(episodes=2000, seeds=range(10)):
+#: The shipped runs of the guide's study (written by ``benchmarks/bench_study.py --save``),
+#: ``tutorial_lib/checkpoints/dqn_guide_study.npz``.
+#:
+#: :meta hide-value:
+STUDY_FILE = CHECKPOINT_DIR / "dqn_guide_study.npz"
+
+
+@dataclass
+class StudyRun:
+    """One run of the guide's study, reduced to what the page shows of it.
+
+    Attributes:
+        returns, lengths, losses: the run's per-episode returns and lengths,
+            and the loss of each replay (one per episode).
+        q_start: the trained network's largest Q-value, averaged over the
+            start states of ``reset(seed=s)`` for ``s`` in 0-99.
+        greedy_return: its mean greedy return over 20 episodes.
+        dead_output: some action's Q-value is exactly 0 on every start state.
+        wall_s: seconds of training.
+    """
+
+    returns: np.ndarray
+    lengths: np.ndarray
+    losses: np.ndarray
+    q_start: float
+    greedy_return: float
+    dead_output: bool
+    wall_s: float
+
+    @property
+    def steps(self):
+        """Environment steps of the run."""
+        return int(self.lengths.sum())
+
+    def running_mean(self, window=100):
+        """Mean of the last ``window`` returns after each episode (fewer at the start)."""
+        return running_mean(self.returns, window)
+
+
+def study_run(name, seed, episodes=2000):
+    """One run of the study: ``train_dqn`` on CartPole-v0, then its network measured.
+
+    Args:
+        name: a key of :func:`study_configs`.
+        seed: the seed.
+        episodes: episodes of the run (2000 in the guide).
+
+    Returns:
+        StudyRun: the run.
+    """
+    configs = study_configs()
+    if name not in configs:
+        raise ValueError(f"name must be one of {list(configs)}, got {name!r}")
+    run = GUIDE_RUN.replace(max_episodes=check_positive_int("episodes", episodes))
+    with _quiet_v0():
+        r = train_dqn("CartPole-v0", configs[name], seed=seed, run=run, progress=False)
+        env = make_cartpole("v0")
+        start_obs = torch.tensor(np.array([env.reset(seed=s)[0] for s in range(100)]))
+        env.close()
+        greedy_return = float(evaluate(r.network, "CartPole-v0", 20, seed=0).mean())
+    with torch.no_grad():
+        q = r.network(start_obs)
+    return StudyRun(
+        returns=r.returns,
+        lengths=r.lengths,
+        losses=r.losses,
+        q_start=float(q.max(dim=1).values.mean()),
+        greedy_return=greedy_return,
+        dead_output=bool((q == 0).all(dim=0).any()),
+        wall_s=r.wall_time_s,
+    )
+
+
+def _study_job(job):
+    return study_run(*job)
+
+
+def guide_study(episodes=2000, seeds=range(10), jobs=2, names=None):
     """Rerun the guide's study: every config of :func:`study_configs` on every seed.
 
-    All runs train at once with :func:`~tutorial_lib.dqn_batched.train_dqn_batched`
-    on CartPole-v0.
+    Each run is the reader's :func:`~tutorial_lib.dqn.train_dqn` (:func:`study_run`),
+    ``jobs`` runs at a time in separate processes.
 
     Args:
         episodes: episodes of each run (2000 in the guide).
         seeds: the seeds.
+        jobs: processes to train in (1: in this process).
+        names: the configurations to run (None: all of :func:`study_configs`).
 
     Returns:
-        dict: ``runs`` (config name -> list of
-        :class:`~tutorial_lib.dqn.TrainResult`, one per seed), ``seconds``
-        (wall time of the whole study), ``episodes`` and ``seeds``.
+        dict: ``runs`` (config name -> list of :class:`StudyRun`, one per seed),
+        ``seconds`` (wall time of the whole study), ``episodes`` and ``seeds``.
     """
-    configs = study_configs(episodes)
-    seeds = list(seeds)
+    names = list(study_configs()) if names is None else list(names)
+    seeds = [check_positive_int("seeds", s, minimum=0) for s in seeds]
+    work = [(name, seed, episodes) for name in names for seed in seeds]
     t0 = time.perf_counter()
-    results = train_dqn_batched("CartPole-v0", list(configs.values()), seeds)
-    seconds = time.perf_counter() - t0
-    runs = dict(zip(configs, results, strict=True))
-    return {"runs": runs, "seconds": seconds, "episodes": episodes, "seeds": seeds}
+    done = list(_map_in_processes(_study_job, work, check_positive_int("jobs", jobs)))
+    runs = {name: done[i * len(seeds) : (i + 1) * len(seeds)] for i, name in enumerate(names)}
+    return {
+        "runs": runs,
+        "seconds": time.perf_counter() - t0,
+        "episodes": episodes,
+        "seeds": seeds,
+    }
+
+
+def save_study(study, path=STUDY_FILE):
+    """Write :func:`guide_study`'s result to ``path`` (an ``.npz`` file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {  # one array per configuration and field of StudyRun, a row per seed
+        f"{key}_{f.name}": np.array([getattr(r, f.name) for r in runs])
+        for key, runs in enumerate(study["runs"].values())
+        for f in dataclasses.fields(StudyRun)
+    }
+    np.savez_compressed(
+        path,
+        names=np.array(list(study["runs"])),
+        seeds=np.array(study["seeds"]),
+        episodes=study["episodes"],
+        seconds=study["seconds"],
+        **arrays,
+    )
+    return path
+
+
+def load_study(path=STUDY_FILE):
+    """Read the study written by :func:`save_study`, in the form :func:`guide_study` returns.
+
+    Raises:
+        FileNotFoundError: if the file is missing, saying how to make it.
+    """
+    with _load_shipped(path, "bench_study.py") as data:
+        runs = {
+            str(name): [
+                StudyRun(
+                    returns=data[f"{key}_returns"][row].astype(float),
+                    lengths=data[f"{key}_lengths"][row],
+                    losses=data[f"{key}_losses"][row],
+                    q_start=float(data[f"{key}_q_start"][row]),
+                    greedy_return=float(data[f"{key}_greedy_return"][row]),
+                    dead_output=bool(data[f"{key}_dead_output"][row]),
+                    wall_s=float(data[f"{key}_wall_s"][row]),
+                )
+                for row in range(len(data["seeds"]))
+            ]
+            for key, name in enumerate(data["names"])
+        }
+        return {
+            "runs": runs,
+            "seconds": float(data["seconds"]),
+            "episodes": int(data["episodes"]),
+            "seeds": [int(s) for s in data["seeds"]],
+        }
+
+
+def _load_shipped(path, script):
+    """``np.load(path)``, or a FileNotFoundError that names the script writing the file."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(
+            f"{path} is missing: it is written by `python benchmarks/{script} --save`"
+        )
+    return np.load(path)
+
+
+def rerun_sample(study, seed=None, episodes=None, jobs=2):
+    """Train one seed of each configuration again, to set beside the shipped runs.
+
+    Args:
+        study: the shipped study (:func:`load_study`).
+        seed: the seed to re-run (None: the study's first).
+        episodes: re-run only the first ``episodes`` episodes (None: all of
+            them); the shipped runs are cut to the same length. Nothing in a
+            run depends on its budget, so its first episodes are the same.
+        jobs: processes to train in.
+
+    Returns:
+        dict: ``runs`` (config name -> the re-run :class:`StudyRun`), ``shipped``
+        (config name -> the shipped run of that seed, cut to ``episodes``),
+        ``seed`` and ``seconds``.
+    """
+    seed = study["seeds"][0] if seed is None else seed
+    if seed not in study["seeds"]:
+        raise ValueError(f"seed must be one of the study's seeds {study['seeds']}, got {seed}")
+    episodes = study["episodes"] if episodes is None else min(episodes, study["episodes"])
+    again = guide_study(episodes, seeds=[seed], jobs=jobs, names=study["runs"])
+    row = study["seeds"].index(seed)
+
+    def cut(run):
+        n_replays = len(run.losses) * episodes // len(run.returns)  # one replay per episode
+        return dataclasses.replace(
+            run,
+            returns=run.returns[:episodes],
+            lengths=run.lengths[:episodes],
+            losses=run.losses[:n_replays],
+        )
+
+    return {
+        "runs": {name: runs[0] for name, runs in again["runs"].items()},
+        "shipped": {name: cut(runs[row]) for name, runs in study["runs"].items()},
+        "seed": seed,
+        "seconds": again["seconds"],
+    }
+
+
+def rerun_numbers(sample):
+    """The glued numbers of :func:`rerun_sample`.
+
+    ``ch4_rerun_seed``, ``ch4_rerun_time`` (seconds), ``ch4_rerun_same`` (how many
+    of the re-runs gave the shipped returns exactly), ``ch4_rerun_configs`` (how
+    many were re-run) and ``ch4_rerun_max_gap`` (the largest gap between a
+    re-run's final 100-episode mean and the shipped one).
+    """
+    pairs = [(sample["runs"][n], sample["shipped"][n]) for n in sample["runs"]]
+    gaps = [abs(a.running_mean()[-1] - b.running_mean()[-1]) for a, b in pairs]
+    return {
+        "ch4_rerun_seed": sample["seed"],
+        "ch4_rerun_time": sample["seconds"],
+        "ch4_rerun_same": sum(np.array_equal(a.returns, b.returns) for a, b in pairs),
+        "ch4_rerun_configs": len(pairs),
+        "ch4_rerun_max_gap": float(max(gaps)),
+    }
+
+
+def plot_rerun(sample):
+    """One panel per configuration: the shipped run of the seed and its re-run."""
+    fig, axes = plt.subplots(1, len(sample["runs"]), figsize=(12, 3.0), sharey=True)
+    for ax, name in zip(axes, sample["runs"], strict=True):
+        ax.plot(sample["shipped"][name].running_mean(), lw=2.5, color="0.7", label="shipped")
+        ax.plot(sample["runs"][name].running_mean(), lw=1, color="C0", label="re-run now")
+        ax.set(title=name, xlabel="episode")
+    axes[0].set_ylabel("mean return of the last 100 episodes")
+    axes[0].legend(loc="upper left")
+    fig.tight_layout()
+    return fig
 
 
 def _curves(runs):
@@ -408,25 +637,15 @@ def diagnose_study(study, floor_episode=None):
     updates_per_run = np.array([len(r.losses) for r in tl])
     all_runs = [r for runs in study["runs"].values() for r in runs]
     peaked, collapsed = count_collapses(all_runs)
-    with _quiet_v0():
-        env = make_cartpole("v0")
-    start_obs = torch.tensor(np.array([env.reset(seed=s)[0] for s in range(100)]))
-    env.close()
-    with torch.no_grad():
-        q_start = np.array([float(r.network(start_obs).max(dim=1).values.mean()) for r in tl])
-        greedy_return = np.array(
-            [evaluate(r.network, "CartPole-v0", 20, seed=0).mean() for r in tl]
-        )
-        dead = sum(bool((r.network(start_obs) == 0).all(dim=0).any()) for r in rr)
     return {
         "losses": [np.asarray(r.losses) for r in tl],
-        "q_start": q_start,
-        "greedy_return": greedy_return,
+        "q_start": np.array([r.q_start for r in tl]),
+        "greedy_return": np.array([r.greedy_return for r in tl]),
         "steps_per_update": float(np.median(steps_per_run / updates_per_run)),
         "random_steps": float(np.median([r.lengths[:floor_episode].sum() for r in tl])),
         "n_peaked": peaked,
         "n_collapsed": collapsed,
-        "dead_relu": dead,
+        "dead_relu": int(sum(r.dead_output for r in rr)),
     }
 
 
@@ -477,7 +696,7 @@ def plot_diagnosis(diagnosis):
 
 
 #: The shipped results of the fixes ladder (written by ``benchmarks/bench_ladder.py --save``),
-#: ``checkpoints/dqn_ladder_runs.npz`` in the repository.
+#: ``tutorial_lib/checkpoints/dqn_ladder_runs.npz``.
 #:
 #: :meta hide-value:
 LADDER_FILE = CHECKPOINT_DIR / "dqn_ladder_runs.npz"
@@ -487,8 +706,8 @@ LADDER_FILE = CHECKPOINT_DIR / "dqn_ladder_runs.npz"
 TUNED_STAGE = "+ 3-step returns (= TUNED)"
 
 
-def ladder_configs(budget=TUNED.max_steps):
-    """The stages of the fixes ladder, each with a budget of ``budget`` steps.
+def ladder_configs():
+    """The stages of the fixes ladder (:func:`ladder_run` trains each with ``TUNED_RUN``).
 
     The start is :data:`~tutorial_lib.dqn.TUNED` without its target network,
     Huber loss, clipping and multi-step returns, updating half as often. Each
@@ -500,8 +719,7 @@ def ladder_configs(budget=TUNED.max_steps):
     Returns:
         dict: stage name -> :class:`~tutorial_lib.dqn.DQNConfig`.
     """
-    tuned = TUNED.replace(max_steps=budget)
-    start = tuned.replace(
+    start = TUNED.replace(
         target_update_every=0,
         loss="mse",
         max_grad_norm=None,
@@ -515,12 +733,12 @@ def ladder_configs(budget=TUNED.max_steps):
     ladder["+ Huber loss"] = ladder["+ target network"].replace(loss="huber")
     ladder["+ more updates"] = ladder["+ Huber loss"].replace(train_every=TUNED.train_every)
     ladder["+ clipping"] = ladder["+ more updates"].replace(max_grad_norm=TUNED.max_grad_norm)
-    ladder[TUNED_STAGE] = tuned
-    ladder["TUNED + Double DQN"] = tuned.replace(double_dqn=True)
+    ladder[TUNED_STAGE] = TUNED
+    ladder["TUNED + Double DQN"] = TUNED.replace(double_dqn=True)
     return ladder
 
 
-def ladder_run(stage, seed, budget=TUNED.max_steps):
+def ladder_run(stage, seed, budget=TUNED_RUN.max_steps):
     """Train one stage of the ladder on one seed with :func:`~tutorial_lib.dqn.train_dqn`.
 
     Args:
@@ -532,10 +750,11 @@ def ladder_run(stage, seed, budget=TUNED.max_steps):
         dict: ``solved_step`` (-1 if not solved within the budget) and
         ``wall_s`` (seconds of training).
     """
-    configs = ladder_configs(budget)
+    configs = ladder_configs()
     if stage not in configs:
         raise ValueError(f"stage must be one of {list(configs)}, got {stage!r}")
-    r = train_dqn("CartPole-v1", configs[stage], seed=seed, progress=False)
+    run = TUNED_RUN.replace(max_steps=budget)
+    r = train_dqn("CartPole-v1", configs[stage], seed=seed, run=run, progress=False)
     return {"solved_step": r.solved_step if r.solved else -1, "wall_s": r.wall_time_s}
 
 
@@ -559,7 +778,7 @@ def _map_in_processes(function, work, jobs):
         yield from pool.imap(function, work)
 
 
-def run_ladder(seeds, budget=TUNED.max_steps, jobs=1, report=None):
+def run_ladder(seeds, budget=TUNED_RUN.max_steps, jobs=1, report=None):
     """Every stage of the ladder on every seed: the data of the page's ladder.
 
     Args:
@@ -572,7 +791,7 @@ def run_ladder(seeds, budget=TUNED.max_steps, jobs=1, report=None):
         dict: ``stages`` (names), ``seeds``, ``budget``, and arrays of shape
         ``(stages, seeds)``: ``solved_step`` (-1: not solved) and ``wall_s``.
     """
-    stages, seeds = list(ladder_configs(budget)), [int(s) for s in seeds]
+    stages, seeds = list(ladder_configs()), [int(s) for s in seeds]
     work = [(stage, seed, budget) for stage in stages for seed in seeds]
     results = []
     runs = _map_in_processes(_ladder_job, work, check_positive_int("jobs", jobs))
@@ -610,12 +829,7 @@ def load_ladder(path=LADDER_FILE):
     Raises:
         FileNotFoundError: if the file is missing, saying how to make it.
     """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(
-            f"{path} is missing: it is written by `python benchmarks/bench_ladder.py --save`"
-        )
-    with np.load(path) as data:
+    with _load_shipped(path, "bench_ladder.py") as data:
         ladder = {key: data[key] for key in data.files}
     ladder["stages"] = [str(s) for s in ladder["stages"]]
     ladder["budget"] = int(ladder["budget"])
@@ -667,7 +881,7 @@ def ladder_numbers(ladder):
     ``ch4_ladder_n_step_ratio``, how many times it shrank with multi-step
     returns (the stage before :data:`TUNED_STAGE` over it).
     """
-    start = ladder_configs(ladder["budget"])["start"]
+    start = ladder_configs()["start"]
     numbers = {
         "ch4_ladder_seeds": len(ladder["seeds"]),
         "ch4_ladder_budget": _steps_text(ladder["budget"]),
@@ -723,31 +937,30 @@ def plot_ladder(ladder):
 
 
 def _tuned_job(job):
-    config, seed = job
-    return train_dqn("CartPole-v1", config, seed=seed, progress=False)
+    run, seed = job
+    return train_dqn("CartPole-v1", TUNED, seed=seed, run=run, progress=False)
 
 
 def tuned_runs(budget=None, seeds=range(10), jobs=2, eval_trigger=None):
     """:data:`~tutorial_lib.dqn.TUNED` on CartPole-v1, one run per seed.
 
     Each run is the reader's :func:`~tutorial_lib.dqn.train_dqn`, ``jobs`` runs
-    at a time in separate processes. (The many-seed trainer of the guide's
-    study cannot train TUNED: it stores one-step transitions only.)
+    at a time in separate processes.
 
     Args:
-        budget: step budget of each run (None: the preset's ``max_steps``).
+        budget: step budget of each run (None: :data:`~tutorial_lib.dqn.TUNED_RUN`'s).
         seeds: the seeds.
         jobs: processes to train in (1: in this process).
-        eval_trigger: the preset's ``eval_trigger`` replaced by this, if given
+        eval_trigger: ``TUNED_RUN``'s ``eval_trigger`` replaced by this, if given
             (``-math.inf``: a solved check after every episode).
 
     Returns:
         list: a :class:`~tutorial_lib.dqn.TrainResult` per seed, in the order of ``seeds``.
     """
-    config = TUNED if budget is None else TUNED.replace(max_steps=budget)
+    run = TUNED_RUN if budget is None else TUNED_RUN.replace(max_steps=budget)
     if eval_trigger is not None:
-        config = config.replace(eval_trigger=eval_trigger)
-    work = [(config, check_positive_int("seeds", s, minimum=0)) for s in seeds]
+        run = run.replace(eval_trigger=eval_trigger)
+    work = [(run, check_positive_int("seeds", s, minimum=0)) for s in seeds]
     return list(_map_in_processes(_tuned_job, work, check_positive_int("jobs", jobs)))
 
 
@@ -827,13 +1040,8 @@ def greedy_episode(network, seed=2024):
     """
     use_headless_rendering()
     env = make_cartpole("v1", render_mode="rgb_array")
-
-    def greedy(obs):
-        with torch.no_grad():
-            return int(network(torch.as_tensor(obs)[None]).argmax())
-
     try:
-        return run_episode(env, greedy, seed=seed, record_frames=True)
+        return run_episode(env, greedy_policy(network), seed=seed, record_frames=True)
     finally:
         env.close()
 
@@ -855,8 +1063,10 @@ def items(quick=False):
     yield Item("network", numbers=network_numbers(net))
     yield Item("replay_targets", numbers=target_numbers(replay_targets_demo()))
     yield Item("epsilon_schedules", figure=plot_epsilon_schedules(), numbers=epsilon_numbers())
-    study = guide_study(episodes=budget["study_episodes"])
+    study = load_study()  # shipped: see benchmarks/bench_study.py
     yield Item("guide_study", figure=plot_guide_study(study), numbers=study_numbers(study))
+    sample = rerun_sample(study, episodes=budget["study_episodes"])
+    yield Item("study_rerun", figure=plot_rerun(sample), numbers=rerun_numbers(sample))
     diagnosis = diagnose_study(study)
     yield Item(
         "why_unreliable", figure=plot_diagnosis(diagnosis), numbers=diagnosis_numbers(diagnosis)

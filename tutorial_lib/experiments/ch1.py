@@ -7,7 +7,7 @@ the same ones, in page order, for ``tutorial-lib figures --chapter 1``.
 import matplotlib.pyplot as plt
 import numpy as np
 
-from tutorial_lib.figures import Item
+from tutorial_lib.experiments import Item
 from tutorial_lib.gym_setup import (
     Table,
     evaluate_policy,
@@ -22,7 +22,7 @@ from tutorial_lib.gym_setup import (
 #: The policies :func:`policy_returns` knows by name.
 POLICY_NAMES = ("random", "heuristic", "lookahead")
 
-#: At most this many frames of an animation go into an :class:`~tutorial_lib.figures.Item`.
+#: At most this many frames of an animation go into an :class:`~tutorial_lib.experiments.Item`.
 MAX_ITEM_FRAMES = 250
 
 #: Frames per second of the chapter's CartPole animations.
@@ -266,7 +266,7 @@ def items(quick=False):
         quick: accepted for the common interface of the chapter modules.
 
     Yields:
-        :class:`~tutorial_lib.figures.Item` objects.
+        :class:`~tutorial_lib.experiments.Item` objects.
     """
     yield Item("observation_bounds", numbers=bound_numbers())
     yield Item("termination_limits", numbers=limit_numbers(version_limits()))

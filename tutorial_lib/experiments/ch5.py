@@ -6,7 +6,7 @@ return; :func:`items` calls the same functions in page order for
 
 The DQN is not trained here (a run takes many minutes): the learning curves
 and per-seed scores come from ``swing_dqn_runs.npz`` and the best seed's
-network from ``swing_dqn.pt``, both in the repository's ``checkpoints/``
+network from ``swing_dqn.pt``, both in the shipped ``tutorial_lib/checkpoints/``
 folder unless another folder is given. Everything else (the controller, the
 phase sweep, the shipped network's episodes) is simulated afresh.
 """
@@ -19,18 +19,20 @@ from pathlib import Path
 
 import numpy as np
 
-from tutorial_lib.figures import CHECKPOINT_DIR, Item
+from tutorial_lib.experiments import CHECKPOINT_DIR, Item
 from tutorial_lib.gym_setup import even_frames
-from tutorial_lib.swing import (
+from tutorial_lib.swing import (  # the studies the page shows are the chapter's library code
     ACTION_MEANINGS,
-    Jiggler,
     PumpingController,
-    discounted_return,
+    controller_study,
     evaluate_amplitude,
+    exploit_table,
     greedy_policy,
     make_swing,
     plot_angles,
+    robot_postures,
     run_swing_episode,
+    swing_phase,
 )
 
 RUNS_FILE = "swing_dqn_runs.npz"
@@ -66,7 +68,7 @@ def checkpoint_files(checkpoint_dir=None):
 
     Args:
         checkpoint_dir: the folder holding ``swing_dqn_runs.npz`` and
-            ``swing_dqn.pt``; ``None`` for the repository's ``checkpoints/``.
+            ``swing_dqn.pt``; ``None`` for the shipped ``tutorial_lib/checkpoints/``.
 
     Returns:
         tuple: ``(runs_path, network_path)``, two ``pathlib.Path``.
@@ -88,7 +90,7 @@ def load_runs(checkpoint_dir=None):
     """Read the shipped training runs (``swing_dqn_runs.npz``).
 
     Args:
-        checkpoint_dir: the folder of the file; ``None`` for the repository's ``checkpoints/``.
+        checkpoint_dir: the folder of the file; ``None`` for the shipped ``tutorial_lib/checkpoints/``.
 
     Returns:
         dict: the file's arrays by key (``"seeds"``, ``"max_angles_deg"``
@@ -110,10 +112,10 @@ def load_agent(checkpoint_dir=None):
     """The shipped network (``swing_dqn.pt``) as a greedy policy.
 
     It is :func:`tutorial_lib.dqn.load_checkpoint` followed by
-    :func:`tutorial_lib.swing.greedy_policy`.
+    :func:`tutorial_lib.dqn.greedy_policy`.
 
     Args:
-        checkpoint_dir: the folder of the file; ``None`` for the repository's ``checkpoints/``.
+        checkpoint_dir: the folder of the file; ``None`` for the shipped ``tutorial_lib/checkpoints/``.
 
     Returns:
         A function from an observation to an action.
@@ -124,7 +126,7 @@ def load_agent(checkpoint_dir=None):
     from tutorial_lib.dqn import load_checkpoint
 
     _, network_path = checkpoint_files(checkpoint_dir)
-    network, _ = load_checkpoint(network_path)
+    network, _, _ = load_checkpoint(network_path)
     return greedy_policy(network)
 
 
@@ -148,25 +150,6 @@ def pendulum_numbers(env=None):
     }
 
 
-def robot_postures(seed=0):
-    """Two rendered frames of the robot: at reset, and half a second after two limb moves.
-
-    Args:
-        seed: the seed of the reset.
-
-    Returns:
-        tuple: ``(upright, leaning)``, two ``(H, W, 3)`` uint8 frames.
-    """
-    env = make_swing(render_mode="rgb_array")
-    env.reset(seed=seed)
-    upright = env.render()
-    for action in [0, 2] + [4] * 13:  # legs out, torso out, then 13 steps of nothing
-        env.step(action)
-    leaning = env.render()
-    env.close()
-    return upright, leaning
-
-
 def plot_robot(upright, leaning):
     """Show the two frames of :func:`robot_postures` side by side, cropped around the seat.
 
@@ -183,39 +166,6 @@ def plot_robot(upright, leaning):
 
 
 # ------------------------------------------------------------- the rewards
-def exploit_table(seed=0, gamma=0.98):
-    """What four behaviours earn under each of the three rewards, in one episode each.
-
-    Args:
-        seed: the seed of every episode.
-        gamma: the discount of the returns (0.98 is the DQN's).
-
-    Returns:
-        dict: ``(reward, behaviour) -> (discounted return, largest angle in degrees)``,
-        rewards and behaviours in the order of the printed table.
-    """
-
-    def sit_still(obs):
-        return 4  # "do nothing", whatever the swing does
-
-    behaviours = {
-        "pumping": lambda env: PumpingController.for_env(env),
-        "jiggling the torso": lambda env: Jiggler(every_steps=4, limb="torso"),
-        "jiggling the legs": lambda env: Jiggler(every_steps=1, limb="legs"),
-        "sitting still": lambda env: sit_still,
-    }
-    table = {}
-    for reward in ["apex_theta2", "apex", "amplitude_gain"]:
-        env = make_swing(reward=reward)
-        for name, make_policy in behaviours.items():
-            episode = run_swing_episode(env, make_policy(env), seed=seed)
-            table[reward, name] = (
-                discounted_return(episode.rewards, gamma),
-                episode.max_amplitude_deg,
-            )
-    return table
-
-
 def format_exploit_table(table):
     """The table of :func:`exploit_table` as text: one behaviour a line, one reward a column."""
     rewards = list(dict.fromkeys(reward for reward, _ in table))
@@ -246,24 +196,6 @@ def exploit_numbers(table):
 
 
 # ------------------------------------------------------------ the controller
-def controller_study(seeds=EVAL_SEEDS):
-    """The pumping controller's largest angle in 60 s: whole body, torso only, legs only.
-
-    Args:
-        seeds: the seeds of the episodes.
-
-    Returns:
-        dict: ``"whole body"``, ``"torso only"`` and ``"legs only"``, each an
-        array of one largest angle (degrees) per seed.
-    """
-    env = make_swing()
-    return {
-        "whole body": evaluate_amplitude(PumpingController.for_env(env), seeds),
-        "torso only": evaluate_amplitude(PumpingController.for_env(env, use_legs=False), seeds),
-        "legs only": evaluate_amplitude(PumpingController.for_env(env, use_torso=False), seeds),
-    }
-
-
 def controller_numbers(study):
     """The numbers the page quotes from :func:`controller_study`.
 
@@ -440,20 +372,6 @@ def animation_frames(episode, max_frames=MAX_FRAMES):
 def natural_frequency():
     """The default swing's natural angular frequency, in rad/s."""
     return make_swing().unwrapped.natural_frequency_rad_s
-
-
-def swing_phase(episode, omega_rad_s):
-    """Phase of the swing at each step: 0 front apex, 180 back apex (degrees).
-
-    Args:
-        episode: a :class:`tutorial_lib.swing.SwingEpisode`.
-        omega_rad_s: the swing's natural angular frequency.
-
-    Returns:
-        numpy.ndarray: one phase in [0, 360) per action of the episode.
-    """
-    theta, theta_dot = episode.observations[:-1, 0], episode.observations[:-1, 1]
-    return np.degrees(np.arctan2(-theta_dot / omega_rad_s, theta)) % 360
 
 
 def _phase_bin(episode, omega_rad_s):

@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.figures.ch3 (Chapter 3's figures and numbers)."""
+"""Tests of tutorial_lib.experiments.ch3 (Chapter 3's figures and numbers)."""
 
 import re
 from pathlib import Path
@@ -9,7 +9,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from tutorial_lib.bellman import corridor
-from tutorial_lib.figures import ch3
+from tutorial_lib.experiments import ch3
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "03_bellman.md"
 

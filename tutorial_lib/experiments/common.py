@@ -9,27 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from tutorial_lib._stats import running_mean
 
-def running_mean(values, window=100):
-    """Mean of the last ``window`` values after each entry (fewer at the start).
-
-    Args:
-        values: 1-D sequence of numbers, e.g. the return of every episode.
-        window: number of entries averaged, ``>= 1``.
-
-    Returns:
-        numpy.ndarray: float array of the same length as ``values``; entry ``i``
-        is the mean of entries ``max(0, i - window + 1) .. i``.
-
-    Raises:
-        ValueError: if ``window`` is not an integer ``>= 1``.
-    """
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ValueError(f"window must be an integer >= 1, got {window!r}")
-    values = np.asarray(values, dtype=float)
-    sums = np.cumsum(values)
-    sums[window:] = sums[window:] - sums[:-window]
-    return sums / np.minimum(np.arange(1, len(values) + 1), window)
+__all__ = ["plot_learning_curve", "running_mean"]
 
 
 def plot_learning_curve(returns, threshold=None, window=100, title=None, angles_deg=None):

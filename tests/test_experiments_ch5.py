@@ -1,4 +1,4 @@
-"""Tests of Chapter 5's figures and numbers (tutorial_lib.figures.ch5)."""
+"""Tests of Chapter 5's figures and numbers (tutorial_lib.experiments.ch5)."""
 
 import re
 import shutil
@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from tutorial_lib.figures import Item, ch5  # noqa: E402
+from tutorial_lib.experiments import Item, ch5  # noqa: E402
 from tutorial_lib.swing import SwingEpisode  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import matplotlib.pyplot as plt
 import numpy as np
 
-from tutorial_lib.figures import Item
-from tutorial_lib.figures.ch1 import cap_frames
+from tutorial_lib.experiments import Item
+from tutorial_lib.experiments.ch1 import cap_frames
 from tutorial_lib.gym_setup import Table, make_cartpole, random_policy
 from tutorial_lib.qtable import (
     CHAN_CONFIG,
@@ -397,7 +397,7 @@ def items(quick=False):
             in seconds (the numbers are then not the book's).
 
     Yields:
-        :class:`~tutorial_lib.figures.Item` objects.
+        :class:`~tutorial_lib.experiments.Item` objects.
     """
     yield Item("table_size", figure=plot_table_size())
     disc = cartpole_discretizer(bins=BINS)

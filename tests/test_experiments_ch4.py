@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.figures.ch4: Chapter 4's figures and quoted numbers."""
+"""Tests of tutorial_lib.experiments.ch4: Chapter 4's figures and quoted numbers."""
 
 import dataclasses
 import math
@@ -14,8 +14,15 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from tutorial_lib.dqn import GUIDE, TUNED, TrainResult, make_network, train_dqn  # noqa: E402
-from tutorial_lib.figures import Item, ch4  # noqa: E402
+from tutorial_lib.dqn import (  # noqa: E402
+    GUIDE,
+    TUNED,
+    TUNED_RUN,
+    TrainResult,
+    make_network,
+    train_dqn,
+)
+from tutorial_lib.experiments import Item, ch4  # noqa: E402
 from tutorial_lib.gym_setup import even_frames  # noqa: E402
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "04_dqn.md"
@@ -35,13 +42,14 @@ def fake_run(returns, solved_step=None, eval_mean=None, seed=0):
         lengths=returns.astype(int),
         epsilons=np.zeros(len(returns)),
         losses=np.ones(len(returns)),
-        solved_episode=None if solved_step is None else len(returns) - 1,
+        solved_episode=None if solved_step is None else len(returns),
         solved_step=solved_step,
         wall_time_s=0.0,
         solved_wall_time_s=None,
         steps=int(returns.sum()),
         network=None,
         config=TUNED,
+        run=TUNED_RUN,
         seed=seed,
         eval_returns=None if eval_mean is None else np.full(100, float(eval_mean)),
     )
@@ -54,12 +62,12 @@ def page_glue_names():
 
 @pytest.fixture(scope="module")
 def tiny_study():
-    return ch4.guide_study(episodes=20, seeds=[0, 1])
+    return ch4.guide_study(episodes=20, seeds=[0, 1], jobs=2)
 
 
 def test_budgets_quick_and_full():
     assert ch4.budgets(quick=True) == {"study_episodes": 60, "tuned_budget": 1_500}
-    assert ch4.budgets() == {"study_episodes": 2000, "tuned_budget": TUNED.max_steps}
+    assert ch4.budgets() == {"study_episodes": 2000, "tuned_budget": TUNED_RUN.max_steps}
 
 
 def test_network_numbers_counts_the_guides_weights():
@@ -130,6 +138,67 @@ def test_study_numbers_and_figure_on_a_tiny_study(tiny_study):
         assert len(ax.lines[0].get_ydata()) == 20
 
 
+def test_study_file_round_trip_and_missing_file(tiny_study, tmp_path):
+    back = ch4.load_study(ch4.save_study(tiny_study, tmp_path / "sub" / "study.npz"))
+    assert list(back["runs"]) == list(tiny_study["runs"]) and back["seeds"] == [0, 1]
+    assert back["episodes"] == 20 and back["seconds"] == pytest.approx(tiny_study["seconds"])
+    for name, runs in tiny_study["runs"].items():
+        for a, b in zip(runs, back["runs"][name], strict=True):
+            np.testing.assert_array_equal(a.returns, b.returns)
+            np.testing.assert_array_equal(a.losses, b.losses)
+            assert (a.q_start, a.greedy_return, a.dead_output) == (
+                b.q_start,
+                b.greedy_return,
+                b.dead_output,
+            )
+    with pytest.raises(FileNotFoundError, match="bench_study.py --save"):
+        ch4.load_study(tmp_path / "nothing.npz")
+    with pytest.raises(ValueError, match="name must be one of"):
+        ch4.study_run("relu / tanh", seed=0)
+
+
+def test_study_runs_are_train_dqn_runs(tiny_study):
+    """A study run is the reader's train_dqn with the guide's recipe, whatever the process."""
+    from tutorial_lib.dqn import GUIDE_RUN
+
+    run = tiny_study["runs"]["tanh / linear (Figure 10)"][1]
+    direct = train_dqn(
+        "CartPole-v0", GUIDE, seed=1, run=GUIDE_RUN.replace(max_episodes=20), progress=False
+    )
+    np.testing.assert_array_equal(run.returns, direct.returns)
+    np.testing.assert_array_equal(run.losses, direct.losses)
+    assert run.steps == direct.steps and len(run.losses) == 20  # one replay per episode
+
+
+def test_rerun_sample_on_the_tiny_study(tiny_study):
+    """Re-running a seed on the machine that made the study gives its returns exactly."""
+    sample = ch4.rerun_sample(tiny_study, seed=1, episodes=12, jobs=1)
+    assert sample["seed"] == 1 and list(sample["runs"]) == list(tiny_study["runs"])
+    for name, shipped in tiny_study["runs"].items():
+        assert len(sample["shipped"][name].returns) == 12
+        np.testing.assert_array_equal(sample["runs"][name].returns, shipped[1].returns[:12])
+    numbers = ch4.rerun_numbers(sample)
+    assert numbers["ch4_rerun_same"] == numbers["ch4_rerun_configs"] == 3
+    assert numbers["ch4_rerun_max_gap"] == 0.0 and numbers["ch4_rerun_seed"] == 1
+    fig = ch4.plot_rerun(sample)
+    assert len(fig.axes) == 3 and all(len(ax.lines) == 2 for ax in fig.axes)
+    with pytest.raises(ValueError, match="seed must be one of"):
+        ch4.rerun_sample(tiny_study, seed=7)
+
+
+def test_shipped_study_matches_the_code():
+    """The shipped study is of this code's configurations, on ten seeds of 2 000 episodes,
+    and the guide's findings hold in it (ReLU outputs die; no tanh run solves from the start)."""
+    study = ch4.load_study()
+    assert list(study["runs"]) == list(ch4.study_configs()) == list(ch4.STUDY_KEYS)
+    assert study["seeds"] == list(range(10)) and study["episodes"] == 2000
+    for runs in study["runs"].values():
+        assert all(len(r.returns) == 2000 and len(r.losses) == 2000 for r in runs)
+        assert all(1.0 <= r.returns.min() and r.returns.max() <= 200.0 for r in runs)
+    # a linear output cannot be dead; the relu output can
+    assert not any(r.dead_output for r in study["runs"]["tanh / linear (Figure 10)"])
+
+
 def test_count_collapses():
     rise_and_fall = fake_run(np.r_[np.full(200, 200.0), np.zeros(200)])
     steady = fake_run(np.full(300, 200.0))
@@ -164,7 +233,7 @@ def test_diagnosis_on_a_tiny_study(tiny_study):
 
 
 def test_ladder_configs_add_one_fix_at_a_time():
-    ladder = ch4.ladder_configs(budget=1234)
+    ladder = ch4.ladder_configs()
     assert list(ladder) == [
         "start",
         "+ target network",
@@ -175,8 +244,7 @@ def test_ladder_configs_add_one_fix_at_a_time():
         "TUNED + Double DQN",
     ]
     assert ch4.TUNED_STAGE == "+ 3-step returns (= TUNED)"
-    assert all(c.max_steps == 1234 and c.stop_when_solved for c in ladder.values())
-    assert ladder[ch4.TUNED_STAGE] == TUNED.replace(max_steps=1234)
+    assert ladder[ch4.TUNED_STAGE] == TUNED
     assert TUNED.n_step == 3 and not TUNED.double_dqn
     start = ladder["start"]
     assert start.target_update_every == 0 and start.loss == "mse"
@@ -284,7 +352,7 @@ def test_shipped_ladder_matches_the_code():
     """
     ladder = ch4.load_ladder()
     assert ladder["stages"] == list(ch4.ladder_configs())
-    assert ladder["budget"] == TUNED.max_steps
+    assert ladder["budget"] == TUNED_RUN.max_steps
     assert ladder["solved_step"].shape == (7, len(ladder["seeds"])) and len(ladder["seeds"]) >= 10
     for k in (0, ladder["stages"].index(ch4.TUNED_STAGE)):  # the start and TUNED
         solved = ladder["solved_step"][k][ladder["solved_step"][k] > 0]
@@ -298,17 +366,18 @@ def test_shipped_ladder_matches_the_code():
 def test_tuned_runs_are_train_dqn_runs_in_any_number_of_processes():
     one = ch4.tuned_runs(budget=700, seeds=[3, 4], jobs=1)
     two = ch4.tuned_runs(budget=700, seeds=[3, 4], jobs=2)
-    direct = train_dqn("CartPole-v1", TUNED.replace(max_steps=700), seed=4, progress=False)
+    run = TUNED_RUN.replace(max_steps=700)
+    direct = train_dqn("CartPole-v1", TUNED, seed=4, run=run, progress=False)
     assert [r.seed for r in one] == [r.seed for r in two] == [3, 4]
     for a, b in zip(one, two, strict=True):
-        assert a.steps == b.steps == 700 and a.config.n_step == TUNED.n_step
+        assert a.steps == b.steps == 700 and a.config == TUNED and a.run == run
         np.testing.assert_array_equal(a.returns, b.returns)
         np.testing.assert_array_equal(a.losses, b.losses)
     np.testing.assert_array_equal(one[1].losses, direct.losses)
     assert not np.array_equal(one[0].returns, one[1].returns)
     # a check after every episode: the same training, and the checks ran
     every = ch4.tuned_runs(budget=700, seeds=[3], jobs=1, eval_trigger=-math.inf)[0]
-    assert every.config.eval_trigger == -math.inf and one[0].config.eval_trigger is None
+    assert every.run.eval_trigger == -math.inf and one[0].run.eval_trigger is None
     np.testing.assert_array_equal(every.losses, one[0].losses)
     assert every.eval_time_s > 0.0 and one[0].eval_time_s == 0.0
     with pytest.raises(ValueError, match="jobs"):
@@ -392,6 +461,7 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
         "replay_targets",
         "epsilon_schedules",
         "guide_study",
+        "study_rerun",
         "why_unreliable",
         "fixes_ladder",
         "tuned",
@@ -400,7 +470,7 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
         "page_time",
     ]
     figures = [item.figure for item in items if item.figure is not None]
-    assert len(figures) == 4
+    assert len(figures) == 5
     for fig in figures:
         assert isinstance(fig, Figure)
         assert all(ax.has_data() for ax in fig.axes)
