@@ -184,6 +184,14 @@ def test_rerun_sample_on_the_tiny_study(tiny_study):
     assert len(fig.axes) == 3 and all(len(ax.lines) == 2 for ax in fig.axes)
     with pytest.raises(ValueError, match="seed must be one of"):
         ch4.rerun_sample(tiny_study, seed=7)
+    one = ch4.rerun_sample(tiny_study, seed=0, episodes=5, jobs=2, names=[ch4.GUIDE_STUDY_NAME])
+    assert list(one["runs"]) == [ch4.GUIDE_STUDY_NAME] and len(ch4.plot_rerun(one).axes) == 1
+    np.testing.assert_array_equal(
+        one["runs"][ch4.GUIDE_STUDY_NAME].returns,
+        tiny_study["runs"][ch4.GUIDE_STUDY_NAME][0].returns[:5],
+    )
+    with pytest.raises(ValueError, match="names must be among"):
+        ch4.rerun_sample(tiny_study, names=["relu / tanh"])
 
 
 def test_shipped_study_matches_the_code():

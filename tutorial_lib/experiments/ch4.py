@@ -67,8 +67,9 @@ __all__ = [
     "epsilon_floor_episode",
     "epsilon_numbers",
     "greedy_episode",
-    "StudyRun",
+    "GUIDE_STUDY_NAME",
     "STUDY_FILE",
+    "StudyRun",
     "guide_study",
     "items",
     "ladder_configs",
@@ -276,6 +277,9 @@ def study_configs():
     }
 
 
+#: The configuration of the study that is the guide's own recipe (its Figure 10).
+GUIDE_STUDY_NAME = "tanh / linear (Figure 10)"
+
 #: The shipped runs of the guide's study (written by ``benchmarks/bench_study.py --save``),
 #: ``tutorial_lib/checkpoints/dqn_guide_study.npz``.
 #:
@@ -443,8 +447,8 @@ def _load_shipped(path, script):
     return np.load(path)
 
 
-def rerun_sample(study, seed=None, episodes=None, jobs=2):
-    """Train one seed of each configuration again, to set beside the shipped runs.
+def rerun_sample(study, seed=None, episodes=None, jobs=2, names=None):
+    """Train one seed of some configurations again, to set beside the shipped runs.
 
     Args:
         study: the shipped study (:func:`load_study`).
@@ -453,6 +457,7 @@ def rerun_sample(study, seed=None, episodes=None, jobs=2):
             them); the shipped runs are cut to the same length. Nothing in a
             run depends on its budget, so its first episodes are the same.
         jobs: processes to train in.
+        names: the configurations to re-run (None: all of the study's).
 
     Returns:
         dict: ``runs`` (config name -> the re-run :class:`StudyRun`), ``shipped``
@@ -463,7 +468,11 @@ def rerun_sample(study, seed=None, episodes=None, jobs=2):
     if seed not in study["seeds"]:
         raise ValueError(f"seed must be one of the study's seeds {study['seeds']}, got {seed}")
     episodes = study["episodes"] if episodes is None else min(episodes, study["episodes"])
-    again = guide_study(episodes, seeds=[seed], jobs=jobs, names=study["runs"])
+    names = list(study["runs"]) if names is None else list(names)
+    unknown = [name for name in names if name not in study["runs"]]
+    if unknown:
+        raise ValueError(f"names must be among {list(study['runs'])}, got {unknown}")
+    again = guide_study(episodes, seeds=[seed], jobs=min(jobs, len(names)), names=names)
     row = study["seeds"].index(seed)
 
     def cut(run):
@@ -477,7 +486,7 @@ def rerun_sample(study, seed=None, episodes=None, jobs=2):
 
     return {
         "runs": {name: runs[0] for name, runs in again["runs"].items()},
-        "shipped": {name: cut(runs[row]) for name, runs in study["runs"].items()},
+        "shipped": {name: cut(study["runs"][name][row]) for name in names},
         "seed": seed,
         "seconds": again["seconds"],
     }
@@ -504,13 +513,14 @@ def rerun_numbers(sample):
 
 def plot_rerun(sample):
     """One panel per configuration: the shipped run of the seed and its re-run."""
-    fig, axes = plt.subplots(1, len(sample["runs"]), figsize=(12, 3.0), sharey=True)
-    for ax, name in zip(axes, sample["runs"], strict=True):
+    n = len(sample["runs"])
+    fig, axes = plt.subplots(1, n, figsize=(4 * n, 3.0), sharey=True, squeeze=False)
+    for ax, name in zip(axes[0], sample["runs"], strict=True):
         ax.plot(sample["shipped"][name].running_mean(), lw=2.5, color="0.7", label="shipped")
         ax.plot(sample["runs"][name].running_mean(), lw=1, color="C0", label="re-run now")
         ax.set(title=name, xlabel="episode")
-    axes[0].set_ylabel("mean return of the last 100 episodes")
-    axes[0].legend(loc="upper left")
+    axes[0, 0].set_ylabel("mean return of the last 100 episodes")
+    axes[0, 0].legend(loc="upper left")
     fig.tight_layout()
     return fig
 
@@ -1065,7 +1075,7 @@ def items(quick=False):
     yield Item("epsilon_schedules", figure=plot_epsilon_schedules(), numbers=epsilon_numbers())
     study = load_study()  # shipped: see benchmarks/bench_study.py
     yield Item("guide_study", figure=plot_guide_study(study), numbers=study_numbers(study))
-    sample = rerun_sample(study, episodes=budget["study_episodes"])
+    sample = rerun_sample(study, episodes=budget["study_episodes"], names=[GUIDE_STUDY_NAME])
     yield Item("study_rerun", figure=plot_rerun(sample), numbers=rerun_numbers(sample))
     diagnosis = diagnose_study(study)
     yield Item(
