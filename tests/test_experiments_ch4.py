@@ -396,25 +396,49 @@ def test_tuned_runs_are_train_dqn_runs_in_any_number_of_processes():
 
 def test_tuned_numbers_and_lines():
     runs = [
-        fake_run([500.0], solved_step=1000, eval_mean=480.0, seed=0),
-        fake_run([500.0], solved_step=3000, eval_mean=500.0, seed=1),
-        fake_run([20.0], seed=2),
+        fake_run([500.0], solved_step=1000, eval_mean=480.0, seed=100),
+        fake_run([500.0], solved_step=3000, eval_mean=500.0, seed=101),
+        fake_run([20.0], seed=102),
     ]
-    assert ch4.tuned_numbers(runs) == {
+    held_out = [470.0, 490.0, 25.0]  # the unsolved run's score is not counted
+    assert ch4.tuned_numbers(runs, held_out) == {
         "ch4_tuned_solved": 2,
         "ch4_tuned_seeds": 3,
+        "ch4_tuned_first_seed": 100,
+        "ch4_tuned_last_seed": 102,
         "ch4_tuned_median_steps": 2000.0,
         "ch4_tuned_max_steps": 3000,
-        "ch4_tuned_eval_min": 480.0,
+        "ch4_tuned_heldout_min": 470.0,
+        "ch4_tuned_heldout_median": 480.0,
+        "ch4_tuned_heldout_pass": 1,
     }
-    none = ch4.tuned_numbers(runs[2:])
+    none = ch4.tuned_numbers(runs[2:], held_out[2:])
     assert none["ch4_tuned_solved"] == 0 and none["ch4_tuned_max_steps"] == 0
-    assert math.isnan(none["ch4_tuned_median_steps"]) and math.isnan(none["ch4_tuned_eval_min"])
-    assert ch4.tuned_lines(runs) == [
-        "seed 0: solved after 1000 steps; greedy mean 480.0",
-        "seed 1: solved after 3000 steps; greedy mean 500.0",
-        "seed 2: NOT solved; greedy mean nan",
+    assert math.isnan(none["ch4_tuned_median_steps"]) and math.isnan(none["ch4_tuned_heldout_min"])
+    assert none["ch4_tuned_heldout_pass"] == 0
+    with pytest.raises(ValueError, match="one score per run"):
+        ch4.tuned_numbers(runs, held_out[:2])
+    assert ch4.tuned_lines(runs, held_out) == [
+        "seed 100: solved after 1000 steps (the check that stopped it: 480.0); "
+        "100 fresh episodes: 470.0",
+        "seed 101: solved after 3000 steps (the check that stopped it: 500.0); "
+        "100 fresh episodes: 490.0",
+        "seed 102: NOT solved; 100 fresh episodes: 25.0",
     ]
+
+
+def test_held_out_means_score_fresh_episodes_no_check_used():
+    net = make_network(obs_dim=4, n_actions=2, config=TUNED, seed=0)
+    run = fake_run([500.0], solved_step=1000, eval_mean=480.0, seed=100)
+    run.network = net
+    (score,) = ch4.held_out_means([run], episodes=7)
+    from tutorial_lib.dqn import evaluate as dqn_evaluate
+
+    expected = dqn_evaluate(net, "CartPole-v1", 7, seed=ch4.HELD_OUT_EVAL_SEED).mean()
+    assert score == expected
+    # far from every check's seeds: 10 000 + episode, and a 60 000-step run has < 7 500 episodes
+    assert ch4.HELD_OUT_EVAL_SEED > 10_000 + TUNED_RUN.max_steps // 8 + 100
+    assert list(ch4.TUNED_SEEDS) == list(range(100, 110))  # none of the tuning seeds 0-19
 
 
 def test_detection_numbers():

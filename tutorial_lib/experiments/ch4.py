@@ -96,6 +96,9 @@ __all__ = [
     "study_numbers",
     "study_summary",
     "target_numbers",
+    "TUNED_SEEDS",
+    "HELD_OUT_EVAL_SEED",
+    "held_out_means",
     "tuned_lines",
     "tuned_numbers",
     "tuned_runs",
@@ -951,7 +954,16 @@ def _tuned_job(job):
     return train_dqn("CartPole-v1", TUNED, seed=seed, run=run, progress=False)
 
 
-def tuned_runs(budget=None, seeds=range(10), jobs=2, eval_trigger=None):
+#: The seeds of the tuned runs on the page: held out, since TUNED was chosen on seeds 0-19.
+TUNED_SEEDS = range(100, 110)
+
+#: The first seed of the fresh greedy episodes a tuned run is scored on afterwards. The
+#: solved checks that stop training use seeds from 10 000 + the episode (below 20 000 in
+#: a run of 60 000 steps), so no stopping decision has seen these.
+HELD_OUT_EVAL_SEED = 50_000
+
+
+def tuned_runs(budget=None, seeds=TUNED_SEEDS, jobs=2, eval_trigger=None):
     """:data:`~tutorial_lib.dqn.TUNED` on CartPole-v1, one run per seed.
 
     Each run is the reader's :func:`~tutorial_lib.dqn.train_dqn`, ``jobs`` runs
@@ -1013,32 +1025,61 @@ def detection_numbers(shipped, every_episode):
     }
 
 
-def tuned_numbers(runs):
-    """The glued numbers of :func:`tuned_runs`.
+def held_out_means(runs, episodes=100, seed=HELD_OUT_EVAL_SEED):
+    """Each run's final network scored on fresh greedy episodes that no decision used.
+
+    The check that stopped a run passed at 475 or more by construction, so its
+    score is the one that picked the moment to stop; these episodes (seeds from
+    :data:`HELD_OUT_EVAL_SEED`) are new to every run.
+
+    Returns:
+        numpy.ndarray: the mean greedy return of each run, in order.
+    """
+    check_positive_int("episodes", episodes)
+    return np.array([evaluate(r.network, "CartPole-v1", episodes, seed).mean() for r in runs])
+
+
+def tuned_numbers(runs, held_out):
+    """The glued numbers of :func:`tuned_runs`, scored by :func:`held_out_means`.
 
     ``ch4_tuned_solved`` (runs solved), ``ch4_tuned_seeds`` (runs),
+    ``ch4_tuned_first_seed`` and ``ch4_tuned_last_seed``,
     ``ch4_tuned_median_steps`` and ``ch4_tuned_max_steps`` (median and largest
-    environment steps to solve, NaN and 0 if none solved) and
-    ``ch4_tuned_eval_min`` (lowest greedy mean of a solved run, NaN if none).
+    environment steps to solve, NaN and 0 if none solved), and of the held-out
+    scores of the solved runs: ``ch4_tuned_heldout_min``, ``ch4_tuned_heldout_median``
+    (NaN if none solved) and ``ch4_tuned_heldout_pass`` (how many still reach 475).
     """
+    held_out = np.asarray(held_out, dtype=float)
+    if held_out.shape != (len(runs),):
+        raise ValueError(
+            f"held_out must hold one score per run ({len(runs)}), got {held_out.shape}"
+        )
     solved_steps = [r.solved_step for r in runs if r.solved]
-    eval_means = [float(r.eval_returns.mean()) for r in runs if r.solved]
+    scores = [score for r, score in zip(runs, held_out, strict=True) if r.solved]
     return {
         "ch4_tuned_solved": sum(r.solved for r in runs),
         "ch4_tuned_seeds": len(runs),
+        "ch4_tuned_first_seed": min(r.seed for r in runs),
+        "ch4_tuned_last_seed": max(r.seed for r in runs),
         "ch4_tuned_median_steps": float(np.median(solved_steps)) if solved_steps else float("nan"),
         "ch4_tuned_max_steps": max(solved_steps) if solved_steps else 0,
-        "ch4_tuned_eval_min": min(eval_means, default=float("nan")),
+        "ch4_tuned_heldout_min": min(scores, default=float("nan")),
+        "ch4_tuned_heldout_median": float(np.median(scores)) if scores else float("nan"),
+        "ch4_tuned_heldout_pass": sum(score >= SOLVED_V1 for score in scores),
     }
 
 
-def tuned_lines(runs):
-    """One line of text per run: when it was solved and its greedy mean."""
+def tuned_lines(runs, held_out):
+    """One line of text per run: when it was solved, the check that stopped it, its held-out score."""
     lines = []
-    for r in runs:
-        status = f"solved after {r.solved_step} steps" if r.solved else "NOT solved"
-        mean = r.eval_returns.mean() if r.solved else float("nan")
-        lines.append(f"seed {r.seed}: {status}; greedy mean {mean:.1f}")
+    for r, score in zip(runs, held_out, strict=True):
+        if r.solved:
+            lines.append(
+                f"seed {r.seed}: solved after {r.solved_step} steps (the check that stopped it: "
+                f"{r.eval_returns.mean():.1f}); 100 fresh episodes: {score:.1f}"
+            )
+        else:
+            lines.append(f"seed {r.seed}: NOT solved; 100 fresh episodes: {score:.1f}")
     return lines
 
 
@@ -1084,7 +1125,7 @@ def items(quick=False):
     ladder = load_ladder()  # shipped: see benchmarks/bench_ladder.py
     yield Item("fixes_ladder", figure=plot_ladder(ladder), numbers=ladder_numbers(ladder))
     tuned = tuned_runs(budget=budget["tuned_budget"])
-    yield Item("tuned", numbers=tuned_numbers(tuned))
+    yield Item("tuned", numbers=tuned_numbers(tuned, held_out_means(tuned)))
     episode = greedy_episode(tuned[0].network)
     yield Item(
         "tuned_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
