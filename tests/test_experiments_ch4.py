@@ -400,8 +400,11 @@ def test_tuned_numbers_and_lines():
         fake_run([500.0], solved_step=3000, eval_mean=500.0, seed=101),
         fake_run([20.0], seed=102),
     ]
-    held_out = [470.0, 490.0, 25.0]  # the unsolved run's score is not counted
-    assert ch4.tuned_numbers(runs, held_out) == {
+    held_out = np.array([470.0, 490.0, 25.0])  # the unsolved run's score is not counted
+    numbers = ch4.tuned_numbers(runs, held_out)
+    # plain Python numbers: the page's {glue:text} cannot format numpy's np.float64(...) repr
+    assert all(type(v) in (int, float) for v in numbers.values()), numbers
+    assert numbers == {
         "ch4_tuned_solved": 2,
         "ch4_tuned_seeds": 3,
         "ch4_tuned_first_seed": 100,
@@ -513,5 +516,7 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
         assert not set(item.numbers) & set(numbers), "a glue name comes twice"
         numbers.update(item.numbers)
     assert page_glue_names() <= set(numbers)
+    bad = {k: v for k, v in numbers.items() if type(v) not in (int, float, str)}
+    assert not bad, f"not plain numbers (glue would show numpy's repr): {bad}"
     assert numbers["ch4_ladder_budget"] == "60 000"  # the shipped ladder, whatever the budgets
     assert numbers["ch4_tuned_seeds"] == 10 and numbers["ch4_ladder_seeds"] >= 10

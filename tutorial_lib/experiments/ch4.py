@@ -1055,7 +1055,7 @@ def tuned_numbers(runs, held_out):
             f"held_out must hold one score per run ({len(runs)}), got {held_out.shape}"
         )
     solved_steps = [r.solved_step for r in runs if r.solved]
-    scores = [score for r, score in zip(runs, held_out, strict=True) if r.solved]
+    scores = [float(score) for r, score in zip(runs, held_out, strict=True) if r.solved]
     return {
         "ch4_tuned_solved": sum(r.solved for r in runs),
         "ch4_tuned_seeds": len(runs),
@@ -1065,7 +1065,7 @@ def tuned_numbers(runs, held_out):
         "ch4_tuned_max_steps": max(solved_steps) if solved_steps else 0,
         "ch4_tuned_heldout_min": min(scores, default=float("nan")),
         "ch4_tuned_heldout_median": float(np.median(scores)) if scores else float("nan"),
-        "ch4_tuned_heldout_pass": sum(score >= SOLVED_V1 for score in scores),
+        "ch4_tuned_heldout_pass": int(sum(score >= SOLVED_V1 for score in scores)),
     }
 
 
