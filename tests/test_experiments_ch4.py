@@ -414,6 +414,7 @@ def test_tuned_numbers_and_lines():
         "ch4_tuned_heldout_min": 470.0,
         "ch4_tuned_heldout_median": 480.0,
         "ch4_tuned_heldout_pass": 1,
+        "ch4_tuned_check_median": 490.0,
     }
     none = ch4.tuned_numbers(runs[2:], held_out[2:])
     assert none["ch4_tuned_solved"] == 0 and none["ch4_tuned_max_steps"] == 0

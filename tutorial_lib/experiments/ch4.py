@@ -1047,7 +1047,8 @@ def tuned_numbers(runs, held_out):
     ``ch4_tuned_median_steps`` and ``ch4_tuned_max_steps`` (median and largest
     environment steps to solve, NaN and 0 if none solved), and of the held-out
     scores of the solved runs: ``ch4_tuned_heldout_min``, ``ch4_tuned_heldout_median``
-    (NaN if none solved) and ``ch4_tuned_heldout_pass`` (how many still reach 475).
+    (NaN if none solved) and ``ch4_tuned_heldout_pass`` (how many still reach 475), and
+    ``ch4_tuned_check_median``, the median score of the checks that stopped them.
     """
     held_out = np.asarray(held_out, dtype=float)
     if held_out.shape != (len(runs),):
@@ -1056,6 +1057,7 @@ def tuned_numbers(runs, held_out):
         )
     solved_steps = [r.solved_step for r in runs if r.solved]
     scores = [float(score) for r, score in zip(runs, held_out, strict=True) if r.solved]
+    checks = [float(r.eval_returns.mean()) for r in runs if r.solved]
     return {
         "ch4_tuned_solved": sum(r.solved for r in runs),
         "ch4_tuned_seeds": len(runs),
@@ -1066,6 +1068,7 @@ def tuned_numbers(runs, held_out):
         "ch4_tuned_heldout_min": min(scores, default=float("nan")),
         "ch4_tuned_heldout_median": float(np.median(scores)) if scores else float("nan"),
         "ch4_tuned_heldout_pass": int(sum(score >= SOLVED_V1 for score in scores)),
+        "ch4_tuned_check_median": float(np.median(checks)) if checks else float("nan"),
     }
 
 
