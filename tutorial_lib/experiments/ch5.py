@@ -534,7 +534,7 @@ def plot_comparison(runs, dqn_deg, controller_deg):
 
 
 def verdict_numbers(runs, controller_deg):
-    """``ch5_verdict``: how many seeds meet each target of the issue, as one sentence.
+    """``ch5_verdict``: how many seeds reach 20 degrees, 45 degrees and 90% of the controller.
 
     Args:
         runs: the result of :func:`load_runs`.
