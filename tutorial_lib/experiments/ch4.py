@@ -56,8 +56,13 @@ from tutorial_lib.gym_setup import (
 __all__ = [
     "ANIMATION_FPS",
     "ANIMATION_FRAMES",
+    "GUIDE_STUDY_NAME",
+    "HELD_OUT_EVAL_SEED",
     "LADDER_FILE",
+    "STUDY_FILE",
     "STUDY_KEYS",
+    "StudyRun",
+    "TUNED_SEEDS",
     "TUNED_STAGE",
     "budgets",
     "count_collapses",
@@ -67,10 +72,8 @@ __all__ = [
     "epsilon_floor_episode",
     "epsilon_numbers",
     "greedy_episode",
-    "GUIDE_STUDY_NAME",
-    "STUDY_FILE",
-    "StudyRun",
     "guide_study",
+    "held_out_means",
     "items",
     "ladder_configs",
     "ladder_lines",
@@ -84,21 +87,18 @@ __all__ = [
     "plot_epsilon_schedules",
     "plot_guide_study",
     "plot_ladder",
+    "plot_rerun",
     "replay_targets_demo",
     "rerun_numbers",
     "rerun_sample",
-    "plot_rerun",
     "run_ladder",
     "save_ladder",
     "save_study",
-    "study_run",
     "study_configs",
     "study_numbers",
+    "study_run",
     "study_summary",
     "target_numbers",
-    "TUNED_SEEDS",
-    "HELD_OUT_EVAL_SEED",
-    "held_out_means",
     "tuned_lines",
     "tuned_numbers",
     "tuned_runs",
@@ -478,13 +478,12 @@ def rerun_sample(study, seed=None, episodes=None, jobs=2, names=None):
     again = guide_study(episodes, seeds=[seed], jobs=min(jobs, len(names)), names=names)
     row = study["seeds"].index(seed)
 
-    def cut(run):
-        n_replays = len(run.losses) * episodes // len(run.returns)  # one replay per episode
+    def cut(run):  # the guide replays once after each episode: a loss per episode too
         return dataclasses.replace(
             run,
             returns=run.returns[:episodes],
             lengths=run.lengths[:episodes],
-            losses=run.losses[:n_replays],
+            losses=run.losses[:episodes],
         )
 
     return {
