@@ -8,13 +8,13 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: book test unit lint notebooks book-strict browser browser-deps install clean
+.PHONY: book test unit lint notebooks book-strict browser browser-deps postgres-deps install clean
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[book,test,browser]"
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[book,test,browser,tune]"
 	touch $(STAMP)
 
 book: $(STAMP)
@@ -22,10 +22,11 @@ book: $(STAMP)
 
 # The browser test reads the book that book-strict has just built, so it runs after it
 # even under make -j.
-test: browser-deps unit lint notebooks book-strict
+test: browser-deps postgres-deps unit lint notebooks book-strict
 	$(MAKE) --no-print-directory browser
 
-unit: $(STAMP)
+# The tuning tests start a throw-away PostgreSQL server (tests/postgres.py).
+unit: $(STAMP) postgres-deps
 	$(BIN)/python -m pytest tests --ignore=tests/browser
 
 lint: $(STAMP)
@@ -52,6 +53,18 @@ browser-deps:
 	else \
 		echo "The browser test needs /usr/bin/chromium and /usr/bin/chromedriver. Run as root:" >&2; \
 		echo "  $(CHROMIUM_INSTALL)" >&2; \
+		exit 1; \
+	fi
+
+POSTGRES_INSTALL := apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y postgresql
+
+postgres-deps:
+	@if ls /usr/lib/postgresql/*/bin/pg_ctl >/dev/null 2>&1 || command -v pg_ctl >/dev/null 2>&1; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		$(POSTGRES_INSTALL); \
+	else \
+		echo "The tuning tests need PostgreSQL's initdb and pg_ctl. Run as root:" >&2; \
+		echo "  $(POSTGRES_INSTALL)" >&2; \
 		exit 1; \
 	fi
 

@@ -9,6 +9,7 @@ parts:
       - file: book/03_bellman
       - file: book/04_dqn
       - file: book/05_swing
+      - file: book/07_tuning
   - caption: Reference
     chapters:
       - file: book/reproducing
@@ -19,5 +20,6 @@ parts:
           - file: book/api/bellman
           - file: book/api/dqn
           - file: book/api/swing
+          - file: book/api/tune
           - file: book/api/experiments
           - file: book/api/cli

@@ -14,15 +14,21 @@ import venv
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-BOOK_TOOLS = ["jupyter_book", "myst_nb", "sphinx", "pytest", "nbmake", "selenium", "ruff"]
+BOOK_TOOLS = ["jupyter_book", "myst_nb", "sphinx", "pytest", "nbmake", "selenium", "ruff", "optuna"]
 
 PROBE = """
 import importlib.util, json, pkgutil, sys
 import gymnasium
 import tutorial_lib
 names = sorted(m.name for m in pkgutil.walk_packages(tutorial_lib.__path__, "tutorial_lib."))
+tune_error = None
 for name in names:
-    if not name.endswith(".__main__"):  # importing it would run the command
+    if name == "tutorial_lib.tune":  # needs the `tune` extra, not installed here
+        try:
+            importlib.import_module(name)
+        except ImportError as error:
+            tune_error = str(error)
+    elif not name.endswith(".__main__"):  # importing it would run the command
         importlib.import_module(name)
 # The shipped results come with the library: the loaders work from the installed copy.
 from tutorial_lib.experiments import ch4, ch5
@@ -35,6 +41,10 @@ shipped = {
     "agent_action": int(agent([0.0] * 6)),
     "dir": str(ch4.STUDY_FILE.parent),
 }
+from tutorial_lib.experiments import ch7
+shipped["tune_files"] = [p.is_file() for p in (ch7.STUDY_FILE, ch7.HELDOUT_FILE, ch7.SCALING_FILE)]
+shipped["tune_report_seeds"] = len(ch7.load_heldout()["seeds"])
+shipped["tune_error"] = tune_error
 print(json.dumps({
     "shipped": shipped,
     "file": tutorial_lib.__file__,
@@ -91,6 +101,8 @@ def test_pip_install_gives_the_library_alone(tmp_path):
     assert Path(shipped["dir"]).is_relative_to(env), "the shipped results were read elsewhere"
     assert shipped["study_runs"] == 30 and shipped["ladder_stages"] == 7
     assert shipped["swing_seeds"] >= 3 and 0 <= shipped["agent_action"] <= 4
+    assert shipped["tune_files"] == [True, True, True] and shipped["tune_report_seeds"] == 20
+    assert "pip install 'tutorial_lib[tune]'" in shipped["tune_error"]
     assert found["absent"] == BOOK_TOOLS, "book tools installed with the library"
 
     # The console script of [project.scripts] is installed and runs.

@@ -8,6 +8,7 @@ a notebook::
     tutorial-lib train swing --max-steps 90000 --out runs/swing       # Chapter 5
     tutorial-lib evaluate runs/dqn --episodes 100 --gif cartpole.gif
     tutorial-lib figures --chapter 2 --out figures/
+    tutorial-lib tune --study demo --trials 8 --workers 2 --seeds 2   # Chapter 7 (needs Optuna)
 
 ``train`` shows a progress bar and writes three files into its ``--out`` folder (created if
 missing): the agent (``checkpoint.npz`` for a Q-table, ``checkpoint.pt`` for a DQN), the
@@ -609,6 +610,34 @@ def figures_command(args):
     )
 
 
+def tune_command(args):
+    """Search the DQN's hyperparameters with Optuna (Chapter 7); print the best trial."""
+    try:
+        from tutorial_lib import tune
+    except ImportError as error:
+        raise UsageError(str(error)) from None
+
+    summary = tune.tune(
+        args.study,
+        args.trials,
+        workers=args.workers,
+        seeds=args.seeds,
+        storage=args.storage,
+        max_steps=args.max_steps,
+    )
+    counts = ", ".join(f"{n} {state.lower()}" for state, n in sorted(summary.counts().items()))
+    print(
+        f"study {args.study!r} in {summary.storage}: {len(summary.study.trials)} trials "
+        f"({counts}); this run finished {summary.new_trials} in {summary.wall_time_s:.1f} s"
+    )
+    print(tune.best_summary(summary.study))
+    for number in summary.recovered:
+        print(f"trial {number} lost its worker: marked failed and queued again", file=sys.stderr)
+    for line in summary.lost_workers:
+        print(f"{PROG}: {line}; run the same command again to add trials", file=sys.stderr)
+    return 1 if summary.lost_workers else 0
+
+
 # ---------------------------------------------------------------- the parser
 
 
@@ -801,6 +830,47 @@ def build_parser():
         "the numbers are not the book's",
     )
     figures.set_defaults(run=figures_command)
+
+    search = commands.add_parser(
+        "tune",
+        help="search the DQN's hyperparameters with Optuna (needs tutorial_lib[tune])",
+        description=(
+            "Add --trials trials to the Optuna study --study, run by --workers processes that "
+            "share it through its storage. Each trial trains the DQN on CartPole-v1 for --seeds "
+            "seeds (200, 201, ...) in turn; its value is the median steps to solve, an unsolved "
+            "seed counting as --max-steps. Run again, it continues the study. With a database "
+            "--storage, the same command on other machines joins the same study."
+        ),
+    )
+    search.add_argument("--study", required=True, metavar="NAME", help="the study's name")
+    search.add_argument(
+        "--trials", type=positive_int, default=20, metavar="N", help="trials to add (default 20)"
+    )
+    search.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        metavar="W",
+        help="worker processes, each on one core (default 1)",
+    )
+    search.add_argument(
+        "--seeds", type=positive_int, default=3, metavar="K", help="seeds per trial (default 3)"
+    )
+    search.add_argument(
+        "--storage",
+        default=None,
+        metavar="URL",
+        help="a journal file path, or a database URL such as "
+        "postgresql+psycopg://user:password@host/db (default runs/tune/NAME.log)",
+    )
+    search.add_argument(
+        "--max-steps",
+        type=positive_int,
+        default=30_000,
+        metavar="S",
+        help="step budget of each seed (default 30000)",
+    )
+    search.set_defaults(run=tune_command)
     return parser
 
 
@@ -821,7 +891,7 @@ def main(argv=None):
 
     args.created = []  # output folders made by the command, removed again if it fails
     try:
-        args.run(args)
+        status = args.run(args) or 0
     except (UsageError, ValueError, OSError, gymnasium.error.Error) as error:
         _remove_if_empty(args.created)
         # The library's errors name the argument and its allowed range: show only that line.
@@ -830,7 +900,7 @@ def main(argv=None):
     except KeyboardInterrupt:
         _remove_if_empty(args.created)
         parser.exit(130, f"{PROG}: interrupted\n")
-    return 0
+    return status
 
 
 if __name__ == "__main__":

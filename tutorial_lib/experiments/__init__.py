@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 #: Chapter number -> module name under ``tutorial_lib.experiments``.
-CHAPTERS = {1: "ch1", 2: "ch2", 3: "ch3", 4: "ch4", 5: "ch5"}
+CHAPTERS = {1: "ch1", 2: "ch2", 3: "ch3", 4: "ch4", 5: "ch5", 7: "ch7"}
 
 #: The folder of the results too long to make at build time (Chapters 4 and 5),
 #: ``tutorial_lib/checkpoints/``: package data, so they come with ``pip install`` too.

@@ -1,0 +1,178 @@
+"""Tests of tutorial_lib.experiments.ch7: the shipped study, the held-out comparison, the plots."""
+
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import optuna  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from tutorial_lib import tune  # noqa: E402
+from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
+from tutorial_lib.experiments import ch7  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return ch7.load_study()
+
+
+def small_study(n=12):
+    """A real study of ``n`` trials drawn from the search space, with made-up values."""
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(n):
+        trial = study.ask()
+        config = tune.suggest_config(trial)
+        study.tell(trial, 1_000 + 10 / config.lr)  # a value that depends on the learning rate
+    return study
+
+
+def heldout(tuned_steps, searched_steps, tuned_scores=None, searched_scores=None):
+    n = len(tuned_steps)
+    return {
+        "seeds": np.arange(300, 300 + n),
+        "params": json.dumps({"lr": 0.001}),
+        "tuned_solved_step": np.array(tuned_steps),
+        "searched_solved_step": np.array(searched_steps),
+        "tuned_wall_s": np.full(n, 3.0),
+        "searched_wall_s": np.full(n, 2.0),
+        "tuned_held_out": np.array(tuned_scores or [500.0] * n),
+        "searched_held_out": np.array(searched_scores or [490.0] * n),
+    }
+
+
+def test_the_shipped_study_is_this_search_space_and_protocol(shipped):
+    assert shipped.user_attrs["search_space"] == tune.SEARCH_SPACE
+    assert shipped.user_attrs["env_id"] == tune.ENV_ID
+    n_seeds, budget = shipped.user_attrs["seeds"], shipped.user_attrs["max_steps"]
+    assert (n_seeds, budget) == (3, 20_000)  # as in benchmarks/bench_tune.py's command
+    assert len(shipped.trials) >= 40
+    assert [t.number for t in shipped.trials] == list(range(len(shipped.trials)))
+    complete = shipped.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    assert len(complete) >= 20
+    for trial in complete:
+        steps = trial.user_attrs["steps"]
+        assert len(steps) == n_seeds and all(0 < s <= budget for s in steps)
+        assert trial.value == np.median(steps)
+        tune.config_from_params(trial.params)  # every trial is a point of this space
+    for trial in shipped.get_trials(states=(optuna.trial.TrialState.PRUNED,)):
+        assert 1 <= len(trial.user_attrs["steps"]) < n_seeds  # stopped after a seed
+
+
+def test_loading_the_shipped_study_leaves_its_file_alone():
+    before = ch7.STUDY_FILE.read_bytes()
+    study = ch7.load_study()
+    study.set_user_attr("touched", True)  # writes go to the copy
+    assert ch7.STUDY_FILE.read_bytes() == before
+    with pytest.raises(FileNotFoundError, match="bench_tune"):
+        ch7.load_study(ch7.STUDY_FILE.with_name("missing.log"))
+
+
+def test_study_numbers_are_the_best_trial(shipped):
+    numbers = ch7.study_numbers(shipped)
+    best = shipped.best_trial
+    assert numbers["ch7_best_trial"] == best.number
+    assert numbers["ch7_best_value"] == best.value
+    assert numbers["ch7_best_lr"] == best.params["lr"]
+    assert numbers["ch7_trials"] == len(shipped.trials)
+    assert numbers["ch7_complete"] + numbers["ch7_pruned"] + numbers["ch7_failed"] <= len(
+        shipped.trials
+    )
+    assert numbers["ch7_search_hours"] > 0
+    assert all(isinstance(v, int | float | str) for v in numbers.values())
+
+
+def test_the_shipped_comparison_is_of_the_studys_best_on_the_report_seeds(shipped):
+    data = ch7.load_heldout()
+    assert json.loads(data["params"]) == shipped.best_params
+    assert list(data["seeds"]) == list(tune.REPORT_SEEDS)
+    for name in ("tuned", "searched"):
+        steps = data[f"{name}_solved_step"]
+        assert len(steps) == 20
+        assert np.all((steps == -1) | ((steps > 0) & (steps <= TUNED_RUN.max_steps)))
+        assert np.all((data[f"{name}_held_out"] >= 0) & (data[f"{name}_held_out"] <= 500))
+    # every solved run's network was scored afterwards on episodes no check had seen
+    assert np.any(data["tuned_held_out"] >= 475)
+
+
+def test_heldout_numbers_count_an_unsolved_run_at_the_budget():
+    data = heldout([10_000, 20_000, -1], [5_000, -1, -1])
+    numbers = ch7.heldout_numbers(data)
+    assert numbers["ch7_tuned_solved"] == 2 and numbers["ch7_searched_solved"] == 1
+    assert numbers["ch7_tuned_median_steps"] == 20_000
+    assert numbers["ch7_searched_median_steps"] == TUNED_RUN.max_steps
+    assert numbers["ch7_searched_quicker_seeds"] == 1
+    assert numbers["ch7_verdict"] == "the search did not beat the hand-tuned preset on these seeds"
+    assert (numbers["ch7_report_first"], numbers["ch7_report_last"]) == (300, 302)
+
+
+def test_the_verdict_needs_both_fewer_steps_and_no_fewer_solves():
+    better = ch7.heldout_numbers(heldout([10_000, 12_000, 14_000], [8_000, 9_000, 9_500]))
+    assert better["ch7_verdict"] == (
+        "the search's configuration beat the hand-tuned preset on these seeds"
+    )
+    mixed = ch7.heldout_numbers(heldout([30_000, 30_000, 30_000], [5_000, 6_000, -1]))
+    assert mixed["ch7_verdict"] == "neither configuration beat the other on both counts"
+
+
+def test_scaling_numbers_and_the_shipped_measurement():
+    scaling = {
+        "storage": "journal file",
+        "cores": 2,
+        "runs": [
+            {"workers": 1, "trials": 12, "seconds": 60.0, "trials_per_hour": 720.0},
+            {"workers": 2, "trials": 12, "seconds": 33.0, "trials_per_hour": 1309.0},
+        ],
+    }
+    numbers = ch7.scaling_numbers(scaling)
+    assert numbers["ch7_per_hour_1"] == 720.0 and numbers["ch7_per_hour_max"] == 1309.0
+    assert numbers["ch7_scaling_speedup"] == pytest.approx(1309 / 720)
+    assert isinstance(ch7.plot_scaling(scaling), Figure)
+    measured = ch7.load_scaling()
+    assert [r["workers"] for r in measured["runs"]][:2] == [1, 2]
+    for row in measured["runs"]:
+        assert row["trials_per_hour"] == pytest.approx(row["trials"] / row["seconds"] * 3600)
+
+
+def test_optunas_plots_of_a_study():
+    study = small_study()
+    history = ch7.plot_history(study)
+    assert isinstance(history, Figure)
+    assert "median steps" in history.axes[0].get_ylabel()
+    importances = ch7.plot_importances(study)
+    labels = [t.get_text() for t in importances.axes[0].get_yticklabels()]
+    assert set(labels) == {
+        "lr", "width", "batch_size", "target_update_every", "exploration_steps", "n_step",
+        "train_every",
+    }  # fmt: skip
+    assert labels[-1] == "lr"  # the value was made to depend on lr only: it comes out on top
+    sliced = ch7.plot_slice(study)
+    assert {a.get_xlabel() for a in sliced.axes} - {""} == {  # (the colour bar has none)
+        "lr", "target_update_every", "n_step", "train_every"
+    }  # fmt: skip
+
+
+def test_plot_heldout_draws_every_seed():
+    figure = ch7.plot_heldout(heldout([10_000, -1], [5_000, 7_000]))
+    steps_axis = figure.axes[0]
+    dots = np.concatenate([c.get_offsets()[:, 1] for c in steps_axis.collections[::2]])
+    assert sorted(dots) == [5_000, 7_000, 10_000, TUNED_RUN.max_steps]
+
+
+def test_rerun_numbers_say_whether_the_rerun_matches():
+    data = heldout([10_000], [5_000])
+    same = ch7.rerun_numbers(data, {"seed": 300, "solved_step": 5_000})
+    assert same["ch7_rerun_same"] == "the same number of steps"
+    other = ch7.rerun_numbers(data, {"seed": 300, "solved_step": 5_100})
+    assert other["ch7_rerun_same"].startswith("a different number of steps")

@@ -1,0 +1,301 @@
+"""tutorial_lib.tune and ``tutorial-lib tune``: the search space, the objective, storages, workers.
+
+The command is run as the user runs it (separate processes), on a journal file and on a real
+PostgreSQL server (``tests/postgres.py``), with budgets of a few hundred steps.
+"""
+
+import multiprocessing
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+from postgres import postgres_server
+
+from tutorial_lib import tune
+from tutorial_lib.dqn import TUNED
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMAND = [sys.executable, "-m", "tutorial_lib", "tune"]
+TINY = ["--seeds", "1", "--max-steps", "300"]
+
+
+def run_tune(*args, cwd, timeout=240, **kwargs):
+    return subprocess.run(
+        [*COMMAND, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, **kwargs
+    )
+
+
+def load(study, storage):
+    return optuna.load_study(study_name=study, storage=tune.open_storage(storage))
+
+
+def retried_from(trial):
+    """The number of the trial that ``trial`` retries, or None."""
+    return trial.system_attrs.get("failed_trial")
+
+
+def workers_of(trials):
+    return {t.user_attrs.get("worker") for t in trials}
+
+
+# ---------------------------------------------------------------- the search itself
+
+
+def test_suggest_config_maps_params_onto_the_tuned_preset():
+    params = {
+        "width": 64,
+        "lr": 1e-3,
+        "batch_size": 128,
+        "target_update_every": 100,
+        "exploration_steps": 2_000,
+        "n_step": 1,
+        "train_every": 2,
+    }
+    config = tune.config_from_params(params)
+    assert config.hidden == (64, 64)
+    assert (config.lr, config.batch_size, config.target_update_every) == (1e-3, 128, 100)
+    assert (config.exploration_steps, config.n_step, config.train_every) == (2_000, 1, 2)
+    # everything not searched is the tuned preset's
+    assert config.replace(**{f: getattr(TUNED, f) for f in ("hidden", "lr", "batch_size")}) == (
+        TUNED.replace(target_update_every=100, exploration_steps=2_000, n_step=1, train_every=2)
+    )
+    with pytest.raises(ValueError, match="search space"):
+        tune.config_from_params({**params, "width": 33})
+    with pytest.raises(ValueError, match="search space"):
+        tune.config_from_params({k: v for k, v in params.items() if k != "lr"})
+
+
+def test_tuning_seeds_never_reach_the_report_seeds():
+    assert list(tune.tuning_seeds(3)) == [200, 201, 202]
+    biggest = tune.tuning_seeds(tune.REPORT_SEEDS.start - tune.TUNING_SEED_START)
+    assert set(biggest).isdisjoint(tune.REPORT_SEEDS)
+    with pytest.raises(ValueError, match="seeds must be at most 100"):
+        tune.tuning_seeds(101)
+    with pytest.raises(ValueError, match="seeds"):
+        tune.tuning_seeds(0)
+
+
+def test_objective_counts_an_unsolved_seed_at_its_budget():
+    study = optuna.create_study(direction="minimize")
+    study.optimize(lambda t: tune.objective(t, tune.tuning_seeds(2), max_steps=200), n_trials=1)
+    trial = study.trials[0]
+    assert trial.state == optuna.trial.TrialState.COMPLETE
+    # 200 steps are far too few to solve CartPole: both seeds count as the budget
+    assert trial.user_attrs["steps"] == [200, 200]
+    assert trial.value == 200.0
+    assert trial.intermediate_values == {0: 200.0, 1: 200.0}
+
+
+def test_objective_reports_after_each_seed_so_the_pruner_can_stop_it():
+    # a pruner that prunes any trial whose value so far is above 1 step
+    study = optuna.create_study(pruner=optuna.pruners.ThresholdPruner(upper=1.0))
+    study.optimize(lambda t: tune.objective(t, tune.tuning_seeds(3), max_steps=150), n_trials=1)
+    trial = study.trials[0]
+    assert trial.state == optuna.trial.TrialState.PRUNED
+    assert trial.user_attrs["steps"] == [150]  # stopped after the first of three seeds
+
+
+def test_steps_to_solve_checks_its_budget():
+    with pytest.raises(ValueError, match="max_steps"):
+        tune.steps_to_solve(TUNED, seed=0, max_steps=0)
+
+
+# ---------------------------------------------------------------- studies and storages
+
+
+def test_a_study_refuses_other_settings_and_keeps_its_trials(tmp_path):
+    storage = tune.open_storage(tmp_path / "s.log")
+    study = tune.create_study("s", storage, n_seeds=2, max_steps=1_000)
+    study.enqueue_trial({"lr": 1e-3})
+    study.ask()
+    with pytest.raises(tune.TuneError, match="--seeds 2, --max-steps 1000.*--seeds 3"):
+        tune.create_study("s", storage, n_seeds=3, max_steps=1_000)
+    with pytest.raises(tune.TuneError, match="--max-steps 500"):
+        tune.create_study("s", storage, n_seeds=2, max_steps=500)
+    again = tune.create_study("s", tune.open_storage(tmp_path / "s.log"), 2, 1_000)
+    assert len(again.trials) == 1
+    assert again.user_attrs["search_space"] == tune.SEARCH_SPACE
+
+
+def test_a_dead_workers_trial_is_failed_and_queued_again(tmp_path):
+    storage = tune.open_storage(tmp_path / "s.log")
+    study = tune.create_study("s", storage, n_seeds=1, max_steps=300)
+    process = multiprocessing.get_context("spawn").Process(target=int)
+    process.start()
+    process.join()  # a process that has ended: its pid is free
+    dead = study.ask({"lr": optuna.distributions.FloatDistribution(1e-4, 3e-2, log=True)})
+    dead.set_user_attr("worker", f"{socket.gethostname()}:{process.pid}")
+    alive = study.ask()
+    alive.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+    elsewhere = study.ask()
+    elsewhere.set_user_attr("worker", "another-machine:1")
+
+    assert tune.recover_dead_trials(study, storage) == [dead.number]
+    states = {t.number: t.state for t in study.get_trials()}
+    assert states[dead.number] == optuna.trial.TrialState.FAIL
+    assert states[alive.number] == states[elsewhere.number] == optuna.trial.TrialState.RUNNING
+    (retry,) = study.get_trials(states=(optuna.trial.TrialState.WAITING,))
+    assert retried_from(retry) == dead.number
+    assert retry.params == study.trials[dead.number].params
+    assert tune.recover_dead_trials(study, storage) == []  # once only
+
+
+def test_a_bad_storage_says_so_in_one_line():
+    with pytest.raises(tune.TuneError, match="cannot open the storage nosuch://x"):
+        tune.open_storage("nosuch://x")
+    with pytest.raises(tune.TuneError, match=r"cannot open the storage .*\*\*\*@127\.0\.0\.1:1"):
+        tune.open_storage("postgresql+psycopg://me:secret@127.0.0.1:1/db")
+
+
+def test_tune_checks_its_arguments(tmp_path):
+    with pytest.raises(ValueError, match="trials"):
+        tune.tune("s", 0, storage=tmp_path / "s.log")
+    with pytest.raises(ValueError, match="workers must be at most trials"):
+        tune.tune("s", 2, workers=3, storage=tmp_path / "s.log")
+    with pytest.raises(ValueError, match="study_name"):
+        tune.tune(" ", 2, storage=tmp_path / "s.log")
+
+
+def test_the_library_imports_without_optuna():
+    code = (
+        "import sys; sys.modules['optuna'] = None\n"
+        "import tutorial_lib, tutorial_lib.dqn, tutorial_lib.cli, tutorial_lib.experiments\n"
+        "try:\n    import tutorial_lib.tune\nexcept ImportError as e:\n    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "pip install 'tutorial_lib[tune]'" in out.stdout
+
+
+# ---------------------------------------------------------------- the command, as processes
+
+
+def test_two_workers_share_one_journal_study_and_a_second_run_resumes_it(tmp_path):
+    first = run_tune("--study", "demo", "--trials", "4", "--workers", "2", *TINY, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert "best: trial" in first.stdout and "this run finished 4" in first.stdout
+    journal = tmp_path / "runs" / "tune" / "demo.log"
+    study = load("demo", journal)
+    assert [t.number for t in study.trials] == [0, 1, 2, 3]
+    assert len(workers_of(study.trials)) == 2  # both workers ran trials
+    assert all(t.state.is_finished() for t in study.trials)
+
+    again = run_tune("--study", "demo", "--trials", "2", *TINY, cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert "demo' in runs/tune/demo.log: 6 trials" in again.stdout
+    assert [t.number for t in load("demo", journal).trials] == list(range(6))
+
+
+def test_two_commands_share_one_postgres_study(tmp_path):
+    with postgres_server() as url:
+        args = ["--study", "shared", "--trials", "3", "--storage", url, *TINY]
+        create = run_tune(*args[:3], "1", *args[4:], cwd=tmp_path)  # creates the study
+        assert create.returncode == 0, create.stderr
+        # the same command on "two machines": two processes started side by side
+        both = [
+            subprocess.Popen([*COMMAND, *args], cwd=tmp_path, stdout=subprocess.PIPE, text=True)
+            for _ in range(2)
+        ]
+        outputs = [p.communicate(timeout=240)[0] for p in both]
+        assert [p.returncode for p in both] == [0, 0], outputs
+        study = load("shared", url)
+        numbers = [t.number for t in study.trials]
+        assert sorted(numbers) == list(range(7)) and len(set(numbers)) == 7
+        assert len(workers_of(study.trials)) == 3  # the first command and the two side by side
+        assert all(t.state.is_finished() for t in study.trials)
+        assert all(0 < t.value <= 300 for t in study.trials if t.value is not None)
+
+
+def test_errors_are_one_line_without_traceback(tmp_path):
+    cases = [
+        (["--storage", "nosuch://x"], "cannot open the storage nosuch://x"),
+        (["--storage", "postgresql+psycopg://me:secret@127.0.0.1:1/db"], "cannot open the storage"),
+        (["--trials", "0"], "--trials: expected an integer >= 1, got 0"),
+        (["--trials", "2", "--workers", "3"], "workers must be at most trials (2), got 3"),
+    ]
+    for extra, message in cases:
+        result = run_tune("--study", "e", *TINY, *extra, cwd=tmp_path)
+        assert result.returncode == 2, (extra, result.stderr)
+        assert message in result.stderr
+        assert "Traceback" not in result.stderr and "secret" not in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+    made = run_tune("--study", "e", "--trials", "1", *TINY, cwd=tmp_path)
+    assert made.returncode == 0, made.stderr
+    other = run_tune("--study", "e", "--trials", "1", "--seeds", "2", "--max-steps", "300",
+                     cwd=tmp_path)  # fmt: skip
+    assert other.returncode == 2
+    assert "study 'e' exists with search space cartpole-dqn/1, --seeds 1" in other.stderr
+    assert len(load("e", tmp_path / "runs" / "tune" / "e.log").trials) == 1  # nothing lost
+
+
+def _wait_for_running_trial(study_name, journal, timeout=120):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if journal.exists():
+            for trial in load(study_name, journal).get_trials(deepcopy=False):
+                tag = trial.user_attrs.get("worker")
+                if trial.state == optuna.trial.TrialState.RUNNING and tag:
+                    return trial.number, int(tag.rpartition(":")[2])
+        time.sleep(0.05)
+    raise AssertionError("no trial started")
+
+
+def test_a_worker_killed_mid_trial_loses_only_its_trial(tmp_path):
+    journal = tmp_path / "runs" / "tune" / "k.log"
+    args = ["--study", "k", "--trials", "6", "--workers", "2", "--seeds", "1"]
+    command = subprocess.Popen(
+        [*COMMAND, *args, "--max-steps", "3000"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    number, pid = _wait_for_running_trial("k", journal)
+    os.kill(pid, signal.SIGKILL)
+    out, err = command.communicate(timeout=240)
+    assert command.returncode == 1, err
+    assert "stopped early: killed by signal 9" in err
+    assert "run the same command again" in err and "Traceback" not in err
+
+    study = load("k", journal)
+    killed = study.trials[number]
+    assert killed.state == optuna.trial.TrialState.FAIL
+    assert killed.user_attrs["worker"].endswith(f":{pid}")
+    retried = [t for t in study.trials if retried_from(t) == number]
+    assert len(retried) == 1 and retried[0].params == killed.params
+    assert not study.get_trials(states=(optuna.trial.TrialState.RUNNING,))
+    # the other worker went on: its three trials finished (the retry may be one of them)
+    victims = [t for t in study.trials if t.user_attrs.get("worker", "").endswith(f":{pid}")]
+    others = [t for t in study.trials if t not in victims and t.state.is_finished()]
+    assert len(others) == 3 and all(t.state != optuna.trial.TrialState.FAIL for t in others)
+
+
+def test_ctrl_c_stops_every_worker_and_keeps_the_study(tmp_path):
+    journal = tmp_path / "runs" / "tune" / "c.log"
+    command = subprocess.Popen(
+        [*COMMAND, "--study", "c", "--trials", "4", "--workers", "2", "--seeds", "1",
+         "--max-steps", "20000"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal would give it
+    )  # fmt: skip
+    _wait_for_running_trial("c", journal)
+    os.killpg(command.pid, signal.SIGINT)  # Ctrl-C reaches the command and its workers
+    out, err = command.communicate(timeout=120)
+    assert command.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "tutorial-lib: interrupted"
+    assert "Traceback" not in err
+    study = load("c", journal)
+    states = [t.state for t in study.trials]
+    assert optuna.trial.TrialState.FAIL in states
+    assert optuna.trial.TrialState.RUNNING not in states
+    assert np.all([s.is_finished() for s in states])

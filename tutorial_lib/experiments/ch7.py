@@ -1,0 +1,360 @@
+"""Chapter 7's experiments: the shipped Optuna study, its plots, the held-out comparison, scaling.
+
+The search takes longer than a page may (tens of minutes on two cores), so the study is shipped
+in ``tutorial_lib/checkpoints/`` as the journal file Optuna wrote, together with the held-out
+comparison and the scaling measurement; ``benchmarks/bench_tune.py`` regenerates all three (its
+docstring has the commands). The page reads them, draws them with Optuna's own matplotlib
+plots, and re-trains one held-out seed of the search's best configuration at build time to show
+the shipped numbers come from this code.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from tutorial_lib.dqn import TUNED, TUNED_RUN, train_dqn
+from tutorial_lib.experiments import CHECKPOINT_DIR, Item
+from tutorial_lib.experiments.ch4 import _map_in_processes, held_out_means
+
+__all__ = [
+    "HELDOUT_FILE",
+    "SCALING_FILE",
+    "STUDY_FILE",
+    "STUDY_NAME",
+    "compare_on_held_out",
+    "heldout_numbers",
+    "items",
+    "load_heldout",
+    "load_scaling",
+    "load_study",
+    "plot_heldout",
+    "plot_history",
+    "plot_importances",
+    "plot_scaling",
+    "plot_slice",
+    "rerun_numbers",
+    "rerun_seed",
+    "save_heldout",
+    "scaling_numbers",
+    "study_numbers",
+]
+
+#: The shipped study: Optuna's journal file of ``tutorial-lib tune --study cartpole-dqn``.
+STUDY_FILE = CHECKPOINT_DIR / "tune_study.log"
+#: Its name in that file.
+STUDY_NAME = "cartpole-dqn"
+#: The search's best configuration against ``TUNED`` on the report seeds.
+HELDOUT_FILE = CHECKPOINT_DIR / "tune_heldout.npz"
+#: Trials per hour for 1 and 2 workers (``benchmarks/bench_tune.py --scaling``).
+SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
+
+#: Greedy episodes each final network is scored on after training, from
+#: :data:`~tutorial_lib.experiments.ch4.HELD_OUT_EVAL_SEED`.
+HELD_OUT_EPISODES = 100
+
+
+def _tune():
+    from tutorial_lib import tune  # needs Optuna, the `tune` extra
+
+    return tune
+
+
+def load_study(path=STUDY_FILE, name=STUDY_NAME):
+    """The shipped Optuna study, loaded from a copy of its journal file (the file is not touched)."""
+    import optuna
+
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no study file {path}: see benchmarks/bench_tune.py")
+    copy = Path(tempfile.mkdtemp(prefix="tutorial-study-")) / path.name
+    shutil.copyfile(path, copy)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna.load_study(study_name=name, storage=_tune().open_storage(copy))
+
+
+def study_numbers(study):
+    """Glued numbers of the study: its trials by state, the best value and its hyperparameters."""
+    import optuna
+
+    states = [t.state for t in study.trials]
+    state = optuna.trial.TrialState
+    best = study.best_trial
+    numbers = {
+        "ch7_trials": len(states),
+        "ch7_complete": states.count(state.COMPLETE),
+        "ch7_pruned": states.count(state.PRUNED),
+        "ch7_failed": states.count(state.FAIL),
+        "ch7_seeds": int(study.user_attrs["seeds"]),
+        "ch7_max_steps": int(study.user_attrs["max_steps"]),
+        "ch7_best_trial": best.number,
+        "ch7_best_value": float(best.value),
+        "ch7_search_hours": _search_hours(study),
+    }
+    for name, value in best.params.items():
+        numbers[f"ch7_best_{name}"] = float(value) if isinstance(value, float) else int(value)
+    return numbers
+
+
+def _search_hours(study):
+    starts = [t.datetime_start for t in study.trials if t.datetime_start]
+    ends = [t.datetime_complete for t in study.trials if t.datetime_complete]
+    return (max(ends) - min(starts)).total_seconds() / 3600 if ends else 0.0
+
+
+def _optuna_plot(function, study, **kwargs):
+    """Call an ``optuna.visualization.matplotlib`` plot; return its figure."""
+    import optuna
+
+    with warnings.catch_warnings():  # Optuna marks its matplotlib plots "experimental"
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        axes = function(study, **kwargs)
+    axes = np.atleast_1d(axes)
+    figure = axes.flat[0].figure
+    figure.set_size_inches(8, 4)
+    return figure
+
+
+def plot_history(study):
+    """Optuna's optimisation history: each trial's value and the best so far."""
+    import optuna.visualization.matplotlib as plots
+
+    figure = _optuna_plot(plots.plot_optimization_history, study)
+    axis = figure.axes[0]
+    axis.set_ylabel("median steps to solve (lower is better)")
+    axis.set_title("Each finished trial, and the best so far")
+    return figure
+
+
+def plot_importances(study):
+    """Optuna's hyperparameter importances (PED-ANOVA over the finished trials).
+
+    PED-ANOVA asks how much each hyperparameter's values differ between the best quarter of
+    the complete trials and all of them.
+    """
+    import optuna
+    import optuna.visualization.matplotlib as plots
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        evaluator = optuna.importance.PedAnovaImportanceEvaluator(target_quantile=0.25)
+    figure = _optuna_plot(plots.plot_param_importances, study, evaluator=evaluator)
+    figure.axes[0].set_title("How much each hyperparameter sets the best quarter of trials apart")
+    return figure
+
+
+def plot_slice(study, params=("lr", "target_update_every", "n_step", "train_every")):
+    """Optuna's slice plot: the value of every trial against each hyperparameter."""
+    import optuna.visualization.matplotlib as plots
+
+    figure = _optuna_plot(plots.plot_slice, study, params=list(params))
+    figure.set_size_inches(12, 3.5)
+    for axis in figure.axes[: len(params)]:
+        axis.set_ylabel("")
+    figure.axes[0].set_ylabel("median steps to solve")
+    return figure
+
+
+# ---------------------------------------------------------------------------
+# The search's best against TUNED on seeds no search used
+# ---------------------------------------------------------------------------
+
+
+def _report_job(job):
+    config, seed = job
+    result = train_dqn("CartPole-v1", config, seed, run=TUNED_RUN, progress=False)
+    (score,) = held_out_means([result], episodes=HELD_OUT_EPISODES)
+    return {
+        "solved_step": result.solved_step if result.solved else -1,
+        "wall_s": result.wall_time_s,
+        "held_out": float(score),
+    }
+
+
+def compare_on_held_out(best_params, seeds=None, jobs=2):
+    """Train ``TUNED`` and the search's best config on each report seed; score both.
+
+    Both train under :data:`~tutorial_lib.dqn.TUNED_RUN` (60 000 steps at most, solved when the
+    greedy mean over 100 episodes reaches 475), and each final network is then scored on 100
+    fresh greedy episodes no decision used.
+
+    Args:
+        best_params: the best trial's ``params``.
+        seeds: the seeds (default :data:`tutorial_lib.tune.REPORT_SEEDS`).
+        jobs: processes to train in.
+
+    Returns:
+        dict: ``seeds``, and for ``tuned`` and ``searched``: ``solved_step`` (-1 unsolved),
+        ``wall_s`` and ``held_out`` arrays; ``params`` (the best params as JSON).
+    """
+    tune = _tune()
+    seeds = list(tune.REPORT_SEEDS if seeds is None else seeds)
+    searched = tune.config_from_params(best_params)
+    data = {"seeds": np.array(seeds), "params": json.dumps(dict(best_params), sort_keys=True)}
+    for name, config in (("tuned", TUNED), ("searched", searched)):
+        rows = list(_map_in_processes(_report_job, [(config, s) for s in seeds], jobs))
+        for key in ("solved_step", "wall_s", "held_out"):
+            data[f"{name}_{key}"] = np.array([row[key] for row in rows])
+    return data
+
+
+def save_heldout(data, path=HELDOUT_FILE):
+    """Write :func:`compare_on_held_out`'s result."""
+    np.savez(path, **data)
+
+
+def load_heldout(path=HELDOUT_FILE):
+    """Read :func:`save_heldout`'s file."""
+    with np.load(path) as file:
+        data = {key: file[key] for key in file.files}
+    data["params"] = str(data["params"])
+    return data
+
+
+def _steps(data, name):
+    """Steps to solve, an unsolved run counted at the budget."""
+    steps = data[f"{name}_solved_step"].astype(float)
+    return np.where(steps < 0, TUNED_RUN.max_steps, steps)
+
+
+def heldout_numbers(data):
+    """Glued numbers of the comparison: solved runs, median steps and held-out scores of each."""
+    numbers = {"ch7_report_seeds": len(data["seeds"]),
+               "ch7_report_first": int(data["seeds"][0]),
+               "ch7_report_last": int(data["seeds"][-1])}  # fmt: skip
+    for name in ("tuned", "searched"):
+        solved = data[f"{name}_solved_step"] >= 0
+        numbers[f"ch7_{name}_solved"] = int(solved.sum())
+        numbers[f"ch7_{name}_median_steps"] = float(np.median(_steps(data, name)))
+        numbers[f"ch7_{name}_median_s"] = float(np.median(data[f"{name}_wall_s"]))
+        numbers[f"ch7_{name}_heldout_median"] = float(np.median(data[f"{name}_held_out"]))
+        numbers[f"ch7_{name}_heldout_min"] = float(np.min(data[f"{name}_held_out"]))
+    quicker = _steps(data, "searched") < _steps(data, "tuned")
+    numbers["ch7_searched_quicker_seeds"] = int(quicker.sum())
+    numbers["ch7_verdict"] = _verdict(numbers)
+    return numbers
+
+
+def _verdict(n):
+    """One sentence: did the search beat the hand-tuned preset on the held-out seeds?"""
+    fewer = n["ch7_searched_median_steps"] < n["ch7_tuned_median_steps"]
+    solved = (n["ch7_searched_solved"] > n["ch7_tuned_solved"]) - (
+        n["ch7_searched_solved"] < n["ch7_tuned_solved"]
+    )
+    if fewer and solved >= 0:
+        return "the search's configuration beat the hand-tuned preset on these seeds"
+    if not fewer and solved <= 0:
+        return "the search did not beat the hand-tuned preset on these seeds"
+    return "neither configuration beat the other on both counts"
+
+
+def plot_heldout(data):
+    """Steps to solve and held-out score of each report seed, the two configs side by side."""
+    import matplotlib.pyplot as plt
+
+    figure, (steps_axis, score_axis) = plt.subplots(1, 2, figsize=(10, 3.8))
+    names = (("tuned", "TUNED (by hand)"), ("searched", "best of the search"))
+    for x, (name, label) in enumerate(names):
+        steps, scores = _steps(data, name), data[f"{name}_held_out"]
+        jitter = np.linspace(-0.15, 0.15, len(steps))
+        steps_axis.scatter(x + jitter, steps, s=18, label=label)
+        steps_axis.hlines(np.median(steps), x - 0.3, x + 0.3, color="k")
+        score_axis.scatter(x + jitter, scores, s=18)
+        score_axis.hlines(np.median(scores), x - 0.3, x + 0.3, color="k")
+    for axis in (steps_axis, score_axis):
+        axis.set_xticks([0, 1], [label for _, label in names])
+        axis.set_xlim(-0.6, 1.6)
+    steps_axis.axhline(TUNED_RUN.max_steps, color="grey", ls=":", label="budget (unsolved)")
+    steps_axis.set_ylabel("steps until solved")
+    steps_axis.set_title(f"{len(data['seeds'])} held-out seeds, one dot each (line: median)")
+    score_axis.axhline(475, color="grey", ls="--", label="475")
+    score_axis.set_ylabel("mean return, 100 fresh greedy episodes")
+    score_axis.set_title("The final networks, scored afterwards")
+    score_axis.legend(loc="lower right")
+    figure.tight_layout()
+    return figure
+
+
+def rerun_seed(data, index=0):
+    """Re-train the searched config on one report seed now, as the page does at build time."""
+    params = json.loads(data["params"])
+    seed = int(data["seeds"][index])
+    return _report_job((_tune().config_from_params(params), seed)) | {"seed": seed}
+
+
+def rerun_numbers(data, rerun, index=0):
+    """Glued numbers of :func:`rerun_seed` beside the shipped run of the same seed."""
+    shipped = int(data["searched_solved_step"][index])
+    return {
+        "ch7_rerun_seed": rerun["seed"],
+        "ch7_rerun_steps": rerun["solved_step"],
+        "ch7_rerun_shipped_steps": shipped,
+        "ch7_rerun_same": "the same number of steps"
+        if rerun["solved_step"] == shipped
+        else "a different number of steps (this machine's CPU kernels round differently)",
+    }
+
+
+# ---------------------------------------------------------------------------
+# Scaling: trials per hour against workers
+# ---------------------------------------------------------------------------
+
+
+def load_scaling(path=SCALING_FILE):
+    """The scaling measurement of ``benchmarks/bench_tune.py --scaling``."""
+    return json.loads(Path(path).read_text())
+
+
+def scaling_numbers(scaling):
+    """Glued numbers: trials per hour with each worker count, and the speed-up of the most."""
+    rows = scaling["runs"]
+    numbers = {f"ch7_per_hour_{r['workers']}": float(r["trials_per_hour"]) for r in rows}
+    numbers["ch7_scaling_trials"] = int(rows[0]["trials"])
+    numbers["ch7_scaling_cores"] = int(scaling["cores"])
+    numbers["ch7_scaling_speedup"] = float(rows[-1]["trials_per_hour"] / rows[0]["trials_per_hour"])
+    numbers["ch7_scaling_max_workers"] = int(rows[-1]["workers"])
+    numbers["ch7_per_hour_max"] = float(rows[-1]["trials_per_hour"])
+    return numbers
+
+
+def plot_scaling(scaling):
+    """Trials per hour against the number of workers, with perfect scaling for reference."""
+    import matplotlib.pyplot as plt
+
+    rows = scaling["runs"]
+    workers = [r["workers"] for r in rows]
+    per_hour = [r["trials_per_hour"] for r in rows]
+    figure, axis = plt.subplots(figsize=(5, 3.5))
+    axis.plot(workers, per_hour, "o-", label="measured")
+    axis.plot(workers, [per_hour[0] * w for w in workers], "k:", label="perfect scaling")
+    axis.axvline(scaling["cores"], color="grey", ls="--", label=f"{scaling['cores']} cores")
+    axis.set_xticks(workers)
+    axis.set_xlabel("workers")
+    axis.set_ylabel("trials per hour")
+    axis.set_title(f"The same {rows[0]['trials']} trials, {scaling['storage']}")
+    axis.legend()
+    figure.tight_layout()
+    return figure
+
+
+def items(quick=False):
+    """Yield the chapter's figures and numbers, in page order, as Item objects."""
+    t0 = time.perf_counter()
+    study = load_study()
+    yield Item("study", numbers=study_numbers(study))
+    yield Item("history", figure=plot_history(study))
+    yield Item("importances", figure=plot_importances(study))
+    yield Item("slice", figure=plot_slice(study))
+    data = load_heldout()
+    yield Item("heldout", figure=plot_heldout(data), numbers=heldout_numbers(data))
+    if not quick:
+        yield Item("rerun", numbers=rerun_numbers(data, rerun_seed(data)))
+    scaling = load_scaling()
+    yield Item("scaling", figure=plot_scaling(scaling), numbers=scaling_numbers(scaling))
+    yield Item("page_time", numbers={"ch7_page_time": time.perf_counter() - t0})
