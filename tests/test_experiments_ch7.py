@@ -1,6 +1,8 @@
 """Tests of tutorial_lib.experiments.ch7: the shipped study, the held-out comparison, the plots."""
 
 import json
+import re
+from pathlib import Path
 
 import matplotlib
 
@@ -15,6 +17,8 @@ from matplotlib.figure import Figure  # noqa: E402
 from tutorial_lib import tune  # noqa: E402
 from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
 from tutorial_lib.experiments import ch7  # noqa: E402
+
+PAGE = Path(__file__).resolve().parents[1] / "book" / "07_tuning.md"
 
 
 @pytest.fixture(autouse=True)
@@ -176,3 +180,30 @@ def test_rerun_numbers_say_whether_the_rerun_matches():
     assert same["ch7_rerun_same"] == "the same number of steps"
     other = ch7.rerun_numbers(data, {"seed": 300, "solved_step": 5_100})
     assert other["ch7_rerun_same"].startswith("a different number of steps")
+
+
+def test_items_give_every_number_the_page_quotes():
+    items = list(ch7.items(quick=True))
+    numbers = {name for item in items for name in item.numbers}
+    # the page glues these itself: the re-run (left out of quick items), its clock, a constant
+    numbers |= set(ch7.rerun_numbers(heldout([1], [1]), {"seed": 300, "solved_step": 1}))
+    numbers |= {"ch7_page_time", "ch7_first_tuning_seed"}
+    quoted = set(re.findall(r"\{glue:(?:text|md)\}`(ch7_\w+)", PAGE.read_text()))
+    assert len(quoted) >= 25
+    assert quoted <= numbers, quoted - numbers
+    assert [item.name for item in items if item.figure is not None] == [
+        "history", "importances", "slice", "heldout", "scaling"
+    ]  # fmt: skip
+
+
+def test_the_best_trial_solves_its_first_seed_again(shipped):
+    """Re-train one seed of the shipped best trial: it solves again, near the recorded step.
+
+    Not to the step: other CPU kernels round differently, and a solve is found at the first
+    greedy check that passes, so a last-bit drift can move it a long way.
+    """
+    best = shipped.best_trial
+    recorded = best.user_attrs["steps"][0]
+    budget = shipped.user_attrs["max_steps"]
+    steps = tune.steps_to_solve(tune.config_from_params(best.params), 200, budget)
+    assert recorded / 2 <= steps < budget

@@ -8,6 +8,8 @@ One module per chapter, each naming the chapter that teaches it:
 - :mod:`tutorial_lib.dqn` -- Chapter 4, the Deep Q-Network
 - :mod:`tutorial_lib.swing_env` and :mod:`tutorial_lib.swing` -- Chapter 5, the
   pymunk swing (the environment, and what is built on it)
+- :mod:`tutorial_lib.tune` -- Chapter 7, tuning the DQN with Optuna (the ``tune``
+  extra; nothing else imports it)
 
 Beside them: :mod:`tutorial_lib.exercises` (the labs' checks and widgets),
 :mod:`tutorial_lib.experiments` (each chapter's runs over seeds, shipped

@@ -29,6 +29,7 @@ __all__ = [
     "STUDY_FILE",
     "STUDY_NAME",
     "compare_on_held_out",
+    "curse_numbers",
     "heldout_numbers",
     "items",
     "load_heldout",
@@ -145,7 +146,8 @@ def plot_importances(study):
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         evaluator = optuna.importance.PedAnovaImportanceEvaluator(target_quantile=0.25)
     figure = _optuna_plot(plots.plot_param_importances, study, evaluator=evaluator)
-    figure.axes[0].set_title("How much each hyperparameter sets the best quarter of trials apart")
+    figure.axes[0].set_title("", loc="left")  # Optuna's own title
+    figure.axes[0].set_title("What sets the best quarter of the trials apart")
     return figure
 
 
@@ -254,6 +256,16 @@ def _verdict(n):
     return "neither configuration beat the other on both counts"
 
 
+def curse_numbers(study, data):
+    """The best trial's value on its tuning seeds beside its median on the held-out seeds.
+
+    ``ch7_curse_ratio`` is held-out median steps / tuning-seed median steps: above 1 when the
+    best of many trials was partly luck on the seeds that chose it.
+    """
+    held_out = float(np.median(_steps(data, "searched")))
+    return {"ch7_curse_ratio": held_out / float(study.best_value)}
+
+
 def plot_heldout(data):
     """Steps to solve and held-out score of each report seed, the two configs side by side."""
     import matplotlib.pyplot as plt
@@ -272,7 +284,7 @@ def plot_heldout(data):
         axis.set_xlim(-0.6, 1.6)
     steps_axis.axhline(TUNED_RUN.max_steps, color="grey", ls=":", label="budget (unsolved)")
     steps_axis.set_ylabel("steps until solved")
-    steps_axis.set_title(f"{len(data['seeds'])} held-out seeds, one dot each (line: median)")
+    steps_axis.set_title(f"{len(data['seeds'])} held-out seeds (line: median)")
     score_axis.axhline(475, color="grey", ls="--", label="475")
     score_axis.set_ylabel("mean return, 100 fresh greedy episodes")
     score_axis.set_title("The final networks, scored afterwards")
@@ -352,7 +364,11 @@ def items(quick=False):
     yield Item("importances", figure=plot_importances(study))
     yield Item("slice", figure=plot_slice(study))
     data = load_heldout()
-    yield Item("heldout", figure=plot_heldout(data), numbers=heldout_numbers(data))
+    yield Item(
+        "heldout",
+        figure=plot_heldout(data),
+        numbers=heldout_numbers(data) | curse_numbers(study, data),
+    )
     if not quick:
         yield Item("rerun", numbers=rerun_numbers(data, rerun_seed(data)))
     scaling = load_scaling()
