@@ -324,12 +324,13 @@ def load_scaling(path=SCALING_FILE):
 
 
 def scaling_numbers(scaling):
-    """Glued numbers: trials per hour with each worker count, and the speed-up of the most."""
+    """Glued numbers: trials per hour with each worker count; the speed-ups of 2 and of the most."""
     rows = scaling["runs"]
     numbers = {f"ch7_per_hour_{r['workers']}": float(r["trials_per_hour"]) for r in rows}
     numbers["ch7_scaling_trials"] = int(rows[0]["trials"])
     numbers["ch7_scaling_cores"] = int(scaling["cores"])
     numbers["ch7_scaling_speedup"] = float(rows[-1]["trials_per_hour"] / rows[0]["trials_per_hour"])
+    numbers["ch7_scaling_speedup_2"] = float(rows[1]["trials_per_hour"] / rows[0]["trials_per_hour"])
     numbers["ch7_scaling_max_workers"] = int(rows[-1]["workers"])
     numbers["ch7_per_hour_max"] = float(rows[-1]["trials_per_hour"])
     return numbers
