@@ -415,7 +415,7 @@ def test_figures_of_a_chapter_whose_module_is_missing(fake_chapters, monkeypatch
         (["evaluate", "x.pt", "--episodes", "-2"], "--episodes: expected an integer >= 1"),
         (["evaluate", "x.pt", "--episodes", "0"], "--episodes: expected an integer >= 1, got 0"),
         (["evaluate", "x.pt", "--gif", "x.png"], "--gif must name a .gif file"),
-        (["figures", "--chapter", "7"], "invalid choice: 7 (choose from 1, 2, 3, 4, 5)"),
+        (["figures", "--chapter", "6"], "invalid choice: 6 (choose from 1, 2, 3, 4, 5, 7)"),
         (["figures", "--chapter", "two"], "invalid int value: 'two'"),
     ],
 )

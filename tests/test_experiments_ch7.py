@@ -185,9 +185,7 @@ def test_rerun_numbers_say_whether_the_rerun_matches():
 def test_items_give_every_number_the_page_quotes():
     items = list(ch7.items(quick=True))
     numbers = {name for item in items for name in item.numbers}
-    # the page glues these itself: the re-run (left out of quick items), its clock, a constant
-    numbers |= set(ch7.rerun_numbers(heldout([1], [1]), {"seed": 300, "solved_step": 1}))
-    numbers |= {"ch7_page_time", "ch7_first_tuning_seed"}
+    numbers |= {"ch7_page_time"}
     quoted = set(re.findall(r"\{glue:(?:text|md)\}`(ch7_\w+)", PAGE.read_text()))
     assert len(quoted) >= 25
     assert quoted <= numbers, quoted - numbers

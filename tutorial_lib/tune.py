@@ -341,9 +341,15 @@ def _worker_tag():
 
 def _run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
     """One worker: load the study and run ``n_trials`` trials of it (in a process of its own)."""
+    import threading
+
     import torch
+    from tqdm import tqdm
 
     torch.set_num_threads(1)
+    # tqdm's default lock is a multiprocessing semaphore, which a killed worker would leave
+    # behind (and Python would warn about it); this worker draws no bar, a thread lock will do.
+    tqdm.set_lock(threading.RLock())
     # (not even Optuna's warning with a traceback when Ctrl-C fails a trial)
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     storage = open_storage(storage_spec)
@@ -356,10 +362,42 @@ def _run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
         trial.set_user_attr("worker", _worker_tag())
         return objective(trial, seeds, max_steps)
 
-    # Ctrl-C reaches every worker: Optuna marks the running trial failed, and the worker
-    # ends quietly (the command that started it says what happened).
-    with contextlib.suppress(KeyboardInterrupt):
+    # A worker ignores Ctrl-C (see _start); the command passes it on once, as SIGTERM. Optuna
+    # then marks the running trial failed, and the worker ends quietly.
+    signal.signal(signal.SIGTERM, _stop_worker)
+    try:
         study.optimize(tagged_objective, n_trials=n_trials)
+    except KeyboardInterrupt:
+        pass
+    except Exception:
+        if not _STOP_REQUESTED:
+            raise  # a real error; one caused by the interruption itself is not
+
+
+_STOP_REQUESTED = False
+
+
+def _stop_worker(signum, frame):
+    """SIGTERM in a worker: stop the running trial as Ctrl-C would (once)."""
+    global _STOP_REQUESTED
+    signal.signal(signum, signal.SIG_IGN)
+    _STOP_REQUESTED = True
+    raise KeyboardInterrupt
+
+
+def _start(processes):
+    """Start the worker processes with Ctrl-C ignored: it is the command's to handle.
+
+    A terminal sends Ctrl-C to every process of the command at once; the command then stops
+    each worker once (:func:`_interrupt`), so no signal lands in the middle of another's
+    clean-up.
+    """
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited by the new processes
+    try:
+        for process in processes:
+            process.start()
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _worker_alive(tag):
@@ -491,8 +529,7 @@ def tune(
     lost = []
     with warnings.catch_warnings(), progress_bar(trials, "trials", progress, "trial") as bar:
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        for process in processes:
-            process.start()
+        _start(processes)
         try:
             while any(process.is_alive() for process in processes):
                 time.sleep(0.5)
@@ -501,6 +538,7 @@ def tune(
                 recovered += recover_dead_trials(study, opened)
         except KeyboardInterrupt:
             _interrupt(processes)
+            recover_dead_trials(study, opened)
             raise
         lost += _lost_workers(processes, lost)
         recovered += recover_dead_trials(study, opened)
@@ -515,17 +553,22 @@ def tune(
     )
 
 
-def _interrupt(processes):
-    """Pass Ctrl-C on to the workers (a terminal has already sent it to them) and wait.
+def _interrupt(processes, grace_s=30):
+    """Stop every worker after Ctrl-C: SIGTERM once each, then wait.
 
-    Each worker's Optuna marks its running trial failed before the worker ends.
+    Each worker's Optuna marks its running trial failed before the worker ends. A worker that
+    has not ended after ``grace_s`` seconds is killed; its trial is then marked failed by
+    :func:`recover_dead_trials`.
     """
     for process in processes:
         if process.is_alive():
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(process.pid, signal.SIGINT)
+            process.terminate()
+    deadline = time.monotonic() + grace_s
     for process in processes:
-        process.join()
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join()
 
 
 def _lost_workers(processes, already):

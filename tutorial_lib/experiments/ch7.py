@@ -97,6 +97,7 @@ def study_numbers(study):
         "ch7_best_trial": best.number,
         "ch7_best_value": float(best.value),
         "ch7_search_hours": _search_hours(study),
+        "ch7_first_tuning_seed": _tune().TUNING_SEED_START,
     }
     for name, value in best.params.items():
         numbers[f"ch7_best_{name}"] = float(value) if isinstance(value, float) else int(value)
@@ -370,8 +371,7 @@ def items(quick=False):
         figure=plot_heldout(data),
         numbers=heldout_numbers(data) | curse_numbers(study, data),
     )
-    if not quick:
-        yield Item("rerun", numbers=rerun_numbers(data, rerun_seed(data)))
+    yield Item("rerun", numbers=rerun_numbers(data, rerun_seed(data)))  # a few seconds
     scaling = load_scaling()
     yield Item("scaling", figure=plot_scaling(scaling), numbers=scaling_numbers(scaling))
     yield Item("page_time", numbers={"ch7_page_time": time.perf_counter() - t0})
