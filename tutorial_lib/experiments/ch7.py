@@ -331,7 +331,9 @@ def scaling_numbers(scaling):
     numbers["ch7_scaling_trials"] = int(rows[0]["trials"])
     numbers["ch7_scaling_cores"] = int(scaling["cores"])
     numbers["ch7_scaling_speedup"] = float(rows[-1]["trials_per_hour"] / rows[0]["trials_per_hour"])
-    numbers["ch7_scaling_speedup_2"] = float(rows[1]["trials_per_hour"] / rows[0]["trials_per_hour"])
+    numbers["ch7_scaling_speedup_2"] = float(
+        rows[1]["trials_per_hour"] / rows[0]["trials_per_hour"]
+    )
     numbers["ch7_scaling_max_workers"] = int(rows[-1]["workers"])
     numbers["ch7_per_hour_max"] = float(rows[-1]["trials_per_hour"])
     return numbers
