@@ -299,3 +299,18 @@ def test_ctrl_c_stops_every_worker_and_keeps_the_study(tmp_path):
     assert optuna.trial.TrialState.FAIL in states
     assert optuna.trial.TrialState.RUNNING not in states
     assert np.all([s.is_finished() for s in states])
+
+
+def test_a_lock_left_by_a_killed_writer_is_cleared(tmp_path, monkeypatch):
+    # A worker killed while writing leaves Optuna's lock (a symbolic link to the journal)
+    # behind; after its grace period (30 s) the next writer clears it, whatever the
+    # current directory was when the storage was opened.
+    monkeypatch.chdir(tmp_path)
+    tune.create_study("s", tune.open_storage("runs/s.log"), n_seeds=1, max_steps=300)
+    journal = (tmp_path / "runs" / "s.log").resolve()
+    os.symlink(journal, f"{journal}.lock")  # what the killed writer held
+    start = time.monotonic()
+    study = tune.create_study("s", tune.open_storage("runs/s.log"), n_seeds=1, max_steps=300)
+    study.set_user_attr("written", True)
+    assert 25 < time.monotonic() - start < 90
+    assert load("s", journal).user_attrs["written"] is True

@@ -251,8 +251,10 @@ def open_storage(storage):
         path = Path(storage)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
+            # An absolute path: Optuna's lock is a symbolic link to the file, and a relative
+            # target would make a lock left by a killed worker impossible to clear.
             return optuna.storages.JournalStorage(
-                optuna.storages.journal.JournalFileBackend(str(path))
+                optuna.storages.journal.JournalFileBackend(str(path.resolve()))
             )
         except OSError as error:
             raise TuneError(f"cannot use the journal file {path}: {error.strerror}") from None
