@@ -14,7 +14,7 @@ install: $(STAMP)
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[book,test,browser]"
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[book,test,browser,teach]"
 	touch $(STAMP)
 
 book: $(STAMP)
