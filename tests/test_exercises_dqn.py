@@ -1,18 +1,24 @@
 """Tests of the Chapter 4 lab's check functions and training widget."""
 
+from collections import deque
+
 import pytest
 import torch
 from torch import nn
 
 from tutorial_lib.bellman import bellman_target
-from tutorial_lib.dqn import GUIDE, GUIDE_RUN, QNetwork, RunConfig, train_dqn
-from tutorial_lib.exercises import ExerciseFailed
+from tutorial_lib.dqn import GUIDE, GUIDE_RUN, QNetwork, RunConfig, dqn_targets, train_dqn
+from tutorial_lib.exercises import ExerciseFailed, NotAnswered
 from tutorial_lib.exercises.dqn import (
     TrainingWidget,
+    check_double_dqn_targets,
+    check_dqn_loss,
     check_guide_network,
+    check_n_step_transitions,
     check_one_change,
     check_replay_targets,
     check_seed_study,
+    check_sync_target,
 )
 
 pytestmark = pytest.mark.filterwarnings("ignore:.*CartPole-v0 is out of date")
@@ -130,3 +136,181 @@ def test_training_widget_wants_hyperparameters_as_its_base():
     assert TrainingWidget(base=GUIDE.replace(lr=0.001)).config().lr == 0.001
     with pytest.raises(ValueError, match="base must be a DQNConfig.*got RunConfig"):
         TrainingWidget(base=GUIDE_RUN)
+
+
+# --- The DQN's moving parts: the reference answers of the lab and the usual mistakes ---
+
+
+def dqn_loss(network, target_network, batch, gamma):
+    with torch.no_grad():
+        best_next = target_network(batch.next_obs).max(dim=1).values
+        targets = batch.rewards + gamma * best_next * (~batch.terminated)
+    q_taken = network(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+    return ((q_taken - targets) ** 2).mean()
+
+
+def test_check_dqn_loss_accepts_the_answer_and_the_library_loss():
+    assert "Correct" in check_dqn_loss(dqn_loss)
+
+    def library(network, target_network, batch, gamma):
+        targets = dqn_targets(batch, target_network, gamma)
+        q = network(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+        return nn.functional.mse_loss(q, targets)
+
+    assert "Correct" in check_dqn_loss(library)
+
+
+def test_check_dqn_loss_names_each_mistake():
+    def online_next(network, target_network, batch, gamma):
+        return dqn_loss(network, network, batch, gamma)
+
+    def no_terminal(network, target_network, batch, gamma):
+        with torch.no_grad():
+            targets = batch.rewards + gamma * target_network(batch.next_obs).max(dim=1).values
+        q = network(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+        return ((q - targets) ** 2).mean()
+
+    def max_not_taken(network, target_network, batch, gamma):
+        targets = dqn_targets(batch, target_network, gamma)
+        return ((network(batch.obs).max(dim=1).values - targets) ** 2).mean()
+
+    def summed(network, target_network, batch, gamma):
+        return dqn_loss(network, target_network, batch, gamma) * len(batch.rewards)
+
+    def target_with_gradient(network, target_network, batch, gamma):
+        best_next = target_network(batch.next_obs).max(dim=1).values  # no torch.no_grad()
+        targets = batch.rewards + gamma * best_next * (~batch.terminated)
+        q = network(batch.obs).gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+        return ((q - targets) ** 2).mean()
+
+    for answer, message in [
+        (online_next, "your target uses the online network for the next state"),
+        (no_terminal, "terminated transition's target is its reward alone"),
+        (max_not_taken, "Q-value of the action taken"),
+        (summed, "mean over the batch, not the sum"),
+        (target_with_gradient, "the target network received gradients"),
+        (lambda *args: dqn_loss(*args).item(), "not loss.item()"),
+    ]:
+        with pytest.raises(ExerciseFailed, match=message):
+            check_dqn_loss(answer)
+
+
+def sync_target(network, target_network):
+    target_network.load_state_dict(network.state_dict())
+
+
+def test_check_sync_target_accepts_the_answer_and_names_each_mistake():
+    assert "Correct" in check_sync_target(sync_target)
+
+    def rebind(network, target_network):
+        target_network = network  # noqa: F841 (the mistake under test)
+
+    def backwards(network, target_network):
+        network.load_state_dict(target_network.state_dict())
+
+    def shared(network, target_network):
+        for mine, theirs in zip(target_network.parameters(), network.parameters(), strict=True):
+            mine.data = theirs.data  # the same storage: the target follows every update
+
+    for answer, message in [
+        (rebind, "target_network is unchanged: writing target_network = network"),
+        (backwards, "you copied the target network into the online network"),
+        (shared, "shares its tensors with network"),
+    ]:
+        with pytest.raises(ExerciseFailed, match=message):
+            check_sync_target(answer)
+
+
+def double_dqn_targets(rewards, next_obs, terminated, gamma, network, target_network):
+    with torch.no_grad():
+        best = network(next_obs).argmax(dim=1, keepdim=True)
+        value = target_network(next_obs).gather(1, best).squeeze(1)
+    return rewards + gamma * value * (~terminated)
+
+
+def test_check_double_dqn_targets_accepts_the_answer_and_names_each_mistake():
+    assert "Correct" in check_double_dqn_targets(double_dqn_targets)
+
+    def plain_dqn(rewards, next_obs, terminated, gamma, network, target_network):
+        with torch.no_grad():
+            return rewards + gamma * target_network(next_obs).max(dim=1).values * (~terminated)
+
+    def swapped(rewards, next_obs, terminated, gamma, network, target_network):
+        return double_dqn_targets(rewards, next_obs, terminated, gamma, target_network, network)
+
+    def online_only(rewards, next_obs, terminated, gamma, network, target_network):
+        return double_dqn_targets(rewards, next_obs, terminated, gamma, network, network)
+
+    def no_terminal(rewards, next_obs, terminated, gamma, network, target_network):
+        none = torch.zeros_like(terminated)
+        return double_dqn_targets(rewards, next_obs, none, gamma, network, target_network)
+
+    def with_gradient(rewards, next_obs, terminated, gamma, network, target_network):
+        best = network(next_obs).argmax(dim=1, keepdim=True)
+        return rewards + gamma * target_network(next_obs).gather(1, best).squeeze(1) * (~terminated)
+
+    for answer, message in [
+        (plain_dqn, "target network's own max, which is plain DQN"),
+        (swapped, "the roles are swapped"),
+        (online_only, "your target uses the online network for the next state's value"),
+        (no_terminal, "reward alone"),
+        (with_gradient, "carry a gradient"),
+        (lambda *args: double_dqn_targets(*args)[:3], r"shape \(64,\).*got shape \(3,\)"),
+    ]:
+        with pytest.raises(ExerciseFailed, match=message):
+            check_double_dqn_targets(answer)
+
+
+def n_step_transitions(steps, n, gamma):
+    waiting, out = deque(), []
+    for obs, action, reward, next_obs, terminated, truncated in steps:
+        waiting.append((obs, action, reward))
+        while waiting and (terminated or len(waiting) == n):
+            g = sum(gamma**k * r for k, (_, _, r) in enumerate(waiting))
+            first_obs, first_action, _ = waiting.popleft()
+            out.append((first_obs, first_action, g, next_obs, terminated))
+        if truncated:
+            waiting.clear()
+    return out
+
+
+def test_check_n_step_transitions_accepts_the_answer_and_names_each_mistake():
+    assert "Correct" in check_n_step_transitions(n_step_transitions)
+
+    def undiscounted(steps, n, gamma):
+        return n_step_transitions(steps, n, 1.0)
+
+    def drops_at_the_end(steps, n, gamma):
+        return [t for t in n_step_transitions(steps, n, gamma) if not t[4] or n == 1]
+
+    def keeps_at_truncation(steps, n, gamma):
+        out = n_step_transitions(steps, n, gamma)
+        if steps[-1][5]:  # flush the waiting ones as if the episode had terminated
+            tail = n_step_transitions([(*s[:4], s[5], False) for s in steps], n, gamma)
+            out += tail[len(out) :]
+        return out
+
+    def first_next_obs(steps, n, gamma):
+        return [(o, a, g, o + 1, d) for o, a, g, _, d in n_step_transitions(steps, n, gamma)]
+
+    for answer, message in [
+        (undiscounted, "are discounted"),
+        (drops_at_the_end, "at a real ending"),
+        (keeps_at_truncation, "truncation the transitions still waiting are dropped"),
+        (first_next_obs, "the next_obs of the step"),
+        (lambda steps, n, gamma: [t[:4] for t in n_step_transitions(steps, n, gamma)], "a list of"),
+    ]:
+        with pytest.raises(ExerciseFailed, match=message):
+            check_n_step_transitions(answer)
+
+
+def test_the_new_checks_say_not_answered_yet_for_a_stub():
+    def stub(*args):
+        raise NotImplementedError()
+
+    for check in (check_dqn_loss, check_sync_target, check_double_dqn_targets,
+                  check_n_step_transitions, check_replay_targets):  # fmt: skip
+        with pytest.raises(NotAnswered, match="not answered yet"):
+            check(stub)
+        with pytest.raises(NotAnswered, match="not answered yet"):
+            check(None)

@@ -4,14 +4,14 @@ import math
 
 import pytest
 
-from tutorial_lib.exercises import ExerciseFailed
+from tutorial_lib.exercises import ExerciseFailed, NotAnswered
 from tutorial_lib.exercises.swing import (
     ControllerExplorer,
     check_pumping_controller,
     check_reward_design,
     score_reward,
 )
-from tutorial_lib.swing import PumpingController, make_swing, run_swing_episode
+from tutorial_lib.swing import SWING, PumpingController, make_swing, run_swing_episode
 
 
 def apex_theta2(obs, action, next_obs):
@@ -60,12 +60,34 @@ def test_the_first_reward_is_caught_preferring_jiggling():
         check_reward_design(apex_theta2)
 
 
-def test_an_apex_gain_reward_passes_and_state_is_reset_per_behaviour():
+def test_an_apex_gain_reward_passes_a_far_sighted_agent_and_state_is_reset_per_behaviour():
     reward = ApexGain()
-    scores = score_reward(reward)
+    scores = score_reward(reward, gamma=0.995)
     assert max(scores, key=scores.get) == "pumping"
-    assert score_reward(reward) == scores  # reset() makes the scores repeatable
-    assert check_reward_design(ApexGain()).startswith("Correct")
+    assert score_reward(reward, gamma=0.995) == scores  # reset() makes the scores repeatable
+    assert check_reward_design(ApexGain(), gamma=0.995).startswith("Correct")
+
+
+def test_the_default_discount_is_the_swing_dqns_and_games_the_rope_apex_gain():
+    # The chapter's 0.98 looks about 50 steps ahead: from the rope angle alone, the torso's
+    # kicks pay before pumping does (the chapter's reward uses the centre of mass instead).
+    assert SWING.gamma == 0.98
+    scores = score_reward(ApexGain())
+    assert scores == score_reward(ApexGain(), gamma=0.98)
+    assert max(scores, key=scores.get) == "jiggling the torso"
+    with pytest.raises(ExerciseFailed, match="got 'jiggling the torso'"):
+        check_reward_design(ApexGain())
+
+
+def test_an_unanswered_stub_is_not_answered_yet():
+    def stub(*args):
+        raise NotImplementedError()
+
+    for check in (check_reward_design, check_pumping_controller):
+        with pytest.raises(NotAnswered, match="not answered yet"):
+            check(stub)
+        with pytest.raises(NotAnswered, match="not answered yet"):
+            check(None)
 
 
 def test_non_finite_rewards_are_reported():

@@ -14,7 +14,16 @@ import venv
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-BOOK_TOOLS = ["jupyter_book", "myst_nb", "sphinx", "pytest", "nbmake", "selenium", "ruff", "nbgrader"]
+BOOK_TOOLS = [
+    "jupyter_book",
+    "myst_nb",
+    "sphinx",
+    "pytest",
+    "nbmake",
+    "selenium",
+    "ruff",
+    "nbgrader",
+]
 
 PROBE = """
 import importlib.util, json, pkgutil, sys

@@ -8,13 +8,14 @@
 import numpy as np
 
 from tutorial_lib.bellman import TabularQLearner, bellman_target, corridor, q_value_iteration
-from tutorial_lib.exercises import ExerciseFailed, passed
+from tutorial_lib.exercises import ExerciseFailed, exercise, passed
 
 
 def _fmt(x):
     return np.array2string(np.asarray(x, dtype=float), precision=3, separator=", ")
 
 
+@exercise("bellman_target")
 def check_bellman_target(student_fn, n_cases=200, seed=0):
     """Test ``student_fn(reward, next_q_values, terminated, gamma)`` against the reference.
 

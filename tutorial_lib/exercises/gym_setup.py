@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, passed
+from tutorial_lib.exercises import ExerciseFailed, exercise, passed
 from tutorial_lib.gym_setup import (
     evaluate_policy,
     heuristic_policy,
@@ -40,6 +40,7 @@ class _StepCap:
         return self._env.step(action)
 
 
+@exercise("episode_length")
 def check_episode_length(episode_length):
     """Exercise 1: ``episode_length(env, policy, seed)`` written with the Gymnasium 1.x loop.
 
@@ -78,6 +79,7 @@ def check_episode_length(episode_length):
     return passed("episode_length")
 
 
+@exercise("termination_angle_deg")
 def check_termination_angle(angle_deg):
     """Exercise 2: the pole angle (degrees) past which CartPole-v1 ends the episode."""
     expected = termination_limits(make_cartpole("v1"))["angle_deg"]
@@ -98,6 +100,7 @@ def check_termination_angle(angle_deg):
     return passed("the termination angle")
 
 
+@exercise("my_policy")
 def check_policy(policy, episodes=100, seed=0):
     """Exercise 3: a policy of your own that beats the heuristic on CartPole-v1.
 

@@ -7,7 +7,7 @@
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, passed
+from tutorial_lib.exercises import ExerciseFailed, exercise, passed
 from tutorial_lib.qtable import SCHEDULES, Discretizer
 
 # --------------------------------------------------------------------------
@@ -29,6 +29,7 @@ def _index_cases(rng, n_cases):
     return cases
 
 
+@exercise("discretize_index")
 def check_discretize_index(student_fn, n_cases=300, seed=0):
     """Test ``student_fn(observation, low, high, bins) -> int`` against the reference.
 
@@ -90,6 +91,7 @@ def check_discretize_index(student_fn, n_cases=300, seed=0):
 # --------------------------------------------------------------------------
 
 
+@exercise("epsilon_greedy")
 def check_epsilon_greedy(student_fn, seed=0):
     """Test ``student_fn(q_values, epsilon, rng) -> int`` statistically.
 

@@ -7,9 +7,10 @@ agent should prefer. :class:`ControllerExplorer` is the lab's widget.
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, passed
+from tutorial_lib.exercises import ExerciseFailed, exercise, passed
 from tutorial_lib.swing import (
     ACTION_MEANINGS,
+    SWING,
     Jiggler,
     PumpingController,
     discounted_return,
@@ -21,6 +22,7 @@ from tutorial_lib.swing import (
 CHECK_SEEDS = (11, 12, 13)
 
 
+@exercise("my_controller")
 def check_pumping_controller(policy, target_deg=25.0, seeds=CHECK_SEEDS):
     """Check that ``policy`` swings the robot to at least ``target_deg`` in 60 s on every seed.
 
@@ -72,14 +74,15 @@ BEHAVIOURS = {
 """The behaviours a reward is judged on: the wanted one and the exploits."""
 
 
-def score_reward(reward_fn, gamma=0.995, seed=0):
+@exercise("my_reward")
+def score_reward(reward_fn, gamma=SWING.gamma, seed=0):
     """What a discounted agent starting at rest would expect from each behaviour under a reward.
 
     Args:
         reward_fn: a function ``reward_fn(obs, action, next_obs)`` returning a
             float (observations as in ``SwingEnv``); if it has a ``reset``
             method it is called before each episode.
-        gamma: the discount factor of the agent.
+        gamma: the discount factor of the agent (default: the swing DQN's, 0.98).
         seed: the seed of the episodes.
 
     Returns:
@@ -103,12 +106,13 @@ def score_reward(reward_fn, gamma=0.995, seed=0):
     return scores
 
 
-def check_reward_design(reward_fn, gamma=0.995):
+@exercise("my_reward")
+def check_reward_design(reward_fn, gamma=SWING.gamma):
     """Check that under ``reward_fn`` pumping beats every exploit, for a discounted agent at rest.
 
     Args:
         reward_fn: a function ``reward_fn(obs, action, next_obs)`` returning a float.
-        gamma: the discount factor of the agent.
+        gamma: the discount factor of the agent (default: the swing DQN's, 0.98).
 
     Returns:
         A message saying the reward passed, with the scores.
