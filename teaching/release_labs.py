@@ -16,6 +16,7 @@ course records the assignments in its own gradebook when it runs generate_assign
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -38,12 +39,22 @@ def write_course(out, labs=LABS):
     return out
 
 
+def nbgrader_env():
+    """The environment for nbgrader: this interpreter's scripts first on PATH.
+
+    nbgrader runs ``alembic`` (its database migrations) from PATH, which a virtualenv's
+    interpreter started by its full path does not put there.
+    """
+    scripts = str(Path(sys.executable).parent)
+    return os.environ | {"PATH": os.pathsep.join([scripts, os.environ.get("PATH", "")])}
+
+
 def generate(course, assignment, database=True):
     """Run ``nbgrader generate_assignment`` in ``course``; raise with its output if it fails."""
     command = [sys.executable, "-m", "nbgrader", "generate_assignment", assignment, "--force"]
     if not database:
         command.append("--no-db")
-    done = subprocess.run(command, cwd=course, capture_output=True, text=True)
+    done = subprocess.run(command, cwd=course, capture_output=True, text=True, env=nbgrader_env())
     if done.returncode != 0:
         raise RuntimeError(
             f"nbgrader generate_assignment {assignment} failed:\n{done.stdout}{done.stderr}"
