@@ -1,6 +1,7 @@
 # Two commands for readers (see README.md):
 #   make book   build the book into _build/html, executing every page
 #   make test   unit tests, lint, every lab notebook, and the book with warnings as errors
+#   make labs   the labs' student copies (nbgrader), in an nbgrader course directory
 # Both create .venv on first use and reinstall only when pyproject.toml or constraints.txt change.
 
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
@@ -8,7 +9,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: book test unit lint notebooks book-strict browser browser-deps install clean
+.PHONY: book test unit lint notebooks labs book-strict browser browser-deps install clean
 
 install: $(STAMP)
 
@@ -17,7 +18,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[book,test,browser,teach]"
 	touch $(STAMP)
 
-book: $(STAMP)
+book: $(STAMP) labs
 	$(BIN)/jupyter-book build .
 
 # The browser test reads the book that book-strict has just built, so it runs after it
@@ -35,8 +36,15 @@ lint: $(STAMP)
 notebooks: $(STAMP)
 	$(BIN)/python -m pytest --nbmake --nbmake-timeout=900 notebooks
 
+# The student copy of every lab, made by nbgrader's generate_assignment, in a course directory
+# (_build/labs: nbgrader_config.py, source/, release/). The book's "Teaching" page links them.
+LABS_DIR := _build/labs
+
+labs: $(STAMP)
+	$(BIN)/python teaching/release_labs.py --out $(LABS_DIR)
+
 # --all rebuilds and re-executes every page, so a stale build never passes.
-book-strict: $(STAMP)
+book-strict: $(STAMP) labs
 	$(BIN)/jupyter-book build --all -W --keep-going .
 
 # Open every page of the built book (_build/html, or the directory in BOOK_HTML) in headless Chromium.

@@ -12,6 +12,7 @@ parts:
   - caption: Reference
     chapters:
       - file: book/reproducing
+      - file: book/teaching
       - file: book/api/index
         sections:
           - file: book/api/gym_setup

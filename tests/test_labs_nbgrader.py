@@ -164,3 +164,15 @@ def test_the_library_never_imports_nbgrader():
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
     assert done.stdout.strip() == "False", done.stderr
     assert shutil.which("nbgrader", path=str(Path(sys.executable).parent))
+
+
+def test_the_teaching_page_lists_every_lab_with_its_checks_and_points():
+    page = (REPO / "book" / "teaching.md").read_text()
+    for number, lab in enumerate(release_labs.LABS, start=1):
+        checks = [c["metadata"]["nbgrader"] for c in json.loads(lab.read_text())["cells"]
+                  if c["metadata"].get("nbgrader", {}).get("grade")]  # fmt: skip
+        points = sum(c["points"] for c in checks)
+        row = next(line for line in page.splitlines() if line.startswith(f"| Lab {number} |"))
+        assert f"| {len(checks)} ({points:g}) |" in row, row
+        assert f"release/{lab.stem}/{lab.name}>" in row, row
+        assert all(c["points"] == (2 if c["grade_id"] == "check_seed_study" else 1) for c in checks)

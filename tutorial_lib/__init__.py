@@ -11,8 +11,8 @@ One module per chapter, each naming the chapter that teaches it:
 
 Beside them: :mod:`tutorial_lib.exercises` (the labs' checks and widgets),
 :mod:`tutorial_lib.experiments` (each chapter's runs over seeds, shipped
-results, figures and glued numbers) and :mod:`tutorial_lib.cli` (the
-``tutorial-lib`` command).
+results, figures and glued numbers), :mod:`tutorial_lib.cli` (the
+``tutorial-lib`` command) and :mod:`tutorial_lib.links` (the repository's address).
 
 Importing the package is cheap (torch and pymunk load only with the modules
 that need them) and registers the swing environment with Gymnasium as
