@@ -9,7 +9,7 @@ is an autograded test worth points. This script writes an nbgrader course direct
     DIR/release/<lab>/<lab>.ipynb     the student copies, made by nbgrader generate_assignment
 
 and checks every student copy: no reference answer, no outputs, every answer cell a stub that
-raises NotImplementedError. ``make labs`` runs it with ``--out _build/labs``. nbgrader runs as a
+raises NotImplementedError, every written answer (graded by hand) nbgrader's "YOUR ANSWER HERE". ``make labs`` runs it with ``--out _build/labs``. nbgrader runs as a
 command on that folder (no server, no network); its gradebook is not kept (``--no-db``): a
 course records the assignments in its own gradebook when it runs generate_assignment itself.
 """
@@ -25,6 +25,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 LABS = sorted((REPO / "notebooks").glob("*_lab.ipynb"))
 STUB = "raise NotImplementedError()"
+TEXT_STUB = "YOUR ANSWER HERE"  # nbgrader's stub of a written answer
 
 
 def write_course(out, labs=LABS):
@@ -50,7 +51,11 @@ def nbgrader_env():
 
 
 def generate(course, assignment, database=True):
-    """Run ``nbgrader generate_assignment`` in ``course``; raise with its output if it fails."""
+    """Run ``nbgrader generate_assignment`` in ``course``; raise with its output if it fails.
+
+    ``assignment`` may be ``"*"``: every assignment of ``course/source`` in one run (only
+    with ``database=False``, as a gradebook records one named assignment at a time).
+    """
     command = [sys.executable, "-m", "nbgrader", "generate_assignment", assignment, "--force"]
     if not database:
         command.append("--no-db")
@@ -75,6 +80,8 @@ def student_copy_problems(path):
             problems.append(f"cell {i} has outputs")
         if meta.get("solution") and cell["cell_type"] == "code" and STUB not in source:
             problems.append(f"answer cell {i} ({meta['grade_id']}) is not a stub")
+        if meta.get("solution") and cell["cell_type"] == "markdown" and source != TEXT_STUB:
+            problems.append(f"written answer {i} ({meta['grade_id']}) is not {TEXT_STUB!r}")
     if not any(cell["metadata"].get("nbgrader", {}).get("grade") for cell in cells):
         problems.append("no graded check cell")
     return problems
@@ -83,10 +90,11 @@ def student_copy_problems(path):
 def release(out, labs=LABS):
     """Write the course directory and every lab's student copy; return the copies' paths."""
     course = write_course(out, labs)
+    generate(course, "*", database=False)  # one nbgrader run for all the labs
     copies = []
     for lab in labs:
-        copy = generate(course, lab.stem, database=False)
-        problems = student_copy_problems(copy)
+        copy = Path(course) / "release" / lab.stem / lab.name
+        problems = student_copy_problems(copy) if copy.is_file() else ["not written"]
         if problems:
             raise RuntimeError(f"{copy}: " + "; ".join(problems))
         copies.append(copy)

@@ -131,17 +131,25 @@ def test_the_broken_copy_is_graded_cell_by_cell_and_the_loop_is_stopped(graded):
     assert errors["check_policy"][0]["ename"] in {"NameError", "NotAnswered"}
 
 
+@pytest.fixture(scope="module")
+def student_copies(tmp_path_factory):
+    """The student copies of the five labs, made as `make labs` makes them."""
+    copies = release_labs.release(tmp_path_factory.mktemp("labs"))
+    return {copy.stem: copy for copy in copies}
+
+
 @pytest.mark.parametrize("lab", release_labs.LABS, ids=lambda lab: lab.stem)
-def test_every_student_copy_has_no_answer_and_no_output(lab, tmp_path):
-    course = release_labs.write_course(tmp_path, [lab])
-    copy = release_labs.generate(course, lab.stem, database=False)
+def test_every_student_copy_has_no_answer_and_no_output(lab, student_copies):
+    copy = student_copies[lab.stem]
+    assert copy.parent.parent.name == "release" and copy.name == lab.name
     assert release_labs.student_copy_problems(copy) == []
     text = copy.read_text()
     assert "BEGIN SOLUTION" not in text and "NotImplementedError" in text
     source = json.loads(lab.read_text())
     released = json.loads(text)
     # The checks are kept, locked, with their points; the answer cells are the only change.
-    checks = {k: c for k, c in cells_by_id(source).items() if c["metadata"]["nbgrader"]["grade"]}
+    checks = {k: c for k, c in cells_by_id(source).items()
+              if c["metadata"]["nbgrader"]["grade"] and not c["metadata"]["nbgrader"]["solution"]}  # fmt: skip
     assert checks and {k: c["source"] for k, c in checks.items()} == {
         k: c["source"] for k, c in cells_by_id(released).items() if k in checks
     }
@@ -169,10 +177,12 @@ def test_the_library_never_imports_nbgrader():
 def test_the_teaching_page_lists_every_lab_with_its_checks_and_points():
     page = (REPO / "book" / "teaching.md").read_text()
     for number, lab in enumerate(release_labs.LABS, start=1):
-        checks = [c["metadata"]["nbgrader"] for c in json.loads(lab.read_text())["cells"]
+        graded = [c["metadata"]["nbgrader"] for c in json.loads(lab.read_text())["cells"]
                   if c["metadata"].get("nbgrader", {}).get("grade")]  # fmt: skip
-        points = sum(c["points"] for c in checks)
+        checks = [c for c in graded if not c["solution"]]
+        written = [c for c in graded if c["solution"]]
         row = next(line for line in page.splitlines() if line.startswith(f"| Lab {number} |"))
-        assert f"| {len(checks)} ({points:g}) |" in row, row
+        for kind in (checks, written):
+            assert f"| {len(kind)} ({sum(c['points'] for c in kind):g}) |" in row, row
         assert f"release/{lab.stem}/{lab.name}>" in row, row
-        assert all(c["points"] == (2 if c["grade_id"] == "check_seed_study" else 1) for c in checks)
+        assert all(c["points"] == (2 if c["grade_id"] == "check_seed_study" else 1) for c in graded)
