@@ -558,3 +558,17 @@ def test_search_finds_the_chapter(site, driver):
     targets = {urllib.parse.urlsplit(href).path.lstrip("/") for href in found["links"]}
     assert f"{page}.html" in targets, f"search for {term!r} lists {sorted(targets)}, not {page}"
     assert severe_console(driver) == []
+
+
+def test_the_teaching_page_offers_each_labs_student_copy(site, driver):
+    """The page's download links serve the student copies `make labs` wrote, without answers."""
+    driver.get(site + "book/teaching.html")
+    links = [a.get_attribute("href") for a in driver.find_elements("css selector", "a.download")]
+    labs = sorted(p.name for p in (REPO / "notebooks").glob("*_lab.ipynb"))
+    assert sorted(posixpath.basename(urllib.parse.urlsplit(h).path) for h in links) == labs
+    for href in links:
+        name = posixpath.basename(urllib.parse.urlsplit(href).path)
+        released = HTML_DIR.parent / "labs" / "release" / name.removesuffix(".ipynb") / name
+        body = fetch_bytes(href)
+        assert body == released.read_bytes(), f"{href} is not the student copy {released}"
+        assert b"BEGIN SOLUTION" not in body and b"NotImplementedError" in body, href
