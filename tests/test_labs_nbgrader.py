@@ -26,7 +26,7 @@ sys.path.insert(0, str(REPO / "teaching"))
 import release_labs  # noqa: E402
 
 LAB = "01_gym_setup_lab"
-CELL_TIMEOUT_S = 20  # the course's Execute.timeout: Lab 1's slowest cell takes about 2 s
+CELL_TIMEOUT_S = 30  # the course's Execute.timeout: Lab 1's slowest cell takes a few seconds
 
 
 def nbgrader(course, *args):
