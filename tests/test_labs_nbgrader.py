@@ -186,3 +186,11 @@ def test_the_teaching_page_lists_every_lab_with_its_checks_and_points():
             assert f"| {len(kind)} ({sum(c['points'] for c in kind):g}) |" in row, row
         assert f"release/{lab.stem}/{lab.name}>" in row, row
         assert all(c["points"] == (2 if c["grade_id"] == "check_seed_study" else 1) for c in graded)
+
+
+def test_every_lab_cell_has_an_id():
+    # nbformat 4.5 cell ids: without them nbformat warns now and will refuse the notebook later.
+    for lab in release_labs.LABS:
+        cells = json.loads(lab.read_text())["cells"]
+        ids = [cell.get("id") for cell in cells]
+        assert all(ids) and len(set(ids)) == len(ids), lab.name

@@ -93,11 +93,3 @@ def test_the_colab_buttons_read_the_book_configuration():
     source = (REPO / "book" / "_ext" / "notebook_buttons.py").read_text()
     assert 'options["repository_url"]' in source
     assert "github.com" not in source
-
-
-def test_every_lab_cell_has_an_id():
-    # nbformat 4.5 cell ids: without them nbformat warns now and will refuse the notebook later.
-    for lab in LABS:
-        cells = json.loads(lab.read_text())["cells"]
-        ids = [cell.get("id") for cell in cells]
-        assert all(ids) and len(set(ids)) == len(ids), lab.name
