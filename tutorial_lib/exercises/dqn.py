@@ -2,7 +2,13 @@
 
 Each ``check_*`` runs the student's answer on concrete cases and raises
 :class:`~tutorial_lib.exercises.ExerciseFailed` saying what was expected and
-what came back.
+what came back. Besides the replay targets, the network and the seed study, four
+checks cover the DQN's moving parts: the loss with a target network
+(:func:`check_dqn_loss`), the target sync (:func:`check_sync_target`), the Double
+DQN target (:func:`check_double_dqn_targets`) and n-step returns
+(:func:`check_n_step_transitions`). Each compares a wrong answer with the usual
+mistakes to name the one it made, for example "your target uses the online
+network for the next state".
 """
 
 from __future__ import annotations
