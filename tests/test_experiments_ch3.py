@@ -115,3 +115,29 @@ def test_gamma_numbers_of_a_longer_corridor():
     numbers = ch3.gamma_numbers(corridor(8))
     assert numbers["ch3_gamma1_sweeps"] == 10  # 8 cells to fill, then two unchanged sweeps
     assert numbers["ch3_endless_099"] == pytest.approx(100.0)
+
+
+def test_schedule_explorer_frames_one_per_decay_with_the_right_floors():
+    frames, floors = ch3.schedule_explorer_frames(decays=(0.995, 0.5, 1 / 25), episodes=300)
+    assert len(frames) == 3
+    assert all(f.shape == frames[0].shape and f.dtype == np.uint8 for f in frames)
+    # 1 - log10((e + 1) d) <= 0.01 first at e + 1 >= 10**0.99 / d
+    assert floors == [9, 19, 244]
+    assert not np.array_equal(frames[0], frames[1])  # each decay draws its own curve
+    _, never = ch3.schedule_explorer_frames(decays=(1 / 100,), episodes=300)
+    assert never == [None]
+
+
+def test_bellman_stepper_frames_follow_the_learner_update_by_update():
+    frames, transitions = ch3.bellman_stepper_frames(n_updates=12, seed=0)
+    assert len(frames) == 13 and len(transitions) == 12
+    assert all(f.shape == frames[0].shape for f in frames)
+    for t in transitions:  # each frame's arithmetic is one Q-learning update
+        assert t.new_q == pytest.approx(t.old_q + 0.5 * (t.target - t.old_q))
+    # the same seed gives the same steps as the learner itself
+    from tutorial_lib.bellman import TabularQLearner
+
+    learner = TabularQLearner(corridor(5), gamma=0.9, alpha=0.5, epsilon=0.3, seed=0)
+    assert [learner.step() for _ in range(12)] == transitions
+    changed = [not np.array_equal(a, b) for a, b in zip(frames[:-1], frames[1:], strict=True)]
+    assert all(changed)  # every update redraws the text, even when no Q-value moves

@@ -374,3 +374,45 @@ def test_shipped_runs_match_the_code():
     greedy = evaluate_amplitude(greedy_policy(network), runs["eval_seeds"])
     np.testing.assert_allclose(greedy, runs["greedy_deg"][row], rtol=0.02)
     assert greedy.mean() >= 20.0  # beats the guide's 20 degrees
+
+
+def test_episode_records_the_centre_of_mass_amplitude_every_step():
+    from tutorial_lib.swing import COM_WINDOW_S, SwingEpisode
+
+    env = make_swing()
+    episode = run_swing_episode(env, lambda obs: 4, seed=3)
+    assert episode.com_amplitudes_deg.shape == episode.angles_deg.shape
+    # at rest the centre of mass starts near the rope's angle (the robot's mass sits a little
+    # off the rope's line), and a free swing only decays
+    assert episode.com_amplitudes_deg[0] == pytest.approx(abs(episode.angles_deg[0]), abs=1.5)
+    assert episode.com_amplitudes_deg[-1] < episode.com_amplitudes_deg[0]
+    last = round(COM_WINDOW_S * 30)
+    assert episode.com_amplitude_deg == pytest.approx(episode.com_amplitudes_deg[-last:].mean())
+    with pytest.raises(ValueError, match="com_amplitudes_deg"):
+        _ = SwingEpisode(np.zeros(2), np.zeros(1), np.zeros(1)).com_amplitude_deg
+
+
+def test_limb_kicks_inflate_the_rope_angle_but_not_the_com_amplitude():
+    from tutorial_lib.swing import Jiggler, evaluate_amplitude, evaluate_swing
+
+    scores = evaluate_swing(Jiggler(every_steps=4, limb="torso"), [0, 1])
+    # the kicks swing the rope several degrees; the swing's energy stays near rest
+    assert np.all(scores["peak_rope_deg"] > scores["com_deg"] + 1.0)
+    pumping = evaluate_swing(PumpingController.for_env(make_swing()), [0])
+    assert pumping["com_deg"][0] > 20 > scores["com_deg"].max()
+    peak = evaluate_amplitude(PumpingController.for_env(make_swing()), [0])
+    assert pumping["peak_rope_deg"][0] == pytest.approx(peak[0])
+
+
+def test_action_and_observation_tables_read_the_environment():
+    from tutorial_lib.swing import action_table, observation_table
+
+    env = make_swing(pump_range=0.5)
+    actions = action_table(env)
+    assert [row[1] for row in actions.rows] == list(ACTION_MEANINGS)
+    assert actions.rows[2][3] == pytest.approx(0.5 * env.unwrapped.TORSO_TARGETS[1])
+    assert actions.rows[4][3] == "keep both"
+    obs = observation_table(env)
+    assert len(obs.rows) == 6
+    assert obs.rows[1][3:5] == (-10.0, 10.0)
+    assert "| 0 | legs out | knee |" in actions.to_markdown()

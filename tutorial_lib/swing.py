@@ -52,6 +52,10 @@ __all__ = [
     "SwingTraining",
     "discounted_return",
     "evaluate_amplitude",
+    "evaluate_swing",
+    "action_table",
+    "observation_table",
+    "COM_WINDOW_S",
     "greedy_policy",
     "make_swing",
     "plot_angles",
@@ -181,6 +185,10 @@ def discounted_return(rewards, gamma):
     return float(np.sum(gamma ** np.arange(len(rewards)) * rewards))
 
 
+#: Seconds at the end of an episode over which :attr:`SwingEpisode.com_amplitude_deg` averages.
+COM_WINDOW_S = 10.0
+
+
 @dataclass
 class SwingEpisode:
     """What one swing episode produced.
@@ -192,6 +200,8 @@ class SwingEpisode:
         frames: rendered frames if recorded (every ``frame_every``-th step), else empty.
         dt_s: simulated seconds per step.
         observations: the observation after reset and after every step, one row each.
+        com_amplitudes_deg: the centre of mass's equivalent amplitude
+            (:meth:`SwingEnv.swing_amplitude_deg`) after reset and after every step, or None.
     """
 
     angles_deg: np.ndarray
@@ -200,11 +210,28 @@ class SwingEpisode:
     frames: list = field(default_factory=list)
     dt_s: float = 1 / CONTROL_HZ
     observations: np.ndarray | None = None
+    com_amplitudes_deg: np.ndarray | None = None
 
     @property
     def max_amplitude_deg(self):
-        """The largest swing angle reached in the episode, in degrees."""
+        """The largest swing angle reached in the episode, in degrees (the peak rope angle)."""
         return float(np.max(np.abs(self.angles_deg)))
+
+    @property
+    def com_amplitude_deg(self):
+        """The swing's energy as an angle: the centre of mass's amplitude over the last 10 s.
+
+        The mean of ``com_amplitudes_deg`` over the episode's last :data:`COM_WINDOW_S`
+        seconds (all of it if shorter). A limb's kick moves the rope but hardly the centre of
+        mass, so, unlike :attr:`max_amplitude_deg`, kicks cannot inflate it.
+
+        Raises:
+            ValueError: if the episode did not record ``com_amplitudes_deg``.
+        """
+        if self.com_amplitudes_deg is None:
+            raise ValueError("this episode has no com_amplitudes_deg (see run_swing_episode)")
+        last = max(1, round(COM_WINDOW_S / self.dt_s))
+        return float(np.mean(self.com_amplitudes_deg[-last:]))
 
     @property
     def total_reward(self):
@@ -242,7 +269,9 @@ def run_swing_episode(env, policy, seed=None, record_frames=False, frame_every=2
     if hasattr(policy, "reset"):
         policy.reset()
     obs, _ = env.reset(seed=seed)
+    swing = env.unwrapped
     observations, actions, rewards = [obs], [], []
+    com = [swing.swing_amplitude_deg()]
     frames = [env.render()] if record_frames else []
     done = False
     while not done:
@@ -251,6 +280,7 @@ def run_swing_episode(env, policy, seed=None, record_frames=False, frame_every=2
         observations.append(obs)
         actions.append(int(action))
         rewards.append(float(reward))
+        com.append(swing.swing_amplitude_deg())
         done = terminated or truncated
         if record_frames and len(actions) % frame_every == 0:
             frames.append(env.render())
@@ -260,8 +290,9 @@ def run_swing_episode(env, policy, seed=None, record_frames=False, frame_every=2
         np.array(actions, dtype=np.int64),
         np.array(rewards),
         frames,
-        env.unwrapped.dt_s,
+        swing.dt_s,
         observations,
+        np.array(com),
     )
 
 
@@ -439,6 +470,72 @@ def evaluate_amplitude(policy, seeds, **env_kwargs):
     """
     env = make_swing(**env_kwargs)
     return np.array([run_swing_episode(env, policy, seed=int(s)).max_amplitude_deg for s in seeds])
+
+
+def evaluate_swing(policy, seeds, **env_kwargs):
+    """Both measures of how high ``policy`` swings, one 60 s episode per seed.
+
+    Args:
+        policy: a function from an observation to an action (with an
+            optional ``reset`` method).
+        seeds: the seeds of the episodes' ``reset``.
+        **env_kwargs: arguments of :class:`SwingEnv`.
+
+    Returns:
+        dict: ``"peak_rope_deg"`` (:attr:`SwingEpisode.max_amplitude_deg`) and
+        ``"com_deg"`` (:attr:`SwingEpisode.com_amplitude_deg`), one value per seed each.
+    """
+    env = make_swing(**env_kwargs)
+    episodes = [run_swing_episode(env, policy, seed=int(s)) for s in seeds]
+    env.close()
+    return {
+        "peak_rope_deg": np.array([e.max_amplitude_deg for e in episodes]),
+        "com_deg": np.array([e.com_amplitude_deg for e in episodes]),
+    }
+
+
+def action_table(env=None):
+    """The swing's five actions as a table, read from ``env``'s targets.
+
+    Args:
+        env: a swing environment (``make_swing()``); ``None`` makes one.
+
+    Returns:
+        A :class:`tutorial_lib.gym_setup.Table`: action, meaning, the joint and the target
+        angle it sets (radians, relative to the seat).
+    """
+    from tutorial_lib.gym_setup import Table
+
+    swing = (env or make_swing()).unwrapped
+    (legs_in, legs_out), (torso_in, torso_out) = swing.LEGS_TARGETS, swing.TORSO_TARGETS
+    joints = ["knee", "knee", "hip", "hip", "-"]
+    targets = [legs_out, legs_in, torso_out, torso_in, None]
+    scale = swing.pump_range
+    rows = [
+        (a, ACTION_MEANINGS[a], joints[a], "keep both" if t is None else round(t * scale, 2))
+        for a, t in enumerate(targets)
+    ]
+    return Table(("action", "meaning", "joint", "target angle (rad)"), rows)
+
+
+def observation_table(env=None):
+    """The swing's six observations as a table, bounds read from ``env``.
+
+    Args:
+        env: a swing environment (``make_swing()``); ``None`` makes one.
+
+    Returns:
+        A :class:`tutorial_lib.gym_setup.Table`: index, observation, unit, low and high
+        bound (from ``env.observation_space``), meaning.
+    """
+    from tutorial_lib.gym_setup import Table
+
+    space = (env or make_swing()).observation_space
+    rows = [
+        (i, name, unit, round(float(space.low[i]), 2), round(float(space.high[i]), 2), meaning)
+        for i, (name, unit, meaning) in enumerate(OBSERVATION_MEANINGS)
+    ]
+    return Table(("index", "observation", "unit", "low", "high", "meaning"), rows)
 
 
 # ------------------------------------------------------ the chapter's studies

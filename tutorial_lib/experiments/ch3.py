@@ -17,6 +17,7 @@ from tutorial_lib.bellman import (
     td_error,
 )
 from tutorial_lib.experiments import Item
+from tutorial_lib.experiments.common import figure_frame
 from tutorial_lib.qtable import (
     TUNED_CONFIG,
     exponential_schedule,
@@ -348,6 +349,116 @@ def plot_schedules(schedules):
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+# --------------------------------------------------------------------------
+# Two lab widgets as players of precomputed frames (no kernel needed)
+# --------------------------------------------------------------------------
+
+#: The decays of the schedule explorer's frames, slowest decay last.
+EXPLORER_DECAYS = (1.0, 0.995, 0.5, 0.25, 0.1, 1 / 25, 1 / 50, 1 / 100)
+
+
+def schedule_explorer_frames(decays=EXPLORER_DECAYS, episodes=300, floor=0.01):
+    """The epsilon-schedule explorer as frames: one picture of the log10 schedule per decay.
+
+    Each frame draws ``log10_schedule(e, 1.0, floor, d)`` over the episodes for one decay
+    ``d`` (the guide's 0.995 among them, drawn in grey on every frame for comparison) and
+    writes the episode at which it reaches the floor. A page plays them with
+    :func:`~tutorial_lib.gym_setup.frames_to_html`: its slider is the decay.
+
+    Args:
+        decays: the decays, one frame each, in slider order.
+        episodes: the episodes drawn, from 0.
+        floor: the schedule's floor.
+
+    Returns:
+        tuple: ``(frames, floors)``, a list of RGB frames and, per decay, the first
+        episode at the floor (``None`` when it is not reached within ``episodes``).
+    """
+    e = np.arange(episodes)
+    guide = [log10_schedule(i, 1.0, floor, 0.995) for i in e]
+    frames, floors = [], []
+    for d in decays:
+        values = np.array([log10_schedule(i, 1.0, floor, d) for i in e])
+        at_floor = np.flatnonzero(values <= floor)
+        first = int(at_floor[0]) if at_floor.size else None
+        floors.append(first)
+        fig = plt.Figure(figsize=(6.4, 2.8), dpi=80)
+        ax = fig.add_subplot()
+        ax.plot(e, guide, color="0.7", lw=1.5, label="the guide (decay 0.995)")
+        ax.plot(e, values, color="C0", lw=2.2, label=f"decay d = {d:.3g}")
+        where = "never" if first is None else f"at episode {first}"
+        ax.set_title(
+            f"epsilon = max({floor}, min(1, 1 - log10((e + 1) d))): floor reached {where}",
+            fontsize=9,
+        )
+        ax.set(xlabel="episode e", ylabel="epsilon", ylim=(-0.03, 1.05), xlim=(0, episodes - 1))
+        ax.legend(fontsize=8, loc="upper right")
+        fig.tight_layout()
+        frames.append(figure_frame(fig))
+    return frames, floors
+
+
+def _draw_table(ax, q, highlight, n_states):
+    ax.imshow(q.T, cmap="Blues", vmin=0, vmax=1, aspect="auto")
+    for s in range(n_states):
+        for a in range(2):
+            ax.text(s, a, f"{q[s, a]:.3f}", ha="center", va="center", fontsize=9)
+    if highlight is not None:
+        s, a = highlight
+        ax.add_patch(Rectangle((s - 0.5, a - 0.5), 1, 1, fill=False, ec="tab:red", lw=3))
+    ax.set_xticks(range(n_states), [f"cell {s}" for s in range(n_states)])
+    ax.set_yticks([0, 1], ["left", "right"])
+
+
+def bellman_stepper_frames(n_updates=60, gamma=0.9, alpha=0.5, epsilon=0.3, seed=0, n_states=5):
+    """The Bellman step-through as frames: the corridor's Q-table after each update.
+
+    A :class:`~tutorial_lib.bellman.TabularQLearner` on ``corridor(n_states)`` takes
+    ``n_updates`` steps; frame 0 is the all-zero table and frame ``k`` the table after
+    update ``k``, with the changed entry framed in red and the update's arithmetic written
+    out (the target, the TD error and the new value). A page plays them with
+    :func:`~tutorial_lib.gym_setup.frames_to_html`: its slider is the update.
+
+    Args:
+        n_updates: how many updates (frames after the first).
+        gamma: the discount.
+        alpha: the learning rate.
+        epsilon: the exploration probability.
+        seed: the learner's seed.
+        n_states: the corridor's cells.
+
+    Returns:
+        tuple: ``(frames, transitions)``, the ``n_updates + 1`` RGB frames and the
+        :class:`~tutorial_lib.bellman.Transition` of each update.
+    """
+    learner = TabularQLearner(
+        corridor(n_states), gamma=gamma, alpha=alpha, epsilon=epsilon, seed=seed
+    )
+    frames, transitions = [], []
+    for k in range(n_updates + 1):
+        step = None if k == 0 else learner.step()
+        fig = plt.Figure(figsize=(6.4, 3.0), dpi=80)
+        ax = fig.add_axes([0.12, 0.12, 0.85, 0.5])
+        _draw_table(ax, learner.q, None if step is None else (step.state, step.action), n_states)
+        if step is None:
+            text = "update 0: every Q starts at 0"
+        else:
+            transitions.append(step)
+            ending = "the episode ends, no bootstrap" if step.terminated else (
+                f"{step.reward:g} + {gamma} x max Q(cell {step.next_state}, .)")  # fmt: skip
+            action = ["left", "right"][step.action]
+            text = (
+                f"update {k}: cell {step.state}, {action} -> reward {step.reward:g}, "
+                f"{'end' if step.terminated else f'cell {step.next_state}'}\n"
+                f"target y = {ending} = {step.target:.3f}\n"
+                f"Q <- {step.old_q:.3f} + {alpha} x ({step.target:.3f} - {step.old_q:.3f})"
+                f" = {step.new_q:.3f}"
+            )
+        fig.text(0.02, 0.97, text, va="top", fontsize=9, family="monospace")
+        frames.append(figure_frame(fig))
+    return frames, transitions
 
 
 def items(quick=False):

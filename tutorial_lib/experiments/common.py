@@ -11,7 +11,26 @@ import numpy as np
 
 from tutorial_lib._stats import running_mean
 
-__all__ = ["plot_learning_curve", "running_mean"]
+__all__ = ["figure_frame", "plot_learning_curve", "running_mean"]
+
+
+def figure_frame(fig):
+    """Render a matplotlib figure into an RGB frame, for a player of precomputed frames.
+
+    A page shows a list of such frames with :func:`tutorial_lib.gym_setup.frames_to_html`:
+    a slider over pictures computed while the book was built, which works without a kernel.
+
+    Args:
+        fig: a matplotlib ``Figure`` (drawn with the Agg canvas; it is left open).
+
+    Returns:
+        numpy.ndarray: the ``(height, width, 3)`` uint8 pixels of the figure.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
 def plot_learning_curve(returns, threshold=None, window=100, title=None, angles_deg=None):
