@@ -19,6 +19,10 @@ exclude_patterns:
   - "*.egg-info"
   - "**/.ipynb_checkpoints"
 
+# The book's references (sphinxcontrib-bibtex, offline); cited with {cite:p}`key`.
+bibtex_bibfiles:
+  - references.bib
+
 execute:
   # Every page is executed at build time; `make test` adds --all so nothing is reused.
   execute_notebooks: force
@@ -55,6 +59,7 @@ sphinx:
   extra_extensions:
     - sphinx.ext.autodoc
     - sphinx.ext.napoleon
+    - sphinxcontrib.bibtex
   config:
     autodoc_member_order: bysource
     autodoc_typehints: description
@@ -64,6 +69,8 @@ sphinx:
     nb_execution_show_tb: true
     nb_merge_streams: true
     html_show_copyright: true
+    bibtex_reference_style: author_year
+    bibtex_default_style: plain
     suppress_warnings: []
     # No intersphinx and nothing else that needs the network at build time.
     intersphinx_mapping: {}

@@ -8,9 +8,11 @@ parts:
       - file: book/02_qtables
       - file: book/03_bellman
       - file: book/04_dqn
-      - file: book/05_swing
+      - file: book/05_reliable
+      - file: book/06_swing
   - caption: Reference
     chapters:
+      - file: book/measuring
       - file: book/reproducing
       - file: book/api/index
         sections:
@@ -21,3 +23,4 @@ parts:
           - file: book/api/swing
           - file: book/api/experiments
           - file: book/api/cli
+      - file: book/bibliography

@@ -20,23 +20,45 @@ from tutorial_lib.experiments import CHAPTERS
 
 BOOK = Path(__file__).resolve().parents[1] / "book"
 
-# A glue role in the prose: {glue}`name`, {glue:text}`name:.1f`, {glue:md}`name`.
-GLUE_ROLE = re.compile(r"\{glue(?::\w+)?\}`([A-Za-z_][A-Za-z0-9_]*)")
+# A glue role in the prose: {glue}`name`, {glue:text}`name:.1f`, {glue:md}`name`, and one
+# pasted from another page, {glue:text}`05_reliable::name:.0f`.
+GLUE_ROLE = re.compile(r"\{glue(?::\w+)?\}`(?:[\w/.]+::)?([A-Za-z_][A-Za-z0-9_]*)")
+
+# The pages that quote each experiments module (the module keeps its number when the pages
+# are renumbered: ch4 serves Chapters 4 and 5, ch5 the swing of Chapter 6), and the
+# measurement appendix, which quotes ch4's and ch5's.
+PAGES = {
+    1: ["01_gym_setup.md"],
+    2: ["02_qtables.md"],
+    3: ["03_bellman.md"],
+    4: ["04_dqn.md", "05_reliable.md", "measuring.md"],
+    5: ["06_swing.md", "measuring.md"],
+}
 
 
 def page_of(chapter):
-    """The page of chapter ``chapter``: ``book/0N_*.md``."""
-    (page,) = BOOK.glob(f"{chapter:02d}_*.md")
-    return page
+    """The main page of experiments module ``chapter``."""
+    return BOOK / PAGES[chapter][0]
 
 
 def quoted_names(chapter):
-    """The glue names the chapter's page quotes in its prose."""
-    return set(GLUE_ROLE.findall(page_of(chapter).read_text(encoding="utf-8")))
+    """The glue names of module ``chapter`` its pages quote in their prose."""
+    names = set()
+    for page in PAGES[chapter]:
+        names |= set(GLUE_ROLE.findall((BOOK / page).read_text(encoding="utf-8")))
+    return {name for name in names if name.startswith(f"ch{chapter}_")}
+
+
+def test_every_module_has_its_pages():
+    assert sorted(PAGES) == sorted(CHAPTERS)
+    assert all((BOOK / page).is_file() for pages in PAGES.values() for page in pages)
 
 
 def test_the_glue_pattern():
-    text = "mean {glue:text}`ch4_mean:.1f` of {glue}`ch4_n` and {glue:md}`ch4_verdict`, `x`"
+    text = (
+        "mean {glue:text}`ch4_mean:.1f` of {glue}`ch4_n` and {glue:md}`ch4_verdict`, `x`, "
+        "{glue:text}`05_reliable.md::ch4_n:d`"
+    )
     assert set(GLUE_ROLE.findall(text)) == {"ch4_mean", "ch4_n", "ch4_verdict"}
 
 

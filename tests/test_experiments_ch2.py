@@ -169,13 +169,24 @@ def test_items_give_every_number_and_figure_of_the_page(monkeypatch):
         "training",
         "greedy_action",
         "greedy_episode",
+        "finer_bins",
     ]
     numbers = {}
     for item in items:
         numbers.update(item.numbers)
-        if item.name != "greedy_episode":
+        if item.name not in ("greedy_episode", "finer_bins"):
             assert isinstance(item.figure, Figure) and item.figure.axes
     assert set(numbers) == set(re.findall(r"\{glue:text\}`(\w+)", PAGE.read_text()))
     assert numbers["ch2_failures"] == "1"
-    frames = items[-1].frames
+    frames = items[-2].frames
     assert 10 < len(frames) <= 250 and frames[0].dtype == np.uint8
+
+
+def test_finer_bins_numbers_count_the_runs_that_solved():
+    # no run can be solved before its 100th episode: the solved rule averages 100 of them
+    assert ch2.finer_bins_numbers(seeds=[0, 1], episodes=60) == {
+        "ch2_fine_solved": 0,
+        "ch2_fine_seeds": 2,
+        "ch2_fine_episodes": 60,
+    }
+    assert ch2.FINE_BINS[3] == 4 * ch2.BINS[3]

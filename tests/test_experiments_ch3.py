@@ -25,15 +25,20 @@ def test_items_in_page_order_with_figures(items):
     assert [item.name for item in items] == [
         "worked_example",
         "corridor",
+        "bellman_stepper",
         "corridor_errors",
         "alpha",
         "gamma",
         "schedules",
+        "schedule_explorer",
     ]
-    for item in items[1:]:
-        assert isinstance(item.figure, Figure)
-    assert [len(ax.get_lines()) for ax in items[4].figure.axes] == [4, 3]  # 4 gammas, 3 gammas
-    assert len(items[3].figure.axes[0].get_lines()) == 4  # one median curve per alpha
+    figures = [item for item in items[1:] if item.frames is None]
+    assert all(isinstance(item.figure, Figure) for item in figures)
+    players = {item.name: item for item in items if item.frames is not None}
+    assert len(players["bellman_stepper"].frames) == 61  # the table before and after 60 updates
+    assert len(players["schedule_explorer"].frames) == len(ch3.EXPLORER_DECAYS)
+    assert [len(ax.get_lines()) for ax in items[5].figure.axes] == [4, 3]  # 4 gammas, 3 gammas
+    assert len(items[4].figure.axes[0].get_lines()) == 4  # one median curve per alpha
     assert len(items[1].figure.axes[0].patches) == 7  # 5 cells, the goal and the fall
 
 

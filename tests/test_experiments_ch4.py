@@ -25,7 +25,10 @@ from tutorial_lib.dqn import (  # noqa: E402
 from tutorial_lib.experiments import Item, ch4  # noqa: E402
 from tutorial_lib.gym_setup import even_frames  # noqa: E402
 
-PAGE = Path(__file__).resolve().parents[1] / "book" / "04_dqn.md"
+BOOK = Path(__file__).resolve().parents[1] / "book"
+# Chapter 4 (the network), Chapter 5 (making it reliable) and the measurement appendix all
+# quote numbers of this module.
+PAGES = [BOOK / "04_dqn.md", BOOK / "05_reliable.md", BOOK / "measuring.md"]
 
 
 @pytest.fixture(autouse=True)
@@ -57,7 +60,11 @@ def fake_run(returns, solved_step=None, eval_mean=None, seed=0):
 
 def page_glue_names():
     """Every glue name the page's prose quotes."""
-    return set(re.findall(r"\{glue:text\}`(ch4_\w+)", PAGE.read_text()))
+    return {
+        name
+        for page in PAGES
+        for name in re.findall(r"\{glue:text\}`(?:[\w/.]+::)?(ch4_\w+)", page.read_text())
+    }
 
 
 @pytest.fixture(scope="module")
@@ -521,3 +528,17 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
     assert not bad, f"not plain numbers (glue would show numpy's repr): {bad}"
     assert numbers["ch4_ladder_budget"] == "60 000"  # the shipped ladder, whatever the budgets
     assert numbers["ch4_tuned_seeds"] == 10 and numbers["ch4_ladder_seeds"] >= 10
+
+
+def test_guide_to_start_changes_lists_every_setting_that_differs():
+    table = ch4.guide_to_start_changes()
+    rows = {name: (guide, start) for name, guide, start in table.rows}
+    start = ch4.ladder_configs()["start"]
+    assert rows["hidden"] == (GUIDE.hidden, start.hidden) == ((24, 48), (128, 128))
+    assert rows["gamma"] == (1.0, 0.99)
+    assert rows["env_id"] == ("CartPole-v0", "CartPole-v1")
+    assert rows["truncation_is_terminal"] == (True, False)
+    assert all(guide != ours for guide, ours in rows.values())
+    # settings the two share are not listed
+    assert GUIDE.batch_size == start.batch_size and "batch_size" not in rows
+    assert "target_update_every" not in rows  # neither has a target network

@@ -16,7 +16,9 @@ from tutorial_lib.experiments import Item, ch5  # noqa: E402
 from tutorial_lib.swing import SwingEpisode  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-PAGE = ROOT / "book" / "05_swing.md"
+PAGE = ROOT / "book" / "06_swing.md"
+# the measurement appendix quotes the swing's speed and training times
+APPENDIX = ROOT / "book" / "measuring.md"
 
 NAMES = [
     "pendulum",
@@ -85,7 +87,7 @@ def test_the_animation_is_rgb_frames_of_the_shipped_network(quick_items):
 
 
 def test_items_give_every_number_the_page_quotes(numbers):
-    page = PAGE.read_text()
+    page = PAGE.read_text() + APPENDIX.read_text()
     quoted = set(re.findall(r"\{glue:(?:text|md)\}`(ch5_\w+)", page))
     assert len(quoted) >= 25
     assert quoted <= set(numbers)
@@ -122,7 +124,8 @@ def test_numbers_from_the_runs_file_match_the_file(numbers):
     assert numbers["ch5_dqn_mean"] == pytest.approx(per_seed.mean())
     assert numbers["ch5_dqn_best"] == pytest.approx(per_seed.max())
     assert numbers["ch5_eval_episodes"] == greedy.size
-    assert numbers["ch5_dqn_ratio"] == pytest.approx(100 * per_seed.max() / controller.mean())
+    # every seed counts, not the best one
+    assert numbers["ch5_dqn_ratio"] == pytest.approx(100 * per_seed.mean() / controller.mean())
 
 
 # ---------------------------------------------------------- shipped files
@@ -163,7 +166,8 @@ def test_seed_numbers_by_hand():
         "ch5_dqn_over20": 2,
         "ch5_failed_starts": 1,
         "ch5_eval_episodes": 6,
-        "ch5_dqn_ratio": 90.0,
+        "ch5_dqn_ratio": 60.0,
+        "ch5_dqn_per_seed": "45.0, 15.0 and 30.0",
     }
 
 
@@ -266,3 +270,33 @@ def test_measure_env_speed_checks_its_argument():
     assert speed["ch5_steps_cpu"] > 100
     with pytest.raises(ValueError, match="steps"):
         ch5.measure_env_speed(steps=0)
+
+
+def test_checkpoint_numbers_report_both_measures_on_the_held_out_starts():
+    scores = {
+        "DQN": {"peak_rope_deg": np.array([30.0, 40.0]), "com_deg": np.array([25.0, 35.0])},
+        "controller": {"peak_rope_deg": np.array([44.0, 46.0]), "com_deg": np.array([40.0, 40.0])},
+    }
+    assert ch5.checkpoint_numbers(scores, seeds=range(7, 9)) == {
+        "ch5_ckpt_deg": 35.0,
+        "ch5_ckpt_com_deg": 30.0,
+        "ch5_ctrl_heldout_deg": 45.0,
+        "ch5_ctrl_heldout_com_deg": 40.0,
+        "ch5_ckpt_com_pct": 75.0,
+        "ch5_heldout_n": 2,
+        "ch5_heldout_first": 7,
+        "ch5_heldout_last": 8,
+    }
+
+
+def test_held_out_starts_are_not_the_starts_that_chose_the_network():
+    assert not set(ch5.HELD_OUT_SEEDS) & set(ch5.EVAL_SEEDS)
+    with np.load(ch5.CHECKPOINT_DIR / ch5.RUNS_FILE) as runs:
+        assert not set(ch5.HELD_OUT_SEEDS) & set(runs["eval_seeds"].tolist())
+    assert ch5.DEMO_SEED in ch5.HELD_OUT_SEEDS
+    scores = ch5.held_out_scores(ch5.load_agent(), ch5.HELD_OUT_SEEDS[:2])
+    for name in ("DQN", "controller"):
+        assert scores[name]["peak_rope_deg"].shape == (2,)
+        # the energy measure is never far above the rope's peak, and both are a real swing
+        assert np.all(scores[name]["com_deg"] < scores[name]["peak_rope_deg"] + 2)
+        assert np.all(scores[name]["com_deg"] > 15)

@@ -29,20 +29,25 @@ PRIORITY = 600
 
 CHAPTER_PAGE = re.compile(r"^book/(\d\d)_[^/]+$")
 
+#: The chapters whose lab has other digits than their own: Chapter 5 (making DQN reliable)
+#: practises with Chapter 4's DQN lab, and the swing, Chapter 6, has the lab numbered 05.
+LAB_OF_CHAPTER = {"05": "04", "06": "05"}
+
 
 def lab_notebook(srcdir, pagename):
     """The lab notebook of a chapter page, as a path relative to ``srcdir``, or None.
 
     ``book/02_qtables`` -> ``notebooks/02_qtable_lab.ipynb``: the lab whose name starts with
-    the chapter's two digits.
+    the chapter's two digits, or with those :data:`LAB_OF_CHAPTER` gives instead.
     """
     match = CHAPTER_PAGE.match(pagename)
     if not match:
         return None
-    labs = sorted(Path(srcdir, "notebooks").glob(f"{match.group(1)}_*_lab.ipynb"))
+    digits = LAB_OF_CHAPTER.get(match.group(1), match.group(1))
+    labs = sorted(Path(srcdir, "notebooks").glob(f"{digits}_*_lab.ipynb"))
     if len(labs) != 1:
         LOGGER.warning(
-            f"{pagename}: expected one notebooks/{match.group(1)}_*_lab.ipynb for its Colab "
+            f"{pagename}: expected one notebooks/{digits}_*_lab.ipynb for its Colab "
             f"button, found {[lab.name for lab in labs]}",
             location=pagename,
         )

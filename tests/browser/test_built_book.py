@@ -424,6 +424,20 @@ return {downloads: links(".dropdown-download-buttons"), launches: links(".dropdo
 """
 
 CHAPTER_PAGE = re.compile(r"^book/(\d\d)_")
+
+
+def lab_digits(chapter_digits):
+    """The two digits of a chapter's lab notebook (``book/_ext/notebook_buttons.py``)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "notebook_buttons", REPO / "book" / "_ext" / "notebook_buttons.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.LAB_OF_CHAPTER.get(chapter_digits, chapter_digits)
+
+
 COLAB_LAB = re.compile(
     r"^https://colab\.research\.google\.com/github/[^/]+/[^/]+/blob/[^/]+/notebooks/([^/]+)$"
 )
@@ -456,7 +470,8 @@ def check_header_buttons(browser, page):
         if colab:
             problems.append(f"a page without a lab has a Colab button: {colab}")
         return problems
-    labs = sorted(p.name for p in (REPO / "notebooks").glob(f"{chapter.group(1)}_*_lab.ipynb"))
+    digits = lab_digits(chapter.group(1))
+    labs = sorted(p.name for p in (REPO / "notebooks").glob(f"{digits}_*_lab.ipynb"))
     if len(colab) != 1:
         return problems + [f"{len(colab)} Colab buttons, expected one opening {labs}"]
     match = COLAB_LAB.match(colab[0]["href"])
@@ -557,4 +572,69 @@ def test_search_finds_the_chapter(site, driver):
     assert found is not None, f"search for {term!r} never finished (30 s)"
     targets = {urllib.parse.urlsplit(href).path.lstrip("/") for href in found["links"]}
     assert f"{page}.html" in targets, f"search for {term!r} lists {sorted(targets)}, not {page}"
+    assert severe_console(driver) == []
+
+
+# The diagrams drawn by code, and the two lab widgets that also exist without a kernel (players
+# of precomputed frames): (page, id of the section that holds it, what it is).
+DIAGRAMS = [
+    ("book/01_gym_setup", "what-reinforcement-learning-is", "the agent-environment loop"),
+    ("book/04_dqn", "how-a-dqn-learns", "the DQN data flow"),
+    ("book/06_swing", "the-environment", "the swing's bodies"),
+]
+WIDGETS = [
+    ("book/03_bellman", "ch3-stepper", "the Bellman step-through"),
+    ("book/03_bellman", "ch3-explorer", "the epsilon-schedule explorer"),
+]
+
+SECTION = """
+const anchor = document.getElementById(arguments[0]);
+if (anchor === null) return null;
+if (anchor.tagName === "SECTION") return anchor;
+// a label before a heading is an empty <span id=...> just before its <section>
+const next = anchor.nextElementSibling;
+if (next !== null && next.tagName === "SECTION") return next;
+return anchor.closest("section");
+"""
+
+SLIDE_TO = """
+const [root, value] = arguments;
+const slider = root.querySelector("input.anim-slider");
+slider.value = value;
+slider.dispatchEvent(new Event("input", {bubbles: true}));
+return {value: slider.value, src: root.querySelector("img[id^='_anim_img']").src,
+        max: slider.max};
+"""
+
+
+def section_of(driver, site, page, anchor):
+    driver.get(site + page + ".html")
+    wait_for(driver, IMAGES_LOADED, 10)
+    section = driver.execute_script(SECTION, anchor)
+    assert section is not None, f"{page}.html has no section #{anchor}"
+    return section
+
+
+@pytest.mark.parametrize(("doc", "anchor", "what"), DIAGRAMS)
+def test_diagram_drawn_by_code_is_on_its_page(doc, anchor, what, site, driver):
+    section = section_of(driver, site, doc, anchor)
+    images = section.find_elements("css selector", "div.cell_output img")
+    sizes = [driver.execute_script("return arguments[0].naturalWidth", img) for img in images]
+    assert sizes and sizes[0] > 300, f"{what}: no drawn image in #{anchor} of {doc} ({sizes})"
+
+
+@pytest.mark.parametrize(("doc", "anchor", "what"), WIDGETS)
+def test_kernel_free_widget_follows_its_slider(doc, anchor, what, site, driver):
+    section = section_of(driver, site, doc, anchor)
+    players = section.find_elements("css selector", "div.tl-animation")
+    assert players, f"{what}: no frame player in #{anchor} of {doc}"
+    root = players[0]
+    driver.execute_script("arguments[0].scrollIntoView({block: 'center'})", root)
+    assert wait_for(driver, ANIMATION_READY, 5, root), f"{what}: the player never started"
+    first = driver.execute_script(SLIDE_TO, root, 0)
+    last = driver.execute_script(SLIDE_TO, root, int(first["max"]))
+    again = driver.execute_script(SLIDE_TO, root, 0)
+    assert int(first["max"]) >= 5, f"{what}: only {first['max']} frames"
+    assert last["src"] != first["src"], f"{what}: moving the slider did not change the picture"
+    assert again["src"] == first["src"], f"{what}: the slider's first frame is not stable"
     assert severe_console(driver) == []

@@ -4,6 +4,7 @@ The page ``book/02_qtables.md`` calls these functions; :func:`items` calls
 the same ones, in page order, for ``tutorial-lib figures --chapter 2``.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import matplotlib.pyplot as plt
@@ -386,6 +387,35 @@ def greedy_numbers(returns, episode):
     }
 
 
+#: The finer bins of the page's exercise 2: four times as many angular-velocity bins.
+FINE_BINS = (1, 1, 6, 12)
+
+
+def finer_bins_numbers(seeds=range(5), episodes=300):
+    """Exercise 2: the book's recipe with :data:`FINE_BINS`, how many seeds solve.
+
+    Args:
+        seeds: the training seeds.
+        episodes: at most this many episodes per run (it stops when solved).
+
+    Returns:
+        dict: ``ch2_fine_solved`` (runs that solved CartPole-v1), ``ch2_fine_seeds`` and
+        ``ch2_fine_episodes``.
+    """
+    config = dataclasses.replace(TUNED_CONFIG, bins=FINE_BINS)
+    runs = [
+        train_q_learning(
+            make_cartpole("v1"), config=config, episodes=episodes, seed=s, progress=False
+        )
+        for s in seeds
+    ]
+    return {
+        "ch2_fine_solved": sum(r.solved_episode is not None for r in runs),
+        "ch2_fine_seeds": len(runs),
+        "ch2_fine_episodes": episodes,
+    }
+
+
 def items(quick=False):
     """Yield the chapter's figures, animation and numbers, in page order.
 
@@ -417,3 +447,5 @@ def items(quick=False):
         fps=ANIMATION_FPS,
         numbers=greedy_numbers(returns, episode),
     )
+    fine = finer_bins_numbers(seeds=range(2), episodes=60) if quick else finer_bins_numbers()
+    yield Item("finer_bins", numbers=fine)

@@ -355,6 +355,9 @@ def plot_schedules(schedules):
 # Two lab widgets as players of precomputed frames (no kernel needed)
 # --------------------------------------------------------------------------
 
+#: Frames per second of the two players of precomputed frames (stepper and explorer).
+ANIMATION_FPS = 2
+
 #: The decays of the schedule explorer's frames, slowest decay last.
 EXPLORER_DECAYS = (1.0, 0.995, 0.5, 0.25, 0.1, 1 / 25, 1 / 50, 1 / 100)
 
@@ -476,6 +479,7 @@ def items(quick=False):
     yield Item("worked_example", numbers=worked_example_numbers())
     mdp = corridor(n_states=5)
     yield Item("corridor", figure=plot_corridor(mdp.n_states))
+    yield Item("bellman_stepper", frames=bellman_stepper_frames()[0], fps=ANIMATION_FPS)
     curves = error_curves(mdp, gamma=0.9, alpha=0.5, seeds=range(5))
     yield Item(
         "corridor_errors",
@@ -487,3 +491,4 @@ def items(quick=False):
     yield Item("gamma", figure=plot_gamma_study(mdp, sweeps=200), numbers=gamma_numbers(mdp))
     schedules = exploration_schedules(episodes=500)
     yield Item("schedules", figure=plot_schedules(schedules), numbers=schedule_numbers(schedules))
+    yield Item("schedule_explorer", frames=schedule_explorer_frames()[0], fps=ANIMATION_FPS)

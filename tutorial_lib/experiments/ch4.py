@@ -1,4 +1,4 @@
-"""Chapter 4 (the Deep Q-Network): its experiments, figures and the numbers its page quotes.
+"""Chapters 4 and 5 (the Deep Q-Network, and making it reliable): experiments, figures, numbers.
 
 In page order: the size of the guide's network, the looped and batched replay
 targets side by side (:func:`replay_targets_demo`), the two epsilon schedules
@@ -73,6 +73,7 @@ __all__ = [
     "epsilon_numbers",
     "greedy_episode",
     "guide_study",
+    "guide_to_start_changes",
     "held_out_means",
     "items",
     "ladder_configs",
@@ -748,6 +749,29 @@ def ladder_configs():
     ladder[TUNED_STAGE] = TUNED
     ladder["TUNED + Double DQN"] = TUNED.replace(double_dqn=True)
     return ladder
+
+
+def guide_to_start_changes():
+    """Everything the ladder's start changes from the guide's recipe, one row per setting.
+
+    The start (``ladder_configs()["start"]``, trained with ``TUNED_RUN``) is not the guide
+    plus one fix: it differs from :data:`~tutorial_lib.dqn.GUIDE` and
+    :data:`~tutorial_lib.dqn.GUIDE_RUN` in every setting listed here.
+
+    Returns:
+        A :class:`tutorial_lib.gym_setup.Table` of (setting, the guide, the start), for the
+        fields of ``DQNConfig`` and ``RunConfig`` whose values differ.
+    """
+    from tutorial_lib.gym_setup import Table
+
+    start = ladder_configs()["start"]
+    rows = []
+    for ours, theirs in [(GUIDE, start), (GUIDE_RUN, TUNED_RUN)]:
+        for f in dataclasses.fields(ours):
+            a, b = getattr(ours, f.name), getattr(theirs, f.name)
+            if a != b:
+                rows.append((f.name, a, b))
+    return Table(("setting", "the guide", "the ladder's start"), rows)
 
 
 def ladder_run(stage, seed, budget=TUNED_RUN.max_steps):

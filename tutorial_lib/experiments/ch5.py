@@ -1,6 +1,6 @@
-"""Chapter 5, the pymunk swing: its figures and the numbers its page quotes.
+"""The pymunk swing (Chapter 6; the module keeps the name ``ch5``): figures and numbers.
 
-The page ``book/05_swing.md`` calls these functions and glues the numbers they
+The page ``book/06_swing.md`` (Chapter 6) calls these functions and glues the numbers they
 return; :func:`items` calls the same functions in page order for
 ``tutorial-lib figures --chapter 5``.
 
@@ -38,11 +38,17 @@ from tutorial_lib.swing import (  # the studies the page shows are the chapter's
 RUNS_FILE = "swing_dqn_runs.npz"
 NETWORK_FILE = "swing_dqn.pt"
 
-#: The starts on which the controller and the shipped network are evaluated.
+#: The starts on which ``benchmarks/bench_swing.py`` scored every seed's final network
+#: (and chose the one it ships), and on which the page runs the controller's studies.
 EVAL_SEEDS = range(1000, 1005)
 
-#: The seed of the episode shown as an animation and analysed by phase.
-DEMO_SEED = 1000
+#: Held-out starts: the shipped network is reported on these, which no choice used
+#: (not training, whose episodes are seeded from the run's seed, nor the choice of the
+#: network, made on :data:`EVAL_SEEDS`).
+HELD_OUT_SEEDS = range(20_000, 20_020)
+
+#: The seed of the episode shown as an animation and analysed by phase (held out).
+DEMO_SEED = HELD_OUT_SEEDS[0]
 
 #: The controller phases of the sweep, in degrees.
 PHASES_DEG = np.arange(-180, 181, 15)
@@ -301,11 +307,14 @@ def seed_numbers(runs):
         dict: ``ch5_dqn_seeds``, ``ch5_dqn_best``, ``ch5_dqn_worst``,
         ``ch5_dqn_mean`` (of the per-seed means), ``ch5_dqn_over20`` (seeds
         whose mean reaches 20 degrees), ``ch5_failed_starts`` (evaluation
-        episodes under 10 degrees), ``ch5_eval_episodes`` and
-        ``ch5_dqn_ratio`` (best seed as a percentage of the file's controller).
+        episodes under 10 degrees), ``ch5_eval_episodes``, ``ch5_dqn_ratio`` (the
+        mean of all seeds as a percentage of the file's controller, not the best
+        seed's) and ``ch5_dqn_per_seed`` (every seed's mean, as text).
     """
     greedy = runs["greedy_deg"]
     per_seed = greedy.mean(axis=1)
+    means = [f"{m:.1f}" for m in per_seed]
+    per_seed_text = means[0] if len(means) == 1 else ", ".join(means[:-1]) + " and " + means[-1]
     return {
         "ch5_dqn_seeds": len(runs["seeds"]),
         "ch5_dqn_best": float(per_seed.max()),
@@ -314,13 +323,54 @@ def seed_numbers(runs):
         "ch5_dqn_over20": int(np.sum(per_seed >= 20)),
         "ch5_failed_starts": int(np.sum(greedy < 10)),
         "ch5_eval_episodes": int(greedy.size),
-        "ch5_dqn_ratio": float(100 * per_seed.max() / runs["controller_deg"].mean()),
+        "ch5_dqn_ratio": float(100 * per_seed.mean() / runs["controller_deg"].mean()),
+        "ch5_dqn_per_seed": per_seed_text,
     }
 
 
-def checkpoint_numbers(dqn_deg):
-    """``ch5_ckpt_deg``: the shipped network's mean largest angle over its evaluation starts."""
-    return {"ch5_ckpt_deg": float(np.mean(dqn_deg))}
+def held_out_scores(agent, seeds=HELD_OUT_SEEDS):
+    """The shipped network and the controller on held-out starts, both measures each.
+
+    Args:
+        agent: the shipped network's policy (:func:`load_agent`).
+        seeds: the starts, :data:`HELD_OUT_SEEDS` by default.
+
+    Returns:
+        dict: ``"DQN"`` and ``"controller"``, each the dict of
+        :func:`tutorial_lib.swing.evaluate_swing` (``"peak_rope_deg"`` and ``"com_deg"``,
+        one value per start).
+    """
+    from tutorial_lib.swing import evaluate_swing
+
+    controller = PumpingController.for_env(make_swing())
+    return {"DQN": evaluate_swing(agent, seeds), "controller": evaluate_swing(controller, seeds)}
+
+
+def checkpoint_numbers(scores, seeds=HELD_OUT_SEEDS):
+    """The shipped network's glued scores on the held-out starts, beside the controller's.
+
+    Args:
+        scores: the result of :func:`held_out_scores`.
+        seeds: the starts they were played from (for the page's text).
+
+    Returns:
+        dict: ``ch5_ckpt_deg`` and ``ch5_ckpt_com_deg`` (the network's mean peak rope angle
+        and mean centre-of-mass amplitude), ``ch5_ctrl_heldout_deg`` and
+        ``ch5_ctrl_heldout_com_deg`` (the controller's), ``ch5_ckpt_com_pct`` (the network's
+        centre-of-mass amplitude as a percentage of the controller's), and
+        ``ch5_heldout_n``, ``ch5_heldout_first`` and ``ch5_heldout_last`` (the starts).
+    """
+    dqn, ctrl = scores["DQN"], scores["controller"]
+    return {
+        "ch5_ckpt_deg": float(np.mean(dqn["peak_rope_deg"])),
+        "ch5_ckpt_com_deg": float(np.mean(dqn["com_deg"])),
+        "ch5_ctrl_heldout_deg": float(np.mean(ctrl["peak_rope_deg"])),
+        "ch5_ctrl_heldout_com_deg": float(np.mean(ctrl["com_deg"])),
+        "ch5_ckpt_com_pct": float(100 * np.mean(dqn["com_deg"]) / np.mean(ctrl["com_deg"])),
+        "ch5_heldout_n": len(seeds),
+        "ch5_heldout_first": int(min(seeds)),
+        "ch5_heldout_last": int(max(seeds)),
+    }
 
 
 def demo_episodes(agent, seed=DEMO_SEED, frame_every=3):
@@ -508,7 +558,7 @@ def plot_comparison(runs, dqn_deg, controller_deg):
 
     Args:
         runs: the result of :func:`load_runs` (for the mean of the seeds).
-        dqn_deg: the shipped network's largest angles on the evaluation starts.
+        dqn_deg: the shipped network's largest angles on the held-out starts.
         controller_deg: the controller's largest angles on the same starts.
 
     Returns:
@@ -520,7 +570,7 @@ def plot_comparison(runs, dqn_deg, controller_deg):
         "guide's DQN\n(2020)",
         "neuroevolution\n(2020)",
         "this DQN\n(mean of seeds)",
-        "this DQN\n(shipped)",
+        "this DQN\n(shipped,\nheld-out starts)",
         "hand-written\ncontroller",
     ]
     per_seed = runs["greedy_deg"].mean(axis=1)
@@ -638,10 +688,14 @@ def items(quick=False):
     yield Item("dqn_curves", figure=plot_training_curves(runs), numbers=seed_numbers(runs))
 
     agent = load_agent()
-    dqn_deg = evaluate_amplitude(agent, seeds)
+    held_out = HELD_OUT_SEEDS[:3] if quick else HELD_OUT_SEEDS
+    scores = held_out_scores(agent, held_out)
+    dqn_deg = scores["DQN"]["peak_rope_deg"]
     episodes = demo_episodes(agent, frame_every=15 if quick else 3)
     yield Item(
-        "shipped_angles", figure=plot_demo_angles(episodes), numbers=checkpoint_numbers(dqn_deg)
+        "shipped_angles",
+        figure=plot_demo_angles(episodes),
+        numbers=checkpoint_numbers(scores, held_out),
     )
     dqn_episode, controller_episode = episodes["DQN"], episodes["hand-written controller"]
     yield Item("shipped_swing", frames=animation_frames(dqn_episode), fps=ANIMATION_FPS)
@@ -665,8 +719,8 @@ def items(quick=False):
     controller_deg = study["whole body"]
     yield Item(
         "comparison",
-        figure=plot_comparison(runs, dqn_deg, controller_deg),
+        figure=plot_comparison(runs, dqn_deg, scores["controller"]["peak_rope_deg"]),
         numbers=verdict_numbers(runs, controller_deg),
     )
-    speed = measure_env_speed(3_000 if quick else 30_000)
+    speed = measure_env_speed(3_000 if quick else 30_000)  # quoted by the measuring appendix
     yield Item("speed", numbers={**training_numbers(runs), **speed})

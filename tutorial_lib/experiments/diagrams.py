@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 
-from matplotlib.figure import Figure
 from matplotlib.patches import Circle, FancyArrowPatch, FancyBboxPatch, Polygon
 
 __all__ = [
@@ -27,7 +26,10 @@ __all__ = [
 
 
 def _canvas(width_in, height_in, xlim, ylim):
-    fig = Figure(figsize=(width_in, height_in))
+    import matplotlib.pyplot as plt
+
+    # through pyplot, so that a notebook (and the built page) shows the figure as an image
+    fig = plt.figure(figsize=(width_in, height_in))
     ax = fig.add_axes([0, 0, 1, 1])
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
