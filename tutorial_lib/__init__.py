@@ -5,8 +5,8 @@ One module per chapter, each naming the chapter that teaches it:
 - :mod:`tutorial_lib.gym_setup` -- Chapter 1, Gymnasium setup
 - :mod:`tutorial_lib.qtable` -- Chapter 2, Q-tables
 - :mod:`tutorial_lib.bellman` -- Chapter 3, the Bellman update
-- :mod:`tutorial_lib.dqn` -- Chapter 4, the Deep Q-Network
-- :mod:`tutorial_lib.swing_env` and :mod:`tutorial_lib.swing` -- Chapter 5, the
+- :mod:`tutorial_lib.dqn` -- Chapters 4 and 5, the Deep Q-Network and making it reliable
+- :mod:`tutorial_lib.swing_env` and :mod:`tutorial_lib.swing` -- Chapter 6, the
   pymunk swing (the environment, and what is built on it)
 
 Beside them: :mod:`tutorial_lib.exercises` (the labs' checks and widgets),

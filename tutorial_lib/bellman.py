@@ -240,8 +240,10 @@ def q_value_iteration(mdp, gamma, tol=1e-12, max_iterations=10_000):
     ``Q(s, a) <- r(s, a) + gamma * max_a' Q(s', a')`` (no bootstrap where the
     transition is terminal), until no entry changes by more than ``tol``.
     For ``gamma < 1`` this always converges. For ``gamma = 1`` it converges
-    only if every policy's reward stops (the episodes end); otherwise the
-    values grow without bound and ``converged`` is False.
+    only if every policy's total reward stays bounded (in the corridor the
+    only reward, the goal's, is collected at most once, even by a policy that
+    loops forever); otherwise the values grow without bound and ``converged``
+    is False.
 
     Args:
         mdp: a :class:`DeterministicMDP`.

@@ -5,7 +5,7 @@ a notebook::
 
     tutorial-lib train tabular --episodes 600 --out runs/tabular     # Chapter 2
     tutorial-lib train dqn --recipe tuned --out runs/dqn              # Chapter 4
-    tutorial-lib train swing --max-steps 90000 --out runs/swing       # Chapter 5
+    tutorial-lib train swing --max-steps 90000 --out runs/swing       # Chapter 6
     tutorial-lib evaluate runs/dqn --episodes 100 --gif cartpole.gif
     tutorial-lib figures --chapter 2 --out figures/
 
@@ -720,9 +720,9 @@ def build_parser():
 
     swing = kinds.add_parser(
         "swing",
-        help="a DQN that pumps the swing (Chapter 5)",
+        help="a DQN that pumps the swing (Chapter 6)",
         description=(
-            f"Train the swing's DQN (Chapter 5). {METRICS} also holds the largest swing angle "
+            f"Train the swing's DQN (Chapter 6). {METRICS} also holds the largest swing angle "
             "of every episode."
         ),
     )

@@ -1,4 +1,4 @@
-"""The Deep Q-Network (Chapter 4 of the book).
+"""The Deep Q-Network (Chapters 4 and 5 of the book).
 
 One file, read top to bottom, in the spirit of CleanRL's ``dqn.py``: the
 hyperparameters (:class:`DQNConfig`, with the presets :data:`GUIDE` and

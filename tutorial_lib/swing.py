@@ -1,4 +1,4 @@
-"""The pymunk swing (Chapter 5 of the book).
+"""The pymunk swing (Chapter 6 of the book).
 
 The environment itself, :class:`SwingEnv` (a robot seated on a swing, a sibling
 of Gymnasium's CartPole, registered as ``"tutorial_lib/Swing-v0"``), is in
@@ -418,7 +418,7 @@ class SwingTraining:
 
 #: Length of a training episode, in steps (20 s). Evaluation episodes last the
 #: registered 60 s. With 60 s training episodes the agent learnt to swing higher
-#: but, from some starts near rest, got stuck holding one posture (Chapter 5).
+#: but, from some starts near rest, got stuck holding one posture (Chapter 6).
 TRAIN_EPISODE_STEPS = 600
 
 
