@@ -502,6 +502,7 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
     assert [item.name for item in items] == [
         "network",
         "replay_targets",
+        "max_bias",
         "epsilon_schedules",
         "guide_study",
         "study_rerun",
@@ -538,7 +539,20 @@ def test_guide_to_start_changes_lists_every_setting_that_differs():
     assert rows["gamma"] == (1.0, 0.99)
     assert rows["env_id"] == ("CartPole-v0", "CartPole-v1")
     assert rows["truncation_is_terminal"] == (True, False)
+    assert rows["exploration_steps"] == ("(not used by its schedule)", start.exploration_steps)
     assert all(guide != ours for guide, ours in rows.values())
     # settings the two share are not listed
     assert GUIDE.batch_size == start.batch_size and "batch_size" not in rows
     assert "target_update_every" not in rows  # neither has a target network
+
+
+def test_maximisation_bias_is_the_expected_max_of_gaussians_and_double_removes_it():
+    bias = ch4.maximisation_bias(n_actions=(1, 2, 10), samples=200_000, seed=1)
+    assert bias[1][0] == pytest.approx(0.0, abs=0.01)  # one action: no max, no bias
+    assert bias[2][0] == pytest.approx(1 / math.sqrt(math.pi), abs=0.01)  # E max of 2 N(0, 1)
+    assert bias[10][0] == pytest.approx(1.5388, abs=0.01)  # E max of 10 N(0, 1)
+    for n in (1, 2, 10):  # independent noise: the double estimate is unbiased here
+        assert bias[n][1] == pytest.approx(0.0, abs=0.01)
+    numbers = ch4.bias_numbers(ch4.maximisation_bias(samples=1_000))
+    assert set(numbers) == {"ch4_bias_2", "ch4_bias_10", "ch4_double_10"}
+    assert numbers["ch4_bias_10"] > numbers["ch4_bias_2"] > 0

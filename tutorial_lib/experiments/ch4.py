@@ -64,6 +64,7 @@ __all__ = [
     "StudyRun",
     "TUNED_SEEDS",
     "TUNED_STAGE",
+    "bias_numbers",
     "budgets",
     "count_collapses",
     "detection_numbers",
@@ -83,6 +84,7 @@ __all__ = [
     "ladder_run",
     "load_ladder",
     "load_study",
+    "maximisation_bias",
     "network_numbers",
     "plot_diagnosis",
     "plot_epsilon_schedules",
@@ -265,6 +267,44 @@ def plot_epsilon_schedules():
 # ---------------------------------------------------------------------------
 # The guide's study (its Figures 8 to 10)
 # ---------------------------------------------------------------------------
+
+
+def maximisation_bias(n_actions=(1, 2, 5, 10), noise_sd=1.0, samples=100_000, seed=0):
+    """The upward bias of a max over noisy estimates, and what Double DQN's trick does to it.
+
+    Every action is worth exactly 0, and each estimate is that value plus Gaussian noise
+    of standard deviation ``noise_sd``. The single estimator takes the max of one set of
+    estimates; the double estimator picks the action with one set and reads its value from
+    a second, independent set (as Double DQN picks with the online network and evaluates
+    with the target network).
+
+    Args:
+        n_actions: the numbers of actions to try.
+        noise_sd: the noise of each estimate.
+        samples: how many draws to average over.
+        seed: the seed of the ``numpy.random.Generator``.
+
+    Returns:
+        dict: ``n_actions -> (mean of max, mean of double estimate)``; the true max is 0.
+    """
+    rng = np.random.default_rng(seed)
+    result = {}
+    for n in n_actions:
+        first = rng.normal(0.0, noise_sd, size=(samples, n))
+        second = rng.normal(0.0, noise_sd, size=(samples, n))
+        chosen = first.argmax(axis=1)
+        double = second[np.arange(samples), chosen]
+        result[n] = (float(first.max(axis=1).mean()), float(double.mean()))
+    return result
+
+
+def bias_numbers(bias):
+    """``ch4_bias_2`` and ``ch4_bias_10`` (mean max for 2 and 10 actions), ``ch4_double_10``."""
+    return {
+        "ch4_bias_2": bias[2][0],
+        "ch4_bias_10": bias[10][0],
+        "ch4_double_10": bias[10][1],
+    }
 
 
 def study_configs():
@@ -769,6 +809,8 @@ def guide_to_start_changes():
     for ours, theirs in [(GUIDE, start), (GUIDE_RUN, TUNED_RUN)]:
         for f in dataclasses.fields(ours):
             a, b = getattr(ours, f.name), getattr(theirs, f.name)
+            if f.name == "exploration_steps" and ours.epsilon_schedule == "guide":
+                a = "(not used by its schedule)"  # the guide's epsilon follows the episode
             if a != b:
                 rows.append((f.name, a, b))
     return Table(("setting", "the guide", "the ladder's start"), rows)
@@ -1139,6 +1181,7 @@ def items(quick=False):
     net = make_network(obs_dim=4, n_actions=2, config=GUIDE, seed=0)
     yield Item("network", numbers=network_numbers(net))
     yield Item("replay_targets", numbers=target_numbers(replay_targets_demo()))
+    yield Item("max_bias", numbers=bias_numbers(maximisation_bias()))
     yield Item("epsilon_schedules", figure=plot_epsilon_schedules(), numbers=epsilon_numbers())
     study = load_study()  # shipped: see benchmarks/bench_study.py
     yield Item("guide_study", figure=plot_guide_study(study), numbers=study_numbers(study))
