@@ -8,10 +8,12 @@ parts:
       - file: book/02_qtables
       - file: book/03_bellman
       - file: book/04_dqn
-      - file: book/05_swing
+      - file: book/05_reliable
+      - file: book/06_swing
       - file: book/07_tuning
   - caption: Reference
     chapters:
+      - file: book/measuring
       - file: book/reproducing
       - file: book/teaching
       - file: book/api/index
@@ -24,3 +26,4 @@ parts:
           - file: book/api/tune
           - file: book/api/experiments
           - file: book/api/cli
+      - file: book/bibliography
