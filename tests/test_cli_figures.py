@@ -33,6 +33,7 @@ PAGES = {
     3: ["03_bellman.md"],
     4: ["04_dqn.md", "05_reliable.md", "measuring.md"],
     5: ["06_swing.md", "measuring.md"],
+    7: ["07_tuning.md"],
 }
 
 

@@ -46,7 +46,7 @@ if "google.colab" in sys.modules:
 
     repo = "{REPOSITORY_URL}"
     subprocess.run(["git", "clone", "-q", "--depth", "1", repo, "/content/book"], check=True)
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "-e", "/content/book"], check=True)
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "-e", "/content/book[tune]"], check=True)
     sys.path.insert(0, "/content/book")
     os.chdir("/content/book/book")"""
 """The hidden Colab cell of every chapter page, after its ``:tags: [hide-cell]`` line."""

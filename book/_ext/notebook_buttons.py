@@ -31,7 +31,8 @@ CHAPTER_PAGE = re.compile(r"^book/(\d\d)_[^/]+$")
 
 #: The chapters whose lab has other digits than their own: Chapter 5 (making DQN reliable)
 #: practises with Chapter 4's DQN lab, and the swing, Chapter 6, has the lab numbered 05.
-LAB_OF_CHAPTER = {"05": "04", "06": "05"}
+#: Tuning the DQN, Chapter 7, has no lab (``None``): its page gets no Colab button.
+LAB_OF_CHAPTER = {"05": "04", "06": "05", "07": None}
 
 
 def lab_notebook(srcdir, pagename):
@@ -44,6 +45,8 @@ def lab_notebook(srcdir, pagename):
     if not match:
         return None
     digits = LAB_OF_CHAPTER.get(match.group(1), match.group(1))
+    if digits is None:
+        return None
     labs = sorted(Path(srcdir, "notebooks").glob(f"{digits}_*_lab.ipynb"))
     if len(labs) != 1:
         LOGGER.warning(

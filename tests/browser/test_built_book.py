@@ -471,6 +471,10 @@ def check_header_buttons(browser, page):
             problems.append(f"a page without a lab has a Colab button: {colab}")
         return problems
     digits = lab_digits(chapter.group(1))
+    if digits is None:  # a chapter without a lab
+        if colab:
+            problems.append(f"a chapter without a lab has a Colab button: {colab}")
+        return problems
     labs = sorted(p.name for p in (REPO / "notebooks").glob(f"{digits}_*_lab.ipynb"))
     if len(colab) != 1:
         return problems + [f"{len(colab)} Colab buttons, expected one opening {labs}"]
