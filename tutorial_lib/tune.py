@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import multiprocessing
 import os
 import signal
 import socket
@@ -519,8 +520,6 @@ def tune(
     shares = [trials // workers + (i < trials % workers) for i in range(workers)]
     start, before = time.perf_counter(), _finished(study)
 
-    import multiprocessing
-
     context = multiprocessing.get_context("spawn")  # a forked torch can hang on its threads
     processes = [
         context.Process(
@@ -528,7 +527,6 @@ def tune(
         )
         for share in shares
     ]
-    lost = []
     with warnings.catch_warnings(), progress_bar(trials, "trials", progress, "trial") as bar:
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         _start(processes)
@@ -536,13 +534,12 @@ def tune(
             while any(process.is_alive() for process in processes):
                 time.sleep(0.5)
                 bar.update(min(trials, _finished(study) - before) - bar.n)
-                lost += _lost_workers(processes, lost)
+                # a dead worker's trial is queued again while the others can still run it
                 recovered += recover_dead_trials(study, opened)
         except KeyboardInterrupt:
             _interrupt(processes)
             recover_dead_trials(study, opened)
             raise
-        lost += _lost_workers(processes, lost)
         recovered += recover_dead_trials(study, opened)
         bar.update(min(trials, _finished(study) - before) - bar.n)
     return TuneSummary(
@@ -550,7 +547,7 @@ def tune(
         storage=_shown(spec),
         new_trials=_finished(study) - before,
         wall_time_s=time.perf_counter() - start,
-        lost_workers=lost,
+        lost_workers=_lost_workers(processes),
         recovered=recovered,
     )
 
@@ -573,17 +570,14 @@ def _interrupt(processes, grace_s=30):
             process.join()
 
 
-def _lost_workers(processes, already):
-    """A line for each worker that has ended badly and is not in ``already``."""
+def _lost_workers(processes):
+    """A line for each worker that ended badly."""
     lines = []
     for i, process in enumerate(processes, start=1):
         code = process.exitcode
-        if code is None or code == 0:
-            continue
-        how = f"killed by signal {-code}" if code < 0 else f"exit status {code}"
-        line = f"worker {i} (pid {process.pid}) stopped early: {how}"
-        if line not in already:
-            lines.append(line)
+        if code:
+            how = f"killed by signal {-code}" if code < 0 else f"exit status {code}"
+            lines.append(f"worker {i} (pid {process.pid}) stopped early: {how}")
     return lines
 
 
