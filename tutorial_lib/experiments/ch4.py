@@ -1015,8 +1015,8 @@ def plot_ladder(ladder):
 
 
 def _tuned_job(job):
-    run, seed = job
-    return train_dqn("CartPole-v1", TUNED, seed=seed, run=run, progress=False)
+    config, run, seed = job
+    return train_dqn("CartPole-v1", config, seed=seed, run=run, progress=False)
 
 
 #: The seeds of the tuned runs on the page: held out, since TUNED was chosen on seeds 0-19.
@@ -1028,8 +1028,8 @@ TUNED_SEEDS = range(100, 110)
 HELD_OUT_EVAL_SEED = 50_000
 
 
-def tuned_runs(budget=None, seeds=TUNED_SEEDS, jobs=2, eval_trigger=None):
-    """:data:`~tutorial_lib.dqn.TUNED` on CartPole-v1, one run per seed.
+def tuned_runs(budget=None, seeds=TUNED_SEEDS, jobs=2, eval_trigger=None, config=TUNED):
+    """:data:`~tutorial_lib.dqn.TUNED` (or ``config``) on CartPole-v1, one run per seed.
 
     Each run is the reader's :func:`~tutorial_lib.dqn.train_dqn`, ``jobs`` runs
     at a time in separate processes.
@@ -1040,6 +1040,8 @@ def tuned_runs(budget=None, seeds=TUNED_SEEDS, jobs=2, eval_trigger=None):
         jobs: processes to train in (1: in this process).
         eval_trigger: ``TUNED_RUN``'s ``eval_trigger`` replaced by this, if given
             (``-math.inf``: a solved check after every episode).
+        config: the :class:`~tutorial_lib.dqn.DQNConfig` to train (Chapter 7 trains its
+            search's best under the same rule).
 
     Returns:
         list: a :class:`~tutorial_lib.dqn.TrainResult` per seed, in the order of ``seeds``.
@@ -1047,7 +1049,7 @@ def tuned_runs(budget=None, seeds=TUNED_SEEDS, jobs=2, eval_trigger=None):
     run = TUNED_RUN if budget is None else TUNED_RUN.replace(max_steps=budget)
     if eval_trigger is not None:
         run = run.replace(eval_trigger=eval_trigger)
-    work = [(run, check_positive_int("seeds", s, minimum=0)) for s in seeds]
+    work = [(config, run, check_positive_int("seeds", s, minimum=0)) for s in seeds]
     return list(_map_in_processes(_tuned_job, work, check_positive_int("jobs", jobs)))
 
 

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tutorial_lib.dqn import TUNED, TUNED_RUN, train_dqn
+from tutorial_lib.dqn import TUNED, TUNED_RUN
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
-from tutorial_lib.experiments.ch4 import _map_in_processes, held_out_means
+from tutorial_lib.experiments.ch4 import held_out_means, tuned_runs
 
 __all__ = [
     "HELDOUT_FILE",
@@ -169,17 +169,6 @@ def plot_slice(study, params=("lr", "target_update_every", "n_step", "train_ever
 # ---------------------------------------------------------------------------
 
 
-def _report_job(job):
-    config, seed = job
-    result = train_dqn("CartPole-v1", config, seed, run=TUNED_RUN, progress=False)
-    (score,) = held_out_means([result], episodes=HELD_OUT_EPISODES)
-    return {
-        "solved_step": result.solved_step if result.solved else -1,
-        "wall_s": result.wall_time_s,
-        "held_out": float(score),
-    }
-
-
 def compare_on_held_out(best_params, seeds=None, jobs=2):
     """Train ``TUNED`` and the search's best config on each report seed; score both.
 
@@ -201,10 +190,15 @@ def compare_on_held_out(best_params, seeds=None, jobs=2):
     searched = tune.config_from_params(best_params)
     data = {"seeds": np.array(seeds), "params": json.dumps(dict(best_params), sort_keys=True)}
     for name, config in (("tuned", TUNED), ("searched", searched)):
-        rows = list(_map_in_processes(_report_job, [(config, s) for s in seeds], jobs))
-        for key in ("solved_step", "wall_s", "held_out"):
-            data[f"{name}_{key}"] = np.array([row[key] for row in rows])
+        runs = tuned_runs(seeds=seeds, jobs=jobs, config=config)
+        data[f"{name}_solved_step"] = np.array([_solved_step(r) for r in runs])
+        data[f"{name}_wall_s"] = np.array([r.wall_time_s for r in runs])
+        data[f"{name}_held_out"] = held_out_means(runs, episodes=HELD_OUT_EPISODES)
     return data
+
+
+def _solved_step(run):
+    return run.solved_step if run.solved else -1
 
 
 def save_heldout(data, path=HELDOUT_FILE):
@@ -296,9 +290,10 @@ def plot_heldout(data):
 
 def rerun_seed(data, index=0):
     """Re-train the searched config on one report seed now, as the page does at build time."""
-    params = json.loads(data["params"])
+    config = _tune().config_from_params(json.loads(data["params"]))
     seed = int(data["seeds"][index])
-    return _report_job((_tune().config_from_params(params), seed)) | {"seed": seed}
+    (run,) = tuned_runs(seeds=[seed], jobs=1, config=config)
+    return {"seed": seed, "solved_step": _solved_step(run)}
 
 
 def rerun_numbers(data, rerun, index=0):
