@@ -468,8 +468,7 @@ def evaluate_amplitude(policy, seeds, **env_kwargs):
     Returns:
         numpy.ndarray: one amplitude in degrees per seed.
     """
-    env = make_swing(**env_kwargs)
-    return np.array([run_swing_episode(env, policy, seed=int(s)).max_amplitude_deg for s in seeds])
+    return evaluate_swing(policy, seeds, **env_kwargs)["peak_rope_deg"]
 
 
 def evaluate_swing(policy, seeds, **env_kwargs):
