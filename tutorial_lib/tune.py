@@ -362,6 +362,10 @@ def _run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
     seeds = tuning_seeds(n_seeds)
 
     def tagged_objective(trial):
+        # Draw every hyperparameter before the trial is tagged as this worker's: a trial
+        # queued again after its worker died then repeats the whole point, not part of it.
+        # (objective's own suggest_config gets the same values back.)
+        suggest_config(trial)
         trial.set_user_attr("worker", _worker_tag())
         return objective(trial, seeds, max_steps)
 
