@@ -1,4 +1,4 @@
-"""Chapter 4 benchmarks: how fast and how reliably the DQN of tutorial_lib.dqn learns.
+"""The DQN's benchmarks: how fast and how reliably the DQN of tutorial_lib.dqn learns.
 
 Prints three measurements (nothing here is a unit test):
 
@@ -35,7 +35,7 @@ import numpy as np
 import torch
 
 from tutorial_lib.dqn import TUNED, TUNED_RUN, evaluate, train_dqn
-from tutorial_lib.experiments import ch4
+from tutorial_lib.experiments import dqn as dqn_experiments
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
@@ -171,7 +171,7 @@ def bench_sb3(n_seeds, first_seed=0):
 def bench_study():
     print("== the guide's study: 3 configs x 10 seeds x 2000 episodes of CartPole-v0, 2 processes")
     t0, c0 = time.perf_counter(), time.process_time()
-    study = ch4.guide_study(2000, seeds=range(10), jobs=2)
+    study = dqn_experiments.guide_study(2000, seeds=range(10), jobs=2)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     steps = sum(r.steps for runs in study["runs"].values() for r in runs)
     print(

@@ -1,6 +1,6 @@
-"""Chapter 4's fixes ladder: how many steps each stage needs to solve CartPole-v1.
+"""The fixes ladder (the chapter 'Making DQN reliable'): how many steps each stage needs to solve CartPole-v1.
 
-Trains every stage of ``tutorial_lib.experiments.ch4.ladder_configs`` (the start,
+Trains every stage of ``tutorial_lib.experiments.reliable.ladder_configs`` (the start,
 then one fix at a time up to TUNED, then TUNED with Double DQN added) on
 every seed with the reader's ``train_dqn``, each run stopping when the greedy
 check passes or at the budget. Prints one line per run and a summary per
@@ -19,7 +19,8 @@ import warnings
 
 import torch
 
-from tutorial_lib.experiments import ch4
+from tutorial_lib.dqn import TUNED_RUN
+from tutorial_lib.experiments import reliable
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
@@ -27,21 +28,21 @@ warnings.filterwarnings("ignore", category=DeprecationWarning)
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20, help="seeds 0 .. N-1")
-    parser.add_argument("--budget", type=int, default=ch4.TUNED_RUN.max_steps)
+    parser.add_argument("--budget", type=int, default=TUNED_RUN.max_steps)
     parser.add_argument("--jobs", type=int, default=2, help="processes (one core each)")
-    parser.add_argument("--save", action="store_true", help=f"write {ch4.LADDER_FILE}")
+    parser.add_argument("--save", action="store_true", help=f"write {reliable.LADDER_FILE}")
     args = parser.parse_args()
     print(
         f"python {platform.python_version()}, torch {torch.__version__}, "
         f"{os.cpu_count()} cpus, load average {os.getloadavg()[0]:.2f}"
     )
     t0 = time.perf_counter()
-    ladder = ch4.run_ladder(range(args.seeds), args.budget, jobs=args.jobs, report=print)
+    ladder = reliable.run_ladder(range(args.seeds), args.budget, jobs=args.jobs, report=print)
     print(f"== {time.perf_counter() - t0:.0f} s for {ladder['solved_step'].size} runs")
-    for line in ch4.ladder_lines(ladder):
+    for line in reliable.ladder_lines(ladder):
         print(line)
     if args.save:
-        print("wrote", ch4.save_ladder(ladder))
+        print("wrote", reliable.save_ladder(ladder))
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 

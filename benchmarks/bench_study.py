@@ -1,7 +1,7 @@
-"""Chapter 4's rerun of the guide's study: 3 activation configs x 10 seeds x 2 000 episodes.
+"""The rerun of the guide's study (the chapter 'The Deep Q-Network'): 3 activation configs x 10 seeds x 2 000 episodes.
 
-Trains every configuration of ``tutorial_lib.experiments.ch4.study_configs`` on every
-seed with the reader's ``train_dqn`` (``ch4.study_run``), ``--jobs`` runs at a
+Trains every configuration of ``tutorial_lib.experiments.dqn.study_configs`` on every
+seed with the reader's ``train_dqn`` (``dqn.study_run``), ``--jobs`` runs at a
 time in separate processes, and prints the page's summary per configuration and
 the wall time of the whole study. ``--save`` writes the runs to
 ``tutorial_lib/checkpoints/dqn_guide_study.npz``, the file the book's page reads (the page
@@ -19,7 +19,7 @@ import warnings
 
 import torch
 
-from tutorial_lib.experiments import ch4
+from tutorial_lib.experiments import dqn
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
@@ -29,14 +29,14 @@ def main():
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0 .. N-1")
     parser.add_argument("--episodes", type=int, default=2000)
     parser.add_argument("--jobs", type=int, default=2, help="processes (one core each)")
-    parser.add_argument("--save", action="store_true", help=f"write {ch4.STUDY_FILE}")
+    parser.add_argument("--save", action="store_true", help=f"write {dqn.STUDY_FILE}")
     args = parser.parse_args()
     print(
         f"python {platform.python_version()}, torch {torch.__version__}, "
         f"{os.cpu_count()} cpus, load average {os.getloadavg()[0]:.2f}"
     )
     t0 = time.perf_counter()
-    study = ch4.guide_study(args.episodes, seeds=range(args.seeds), jobs=args.jobs)
+    study = dqn.guide_study(args.episodes, seeds=range(args.seeds), jobs=args.jobs)
     runs = [r for config_runs in study["runs"].values() for r in config_runs]
     print(
         f"study: {time.perf_counter() - t0:.1f} s wall for {len(runs)} runs "
@@ -44,9 +44,9 @@ def main():
         f"{sum(r.steps for r in runs)} environment steps)"
     )
     for name, config_runs in study["runs"].items():
-        print(f"{name:28s} {ch4.study_summary(config_runs)}")
+        print(f"{name:28s} {dqn.study_summary(config_runs)}")
     if args.save:
-        print("wrote", ch4.save_study(study))
+        print("wrote", dqn.save_study(study))
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 

@@ -1,4 +1,4 @@
-"""Chapter 5 benchmark: the swing's speed, the pumping controller, and the DQN.
+"""The swing's benchmark (the chapter 'The pymunk swing'): its speed, the pumping controller, and the DQN.
 
 Prints the figures quoted in the chapter's closing note:
 
@@ -38,13 +38,16 @@ from tutorial_lib.swing import (
     SWING_RUN,
     PumpingController,
     SwingEnv,
-    evaluate_amplitude,
+    evaluate_swing,
     greedy_policy,
     make_swing,
     train_swing_dqn,
 )
 
-EVAL_SEEDS = list(range(1000, 1005))
+#: The starts every final network (and the controller) is scored on: 5 episodes from seed
+#: 1000, by the book's seeding rule (episode i from reset(seed=1000 + i)).
+EVAL_EPISODES, EVAL_SEED = 5, 1000
+EVAL_SEEDS = list(range(EVAL_SEED, EVAL_SEED + EVAL_EPISODES))
 
 
 def steps_per_second(env, steps=50_000):
@@ -83,7 +86,7 @@ def main():
 
     env = make_swing()
     controller = PumpingController.for_env(env)
-    pump = evaluate_amplitude(controller, EVAL_SEEDS)
+    pump = evaluate_swing(controller, EVAL_EPISODES, EVAL_SEED)["peak_rope_deg"]
     print(
         f"pumping controller, largest angle in 60 s over {len(EVAL_SEEDS)} seeds: "
         f"{np.round(pump, 1).tolist()} (mean {pump.mean():.1f} deg)"
@@ -139,7 +142,8 @@ def main():
 def _train(seed):
     torch.set_num_threads(1)
     run = train_swing_dqn(seed)
-    return run, evaluate_amplitude(greedy_policy(run.result.network), EVAL_SEEDS)
+    policy = greedy_policy(run.result.network)
+    return run, evaluate_swing(policy, EVAL_EPISODES, EVAL_SEED)["peak_rope_deg"]
 
 
 def _fmt(seconds):

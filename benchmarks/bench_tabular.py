@@ -1,4 +1,4 @@
-"""Benchmark of tabular Q-learning on CartPole (Chapter 2).
+"""Benchmark of tabular Q-learning on CartPole (the chapter 'Q-tables').
 
 Trains the book's tuned recipe (``TUNED_CONFIG``) and M. Chan's widely copied
 recipe (``CHAN_CONFIG``) on CartPole-v1 and CartPole-v0 for several seeds and

@@ -1,4 +1,4 @@
-"""Chapter 7's measurements: the search's best against TUNED on held-out seeds, and scaling.
+"""The measurements of the chapter 'Tuning the DQN': the search's best against TUNED on held-out seeds, and scaling.
 
 The chapter reads three shipped files from ``tutorial_lib/checkpoints/``. To make them again::
 
@@ -25,20 +25,20 @@ from pathlib import Path
 import optuna
 
 from tutorial_lib import tune
-from tutorial_lib.experiments import ch7
+from tutorial_lib.experiments import tuning
 
 
 def heldout(save, jobs):
-    study = ch7.load_study()
-    print(f"study {ch7.STUDY_NAME}: {len(study.trials)} trials, best: {study.best_params}")
+    study = tuning.load_study()
+    print(f"study {tuning.STUDY_NAME}: {len(study.trials)} trials, best: {study.best_params}")
     start = time.perf_counter()
-    data = ch7.compare_on_held_out(study.best_params, jobs=jobs)
+    data = tuning.compare_on_held_out(study.best_params, jobs=jobs)
     print(f"trained {2 * len(data['seeds'])} runs in {time.perf_counter() - start:.0f} s")
-    for name, value in ch7.heldout_numbers(data).items():
+    for name, value in tuning.heldout_numbers(data).items():
         print(f"  {name} = {value}")
     if save:
-        ch7.save_heldout(data)
-        print(f"wrote {ch7.HELDOUT_FILE}")
+        tuning.save_heldout(data)
+        print(f"wrote {tuning.HELDOUT_FILE}")
 
 
 def fixed_params(n_trials, seed=0):
@@ -90,8 +90,8 @@ def scaling(save, workers_list, n_trials, max_steps):
         "runs": runs,
     }
     if save:
-        ch7.SCALING_FILE.write_text(json.dumps(result, indent=2) + "\n")
-        print(f"wrote {ch7.SCALING_FILE}")
+        tuning.SCALING_FILE.write_text(json.dumps(result, indent=2) + "\n")
+        print(f"wrote {tuning.SCALING_FILE}")
 
 
 def main():

@@ -5,10 +5,12 @@ import pytest
 
 from tutorial_lib.exercises import ExerciseFailed
 from tutorial_lib.exercises.gym_setup import (
+    EpisodePlayer,
     check_episode_length,
     check_policy,
     check_termination_angle,
 )
+from tutorial_lib.gym_setup import heuristic_policy
 
 
 def right_episode_length(env, policy, seed):
@@ -84,3 +86,23 @@ def test_policy_check():
         check_policy(lambda obs: "right")
     with pytest.raises(ExerciseFailed, match="must return an int"):
         check_policy(lambda obs: np.float64(1.0))
+
+
+def test_episode_player_replays_on_change():
+    player = EpisodePlayer(
+        {"always left": lambda obs: 0, "heuristic": heuristic_policy}, seed=0, max_steps=100
+    )
+    assert player.policy_dropdown.value == "always left"
+    short = player.result.length
+    assert player.frame_slider.max == short
+    assert "return" in player.info.value and "terminated" in player.info.value
+    first_png = player.image.value
+    assert first_png[:4] == b"\x89PNG"
+    player.frame_slider.value = short
+    assert player.image.value != first_png
+    player.policy_dropdown.value = "heuristic"
+    assert player.result.length > short
+    assert player.frame_slider.value == 0 and player.frame_slider.max == player.result.length
+    assert "<b>heuristic</b>, seed 0" in player.info.value
+    player.seed_box.value = 4
+    assert "seed 4" in player.info.value

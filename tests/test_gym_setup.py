@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from tutorial_lib.gym_setup import (
-    EpisodePlayer,
     action_table,
     evaluate_policy,
     frames_to_html,
@@ -236,26 +235,6 @@ def test_save_gif_writes_all_frames(tmp_path):
         assert gif.n_frames == 4
         assert gif.size == (60, 40)
         assert gif.info["duration"] == 50
-
-
-def test_episode_player_replays_on_change():
-    player = EpisodePlayer(
-        {"always left": lambda obs: 0, "heuristic": heuristic_policy}, seed=0, max_steps=100
-    )
-    assert player.policy_dropdown.value == "always left"
-    short = player.result.length
-    assert player.frame_slider.max == short
-    assert "return" in player.info.value and "terminated" in player.info.value
-    first_png = player.image.value
-    assert first_png[:4] == b"\x89PNG"
-    player.frame_slider.value = short
-    assert player.image.value != first_png
-    player.policy_dropdown.value = "heuristic"
-    assert player.result.length > short
-    assert player.frame_slider.value == 0 and player.frame_slider.max == player.result.length
-    assert "<b>heuristic</b>, seed 0" in player.info.value
-    player.seed_box.value = 4
-    assert "seed 4" in player.info.value
 
 
 def test_even_frames_keeps_evenly_spaced_frames():

@@ -1,74 +1,78 @@
-"""Many CartPoles at once, without the per-step overhead of Gymnasium's vector env.
+"""Many CartPoles at once: the seam behind :func:`tutorial_lib.dqn_run.evaluate`'s speed.
 
-Used where speed matters and Gymnasium's automatic resets are not wanted: the
-solved check of :func:`tutorial_lib.dqn.evaluate` (100 greedy episodes of a
-CartPole id). Gymnasium's ``CartPoleVectorEnv`` gives the same states (a test
-checks it bit for bit) but spends most of a step on its action check and
-autoresets, which the check does not want.
+An evaluation of a CartPole id plays its episodes side by side, so that the network
+scores all of them in one forward pass per step instead of one pass per episode. The
+episodes are the plain evaluator's, start to end: episode ``i`` starts where
+``env.reset(seed=seed + i)`` starts it, and :meth:`CartPoles.step` is
+``CartPoleEnv.step``'s arithmetic, operation for operation, on arrays
+(``tests/test_cartpoles.py`` checks both against Gymnasium's own environment).
 """
 
 import numpy as np
-from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+
+def plain_cartpole(env):
+    """Whether ``env`` is Gymnasium's CartPole with its default physics (no other wrapper
+    than those ``gymnasium.make`` adds), so that :class:`CartPoles` can play its episodes."""
+    cartpole = env.unwrapped
+    return (
+        type(cartpole) is CartPoleEnv
+        and cartpole.kinematics_integrator == "euler"
+        and not getattr(cartpole, "_sutton_barto_reward", False)
+        and env.spec is not None
+        and env.spec.max_episode_steps is not None
+    )
 
 
 class CartPoles:
-    """The physics of Gymnasium's ``CartPoleVectorEnv``, without its per-step overhead.
-
-    Why this exists: ``CartPoleVectorEnv.step`` spends most of its time on an
-    action-space check and on automatic resets, which neither user wants (the
-    trainer restarts each agent's episode itself, from that agent's own random
-    stream; a check simply ignores the episodes that have ended). In the
-    guide's study the vector env's ``step`` was about 40 % of the run time.
-    ``step`` below is ``CartPoleVectorEnv.step``'s arithmetic operation for
-    operation (the constants are read from a real ``CartPoleVectorEnv``), so
-    the states are the same; ``tests/test_cartpoles.py`` checks it against
-    the real env.
+    """``n`` CartPoles stepped together, with the constants of ``env``'s CartPole.
 
     Args:
+        env: a CartPole made by ``gymnasium.make`` (see :func:`plain_cartpole`).
         n: number of carts.
-        max_episode_steps: the time limit (``truncated`` from that step on).
     """
 
-    def __init__(self, n, max_episode_steps):
-        self.env = CartPoleVectorEnv(num_envs=n, max_episode_steps=max_episode_steps)
+    def __init__(self, env, n):
+        self.env = env
+        self.cartpole = env.unwrapped
+        self.max_episode_steps = env.spec.max_episode_steps
         self.state = np.zeros((4, n))  # rows: x, x_dot, theta, theta_dot
         self.steps = np.zeros(n, dtype=np.int32)
         self.reward = np.ones(n, dtype=np.float32)  # CartPole pays 1 per step
-        self.forces = np.array([-self.env.force_mag, self.env.force_mag])
+        self.forces = np.array([-self.cartpole.force_mag, self.cartpole.force_mag])
 
     def reset(self, seed):
-        """Start every cart where ``CartPoleVectorEnv.reset(seed=seed)`` does; the observations."""
-        obs, _ = self.env.reset(seed=seed)
-        self.state = self.env.state.copy()
+        """Start cart ``i`` where ``env.reset(seed=seed + i)`` starts; the observations."""
+        for i in range(self.state.shape[1]):
+            self.env.reset(seed=seed + i)
+            self.state[:, i] = self.cartpole.state
         self.steps[:] = 0
-        return obs
+        return self.state.T.astype(np.float32)
 
     def step(self, action):
-        e = self.env
+        """One step of every cart; ``(observations, rewards, terminated, truncated)``."""
+        c = self.cartpole
         x, x_dot, theta, theta_dot = self.state
-        force = self.forces[action]  # = np.sign(action - 0.5) * e.force_mag, exactly
+        force = self.forces[action]  # = force_mag if action == 1 else -force_mag
         costheta = np.cos(theta)
         sintheta = np.sin(theta)
-        temp = (force + e.polemass_length * np.square(theta_dot) * sintheta) / e.total_mass
-        thetaacc = (e.gravity * sintheta - costheta * temp) / (
-            e.length * (4.0 / 3.0 - e.masspole * np.square(costheta) / e.total_mass)
+        temp = (force + c.polemass_length * np.square(theta_dot) * sintheta) / c.total_mass
+        thetaacc = (c.gravity * sintheta - costheta * temp) / (
+            c.length * (4.0 / 3.0 - c.masspole * np.square(costheta) / c.total_mass)
         )
-        xacc = temp - e.polemass_length * thetaacc * costheta / e.total_mass
-        # Euler integration, CartPoleVectorEnv's default: x + tau * x_dot and so
-        # on, as one (4, n) operation (elementwise, so the same roundings)
-        self.state = self.state + e.tau * np.stack((x_dot, xacc, theta_dot, thetaacc))
+        xacc = temp - c.polemass_length * thetaacc * costheta / c.total_mass
+        # Euler integration, CartPoleEnv's default: x + tau * x_dot and so on,
+        # as one (4, n) operation (elementwise, so the same roundings)
+        self.state = self.state + c.tau * np.stack((x_dot, xacc, theta_dot, thetaacc))
         obs = self.state.T.astype(np.float32)
         # |x| > limit is exactly (x < -limit) | (x > limit)
-        terminated = np.abs(self.state[0]) > e.x_threshold
-        terminated |= np.abs(self.state[2]) > e.theta_threshold_radians
+        terminated = np.abs(self.state[0]) > c.x_threshold
+        terminated |= np.abs(self.state[2]) > c.theta_threshold_radians
         self.steps += 1
-        truncated = self.steps >= e.max_episode_steps
+        truncated = self.steps >= self.max_episode_steps
         ended = terminated | truncated
         if ended.any():
-            # park a finished cart upright until its agent restarts it (an idle
-            # agent's cart would otherwise fall for ever, towards overflow)
+            # park a finished cart upright (it would otherwise fall for ever, towards overflow)
             self.state[:, ended] = 0.0
         return obs, self.reward, terminated, truncated
-
-    def close(self):
-        self.env.close()

@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from tutorial_lib.errors import ArgumentError
+
 
 def running_mean(values, window=100):
     """Mean of the last ``window`` values after each entry (fewer at the start).
@@ -18,7 +20,7 @@ def running_mean(values, window=100):
         ValueError: if ``window`` is not an integer ``>= 1``.
     """
     if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ValueError(f"window must be an integer >= 1, got {window!r}")
+        raise ArgumentError(f"window must be an integer >= 1, got {window!r}")
     values = np.asarray(values, dtype=float)
     sums = np.cumsum(values)
     sums[window:] = sums[window:] - sums[:-window]

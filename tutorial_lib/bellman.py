@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tutorial_lib._validate import check_positive_int, check_range
+from tutorial_lib.errors import ArgumentError
 
 
 def bellman_target(reward, next_q_values, terminated, gamma):
@@ -69,18 +70,18 @@ def _is_torch(x):
 
 def _check_batch_shapes(reward_shape, next_q_shape, terminated_shape):
     if len(next_q_shape) == 0 or next_q_shape[-1] < 1:
-        raise ValueError(
+        raise ArgumentError(
             f"next_q_values must have a last axis of actions (shape (n_actions,) or "
             f"(batch, n_actions)), got shape {next_q_shape}"
         )
     batch_shape = next_q_shape[:-1]
     if reward_shape != batch_shape:
-        raise ValueError(
+        raise ArgumentError(
             f"reward must have shape {batch_shape} to match next_q_values {next_q_shape}, "
             f"got {reward_shape}"
         )
     if terminated_shape != batch_shape:
-        raise ValueError(
+        raise ArgumentError(
             f"terminated must have shape {batch_shape} to match next_q_values "
             f"{next_q_shape}, got {terminated_shape}"
         )
@@ -109,7 +110,7 @@ def q_update(q_value, target, alpha):
     q = np.asarray(q_value, dtype=float)
     t = np.asarray(target, dtype=float)
     if q.shape != t.shape:
-        raise ValueError(f"target must have the shape of q_value {q.shape}, got {t.shape}")
+        raise ArgumentError(f"target must have the shape of q_value {q.shape}, got {t.shape}")
     new = (1.0 - alpha) * q + alpha * t
     return new if new.ndim else float(new)
 
@@ -127,7 +128,7 @@ def td_error(q_value, target):
     q = np.asarray(q_value, dtype=float)
     t = np.asarray(target, dtype=float)
     if q.shape != t.shape:
-        raise ValueError(f"target must have the shape of q_value {q.shape}, got {t.shape}")
+        raise ArgumentError(f"target must have the shape of q_value {q.shape}, got {t.shape}")
     err = t - q
     return err if err.ndim else float(err)
 
@@ -205,7 +206,7 @@ def corridor(n_states=5, goal_reward=1.0, step_reward=0.0, left_wall="end"):
     """
     n_states = check_positive_int("n_states", n_states)
     if left_wall not in ("end", "bounce"):
-        raise ValueError(f"left_wall must be 'end' or 'bounce', got {left_wall!r}")
+        raise ArgumentError(f"left_wall must be 'end' or 'bounce', got {left_wall!r}")
     s = np.arange(n_states)
     next_state = np.stack([np.maximum(s - 1, 0), np.minimum(s + 1, n_states - 1)], axis=1)
     reward = np.full((n_states, 2), float(step_reward))

@@ -1,10 +1,13 @@
 """Gymnasium setup (Chapter 1 of the book).
 
-Making a seeded CartPole, running an episode with any policy, the random and
-heuristic policies, the observation and action spaces as tables, and turning
-rendered frames into an animation (HTML for notebooks and the built book, GIF
-for files). Later chapters reuse :func:`run_episode`, :func:`frames_to_html`
-and :func:`save_gif`.
+Making a seeded CartPole, running an episode with any policy, the random,
+heuristic and lookahead policies, the book's one evaluator and solved rule
+(:func:`evaluate_policy`, :func:`solved_at`), the observation and action spaces
+as tables, and turning rendered frames into an animation (HTML for notebooks and
+the built book, GIF for files). Later chapters reuse :func:`run_episode`,
+:func:`evaluate_policy`, :func:`solved_at`, :func:`frames_to_html` and
+:func:`save_gif`; the lab's episode player is
+:class:`tutorial_lib.exercises.gym_setup.EpisodePlayer`.
 """
 
 import os
@@ -16,7 +19,9 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from tutorial_lib._stats import running_mean
 from tutorial_lib._validate import check_positive_int
+from tutorial_lib.errors import ArgumentError
 
 CARTPOLE_VERSIONS = ("v0", "v1")
 
@@ -51,7 +56,7 @@ def make_cartpole(version="v1", seed=None, render_mode=None):
         ValueError: if ``version`` is not ``"v0"`` or ``"v1"``.
     """
     if version not in CARTPOLE_VERSIONS:
-        raise ValueError(f"version must be one of {CARTPOLE_VERSIONS}, got {version!r}")
+        raise ArgumentError(f"version must be one of {CARTPOLE_VERSIONS}, got {version!r}")
     if render_mode == "rgb_array":
         use_headless_rendering()
     with warnings.catch_warnings():
@@ -112,7 +117,7 @@ def run_episode(env, policy, seed=None, record_frames=False, max_steps=None):
             ``record_frames`` is asked of an environment that does not render arrays.
     """
     if record_frames and env.render_mode != "rgb_array":
-        raise ValueError(
+        raise ArgumentError(
             "record_frames=True needs an env made with render_mode='rgb_array', "
             f"got render_mode={env.render_mode!r}"
         )
@@ -125,7 +130,7 @@ def run_episode(env, policy, seed=None, record_frames=False, max_steps=None):
             break
         action = policy(obs)
         if not env.action_space.contains(action):
-            raise ValueError(
+            raise ArgumentError(
                 f"policy returned {action!r}, which is not in the action space "
                 f"{env.action_space}; allowed actions are 0 .. {env.action_space.n - 1}"
                 if isinstance(env.action_space, gym.spaces.Discrete)
@@ -150,7 +155,7 @@ def random_policy(action_space, seed=None):
         A function ``policy(obs) -> int``.
     """
     if not isinstance(action_space, gym.spaces.Discrete):
-        raise ValueError(f"action_space must be a Discrete space, got {action_space}")
+        raise ArgumentError(f"action_space must be a Discrete space, got {action_space}")
     rng = np.random.default_rng(seed)
     n, start = int(action_space.n), int(action_space.start)
 
@@ -171,25 +176,78 @@ def heuristic_policy(obs):
     """
     obs = np.asarray(obs)
     if obs.shape != (4,):
-        raise ValueError(f"obs must be a CartPole observation of shape (4,), got {obs.shape}")
+        raise ArgumentError(f"obs must be a CartPole observation of shape (4,), got {obs.shape}")
     return int(obs[2] > 0)
 
 
+def lookahead_policy(obs):
+    """Push toward where the pole will be: right (1) if the angle plus half its rate is positive.
+
+    The solution of the chapter's exercise: the heuristic looks at the angle only, this policy
+    also at where the angle is going.
+
+    Args:
+        obs: a CartPole observation ``[x, x_dot, theta, theta_dot]``.
+
+    Returns:
+        The action, 0 (push left) or 1 (push right).
+    """
+    obs = np.asarray(obs)
+    if obs.shape != (4,):
+        raise ArgumentError(f"obs must be a CartPole observation of shape (4,), got {obs.shape}")
+    return int(obs[2] + 0.5 * obs[3] > 0)
+
+
 def evaluate_policy(policy, env, episodes=100, seed=0):
-    """The total reward of ``episodes`` episodes, seeded ``seed, seed + 1, ...``.
+    """The total reward of ``episodes`` episodes of ``policy``: the book's one seeding rule.
+
+    Episode ``i`` starts from ``env.reset(seed=seed + i)``, so an evaluation of 100 episodes
+    from seed 0 plays the same 100 episodes whatever the policy, and two evaluations from
+    seeds far apart share none. Every evaluator of the library (the Q-table's, the DQN's, the
+    swing's) plays its episodes by this rule.
 
     Args:
         policy: a function from an observation to an action.
         env: the environment to run it in.
         episodes: how many episodes (at least 1).
-        seed: seed of the first episode.
+        seed: seed of the first episode, an integer ``>= 0``.
 
     Returns:
         A numpy array of the episodes' total rewards.
     """
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    episodes = check_positive_int("episodes", episodes)
+    seed = check_positive_int("seed", seed, minimum=0)
     return np.array([run_episode(env, policy, seed=seed + i).total_reward for i in range(episodes)])
+
+
+#: Episodes in the mean that decides "solved": Gymnasium's CartPole is solved when the mean
+#: return of 100 consecutive episodes reaches its ``reward_threshold``.
+SOLVED_WINDOW = 100
+
+
+def solved_at(returns, threshold, window=SOLVED_WINDOW):
+    """When a run was first solved: the book's one solved rule.
+
+    A run is solved after episode ``n`` when the mean return of episodes ``n - window + 1 ..
+    n`` reaches ``threshold``. Called on the last ``window`` returns only, it answers whether
+    the run is solved now (``solved_at(returns[-window:], ...) == window``).
+
+    Args:
+        returns: 1-D sequence of episode returns, in order.
+        threshold: the reward threshold (CartPole-v1: 475, v0: 195).
+        window: number of consecutive episodes averaged, ``>= 1``.
+
+    Returns:
+        The 1-based episode count ``n`` of the first full window that reaches ``threshold``;
+        ``None`` if none does (or there are fewer than ``window`` returns).
+    """
+    window = check_positive_int("window", window)
+    returns = np.asarray(returns, dtype=float)
+    if returns.ndim != 1:
+        raise ArgumentError(f"returns must be a 1-D sequence, got shape {returns.shape}")
+    means = running_mean(returns, window)[window - 1 :]  # full windows only
+    hits = np.flatnonzero(means >= threshold)
+    return int(hits[0]) + window if hits.size else None
 
 
 @dataclass
@@ -245,7 +303,7 @@ def observation_table(env):
     """
     space = env.observation_space
     if not isinstance(space, gym.spaces.Box) or space.shape != (len(OBSERVATION_MEANINGS),):
-        raise ValueError(f"env must be a CartPole with a Box(4) observation, got {space}")
+        raise ArgumentError(f"env must be a CartPole with a Box(4) observation, got {space}")
     rows = [
         (i, name, unit, float(space.low[i]), float(space.high[i]), meaning)
         for i, (name, unit, meaning) in enumerate(OBSERVATION_MEANINGS)
@@ -264,7 +322,7 @@ def action_table(env):
     """
     space = env.action_space
     if not isinstance(space, gym.spaces.Discrete) or space.n != len(ACTION_MEANINGS):
-        raise ValueError(f"env must be a CartPole with a Discrete(2) action space, got {space}")
+        raise ArgumentError(f"env must be a CartPole with a Discrete(2) action space, got {space}")
     rows = [(int(space.start) + i, m) for i, m in enumerate(ACTION_MEANINGS)]
     return Table(("action", "meaning"), rows)
 
@@ -292,10 +350,10 @@ def termination_limits(env):
 def _check_frames(frames):
     frames = list(frames) if frames is not None else []
     if not frames:
-        raise ValueError("frames must contain at least one frame, got an empty list")
+        raise ArgumentError("frames must contain at least one frame, got an empty list")
     first = np.asarray(frames[0])
     if first.ndim != 3 or first.shape[2] != 3 or first.dtype != np.uint8:
-        raise ValueError(
+        raise ArgumentError(
             f"frames must be (height, width, 3) uint8 arrays, got shape {first.shape} "
             f"and dtype {first.dtype}"
         )
@@ -350,9 +408,9 @@ def frames_to_html(frames, fps=30, scale=0.5, max_frames=300):
 
     frames = _check_frames(frames)
     if fps <= 0:
-        raise ValueError(f"fps must be > 0, got {fps!r}")
+        raise ArgumentError(f"fps must be > 0, got {fps!r}")
     if not 0 < scale <= 1:
-        raise ValueError(f"scale must be in (0, 1], got {scale!r}")
+        raise ArgumentError(f"scale must be in (0, 1], got {scale!r}")
     frames = even_frames(frames, max_frames)
     height, width = np.asarray(frames[0]).shape[:2]
     # A Figure made without pyplot: no GUI backend is involved (it renders with Agg, also on a
@@ -398,102 +456,10 @@ def save_gif(frames, path, fps=30):
 
     frames = _check_frames(frames)
     if fps <= 0:
-        raise ValueError(f"fps must be > 0, got {fps!r}")
+        raise ArgumentError(f"fps must be > 0, got {fps!r}")
     # Each frame to a 256-colour palette with the fast octree method (PIL's default, the
     # adaptive palette, takes about 7x as long and looks no better on these flat drawings).
     images = [Image.fromarray(np.asarray(f)).quantize(method=Image.Quantize.FASTOCTREE)
               for f in frames]  # fmt: skip
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     return path
-
-
-class EpisodePlayer:
-    """A notebook widget: choose a policy and a seed, then step through the episode's frames.
-
-    Build it with a dict of named policies; display it as the last expression
-    of a cell. Its controls are attributes, so code (and tests) can drive it:
-    set ``policy_dropdown.value`` or ``seed_box.value`` to replay, and
-    ``frame_slider.value`` to show one frame.
-
-    Args:
-        policies: a dict from a name to a policy (a function obs -> action).
-        version: the CartPole version, ``"v0"`` or ``"v1"``.
-        seed: the episode seed shown first.
-        max_steps: cut long episodes to this many steps so replays stay quick.
-
-    Attributes:
-        policy_dropdown: ``ipywidgets.Dropdown`` of the policy names.
-        seed_box: ``ipywidgets.IntText`` with the episode seed.
-        play: ``ipywidgets.Play`` that advances ``frame_slider``.
-        frame_slider: ``ipywidgets.IntSlider`` over the frame numbers.
-        image: ``ipywidgets.Image`` showing the current frame (PNG bytes).
-        info: ``ipywidgets.HTML`` with the episode's return, length and end reason.
-        result: the :class:`EpisodeResult` of the episode on show.
-    """
-
-    def __init__(self, policies, version="v1", seed=0, max_steps=300):
-        import ipywidgets as widgets
-
-        if not policies:
-            raise ValueError("policies must be a non-empty dict of name -> policy")
-        self.policies = dict(policies)
-        self.env = make_cartpole(version, render_mode="rgb_array")
-        self.max_steps = max_steps
-        self.policy_dropdown = widgets.Dropdown(options=list(self.policies), description="policy")
-        self.seed_box = widgets.IntText(value=seed, description="seed")
-        self.play = widgets.Play(min=0, max=1, step=1, interval=33, description="play")
-        self.frame_slider = widgets.IntSlider(min=0, max=1, description="frame")
-        widgets.jslink((self.play, "value"), (self.frame_slider, "value"))
-        self.image = widgets.Image(format="png")
-        self.info = widgets.HTML()
-        self.policy_dropdown.observe(lambda change: self.replay(), names="value")
-        self.seed_box.observe(lambda change: self.replay(), names="value")
-        self.frame_slider.observe(lambda change: self.show_frame(change["new"]), names="value")
-        self.widget = widgets.VBox(
-            [
-                widgets.HBox([self.policy_dropdown, self.seed_box]),
-                widgets.HBox([self.play, self.frame_slider]),
-                self.image,
-                self.info,
-            ]
-        )
-        self.replay()
-
-    def replay(self):
-        """Run the chosen policy from the chosen seed and show its first frame."""
-        policy = self.policies[self.policy_dropdown.value]
-        self.result = run_episode(
-            self.env, policy, seed=self.seed_box.value, record_frames=True, max_steps=self.max_steps
-        )
-        last = len(self.result.frames) - 1
-        self.frame_slider.max = self.play.max = last
-        reason = (
-            "terminated (pole fell or cart left the track)"
-            if self.result.terminated
-            else "truncated (time limit)"
-            if self.result.truncated
-            else f"cut at {self.max_steps} steps for the replay"
-        )
-        self.info.value = (
-            f"<b>{self.policy_dropdown.value}</b>, seed {self.seed_box.value}: "
-            f"return {self.result.total_reward:.0f} over {self.result.length} steps, {reason}"
-        )
-        if self.frame_slider.value == 0:
-            self.show_frame(0)
-        else:
-            self.frame_slider.value = 0
-
-    def show_frame(self, index):
-        """Show frame ``index`` of the current episode."""
-        import io
-
-        from PIL import Image
-
-        buffer = io.BytesIO()
-        Image.fromarray(self.result.frames[index]).save(buffer, format="PNG")
-        self.image.value = buffer.getvalue()
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)

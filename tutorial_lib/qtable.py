@@ -1,213 +1,59 @@
 """Q-tables (Chapter 2 of the book).
 
 A Q-table stores one number per (state, action) pair. CartPole's state is four
-real numbers, so the table needs a :class:`Discretizer` that cuts each
-observation into bins first. With a good choice of bins (mostly the pole's
+real numbers, so the table needs a :class:`~tutorial_lib.discretize.Discretizer`
+that cuts each observation into bins first (in :mod:`tutorial_lib.discretize`,
+re-exported here). With a good choice of bins (mostly the pole's
 angle and angular velocity), exploration and learning-rate schedules, plain
 tabular Q-learning solves CartPole-v1 in under two hundred episodes on most
 seeds: :func:`train_q_learning` (``benchmarks/bench_tabular.py`` measures it).
 
-The update rule itself, :func:`tutorial_lib.bellman.bellman_target` and
-:func:`tutorial_lib.bellman.q_update`, is the subject of Chapter 3. The
-training loop writes the same arithmetic out on Python floats, because it runs
-once per environment step; a test checks that it agrees with those functions.
+The schedules are in :mod:`tutorial_lib.schedules` (re-exported here). Why the
+update moves towards ``r + gamma * max Q(s', .)`` is the subject of Chapter 3
+(:func:`tutorial_lib.bellman.bellman_target`); a test checks that the training
+loop's update agrees with it. A trained table is saved and read back with
+:func:`save_checkpoint` and :func:`load_checkpoint`.
 """
 
-import math
 import time
 from dataclasses import dataclass, field
 
+import gymnasium as gym
 import numpy as np
 
 from tutorial_lib._progress import progress_bar
 from tutorial_lib._validate import check_positive_int, check_range
+from tutorial_lib.discretize import Discretizer, cartpole_discretizer  # re-exported
+from tutorial_lib.errors import ArgumentError, CheckpointError
+from tutorial_lib.gym_setup import SOLVED_WINDOW, evaluate_policy, solved_at
+from tutorial_lib.schedules import (  # re-exported: the schedules of this chapter
+    SCHEDULES,
+    exponential_schedule,
+    linear_schedule,
+    log10_schedule,
+)
 
-# --------------------------------------------------------------------------
-# Discretisation
-# --------------------------------------------------------------------------
-
-
-class Discretizer:
-    """Cut a continuous observation into equal-width bins and number the cells.
-
-    Each dimension ``i`` is split into ``bins[i]`` equal bins between
-    ``low[i]`` and ``high[i]``. Values outside the range fall into the first or
-    last bin (they are clipped), so every observation has a cell. The cells
-    are numbered in C order (the last dimension changes fastest), giving one
-    row of the Q-table per cell.
-
-    Args:
-        low: lower edge of the binned range, one value per dimension.
-        high: upper edge, one value per dimension, each ``> low``.
-        bins: number of bins per dimension, each an integer ``>= 1``. One bin
-            means the dimension is ignored.
-
-    Raises:
-        ValueError: if the lengths differ, a bin count is below 1 or a ``low``
-            is not below its ``high``.
-
-    Example:
-        >>> d = Discretizer(low=[-1.0], high=[1.0], bins=[4])
-        >>> d.index([0.1]), d.index([5.0])
-        (2, 3)
-    """
-
-    def __init__(self, low, high, bins):
-        low = np.asarray(low, dtype=float).reshape(-1)
-        high = np.asarray(high, dtype=float).reshape(-1)
-        bins_list = list(np.atleast_1d(bins))
-        if not (len(low) == len(high) == len(bins_list)):
-            raise ValueError(
-                f"low, high and bins must have the same length, got "
-                f"{len(low)}, {len(high)} and {len(bins_list)}"
-            )
-        self.bins = tuple(
-            check_positive_int(f"bins[{i}]", int(b) if float(b) == int(b) else b)
-            for i, b in enumerate(bins_list)
-        )
-        for i, (lo, hi) in enumerate(zip(low, high, strict=True)):
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-                raise ValueError(f"low[{i}] must be finite and < high[{i}], got {lo} and {hi}")
-        self.low = low
-        self.high = high
-        self._scale = np.asarray(self.bins, dtype=float) / (high - low)
-        self._last = np.asarray(self.bins, dtype=np.int64) - 1
-        # Strides turn per-dimension bin numbers into one flat row number.
-        self._strides = np.array(
-            [int(np.prod(self.bins[i + 1 :])) for i in range(len(self.bins))], dtype=np.int64
-        )
-        # One tuple per dimension with more than one bin (a 1-bin dimension adds 0).
-        self._plan = [
-            (i, float(low[i]), float(self._scale[i]), int(self._last[i]), int(self._strides[i]))
-            for i in range(len(self.bins))
-            if self.bins[i] > 1
-        ]
-
-    @property
-    def n_dims(self):
-        """Number of observation dimensions."""
-        return len(self.bins)
-
-    @property
-    def n_states(self):
-        """Number of cells, i.e. rows of the Q-table (the product of the bins)."""
-        return int(np.prod(self.bins))
-
-    @property
-    def edges(self):
-        """List of the bin edges of every dimension (``bins[i] + 1`` values each)."""
-        return [
-            np.linspace(lo, hi, b + 1)
-            for lo, hi, b in zip(self.low, self.high, self.bins, strict=True)
-        ]
-
-    def bin_indices(self, observation):
-        """Bin number of each dimension of one observation.
-
-        Args:
-            observation: array of shape ``(n_dims,)``.
-
-        Returns:
-            numpy int array of shape ``(n_dims,)``, entry ``i`` in ``[0, bins[i])``.
-
-        Raises:
-            ValueError: if the observation's shape is not ``(n_dims,)``.
-        """
-        obs = np.asarray(observation, dtype=float)
-        if obs.shape != (self.n_dims,):
-            raise ValueError(f"observation must have shape ({self.n_dims},), got shape {obs.shape}")
-        # Bin k covers [low + k*width, low + (k+1)*width); floor, then clip to the edge bins.
-        idx = np.floor((obs - self.low) * self._scale).astype(np.int64)
-        return np.clip(idx, 0, self._last)
-
-    def index(self, observation):
-        """Row of the Q-table for one observation.
-
-        Args:
-            observation: array of shape ``(n_dims,)``.
-
-        Returns:
-            int in ``[0, n_states)``.
-
-        Raises:
-            ValueError: if the observation's shape is not ``(n_dims,)``.
-        """
-        obs = np.asarray(observation, dtype=float)
-        if obs.shape != (self.n_dims,):
-            raise ValueError(f"observation must have shape ({self.n_dims},), got shape {obs.shape}")
-        return self._index_of_list(obs.tolist())
-
-    def _index_of_list(self, values):
-        # The same arithmetic as bin_indices, in plain Python floats: the
-        # training loop calls this once per step, where numpy's per-call
-        # overhead on a 4-vector would cost more than the physics.
-        row = 0
-        for i, low, scale, last, stride in self._plan:
-            b = int((values[i] - low) * scale)  # int() truncates; the clip below fixes negatives
-            if b < 0:
-                b = 0
-            elif b > last:
-                b = last
-            row += b * stride
-        return row
-
-    def unravel(self, index):
-        """Per-dimension bin numbers of a table row (inverse of :meth:`index`).
-
-        Args:
-            index: int in ``[0, n_states)``.
-
-        Returns:
-            tuple of ints, one bin number per dimension.
-        """
-        index = int(index)
-        if not 0 <= index < self.n_states:
-            raise ValueError(f"index must be in [0, {self.n_states - 1}], got {index}")
-        return tuple(int(i) for i in np.unravel_index(index, self.bins))
-
-    def centres(self, index):
-        """Centre of the cell of a table row, in observation units.
-
-        Args:
-            index: int in ``[0, n_states)``.
-
-        Returns:
-            numpy array of shape ``(n_dims,)``: the middle of each dimension's bin.
-        """
-        bins = np.asarray(self.unravel(index), dtype=float)
-        return self.low + (bins + 0.5) / self._scale
-
-    def __repr__(self):
-        return (
-            f"Discretizer(low={self.low.tolist()}, high={self.high.tolist()}, "
-            f"bins={list(self.bins)})"
-        )
-
-
-#: Degrees to radians, for the CartPole ranges below.
-_DEG = math.pi / 180.0
-
-
-def cartpole_discretizer(bins=(1, 1, 6, 12)):
-    """A discretiser on CartPole's observation ranges that matter.
-
-    The ranges are those the pole really visits before an episode ends:
-    cart position +-2.4 (the termination bound), cart velocity +-0.5,
-    pole angle +-12 degrees (the termination bound) and pole angular velocity
-    +-50 degrees/s. Values outside fall into the edge bins.
-
-    Args:
-        bins: bins for (x, x_dot, theta, theta_dot). The default (1, 1, 6, 12)
-            ignores the cart and cuts the angle 6 ways and the angular
-            velocity 12 ways: 72 states.
-
-    Returns:
-        a :class:`Discretizer`.
-    """
-    low = [-2.4, -0.5, -12 * _DEG, -50 * _DEG]
-    high = [2.4, 0.5, 12 * _DEG, 50 * _DEG]
-    return Discretizer(low, high, bins)
-
+__all__ = [
+    "CHAN_CONFIG",
+    "CHECKPOINT_FORMAT",
+    "SCHEDULES",
+    "TUNED_CONFIG",
+    "Discretizer",
+    "QLearningResult",
+    "TabularConfig",
+    "cartpole_discretizer",
+    "check_fits",
+    "epsilon_greedy",
+    "evaluate_greedy",
+    "exponential_schedule",
+    "greedy_policy",
+    "linear_schedule",
+    "load_checkpoint",
+    "log10_schedule",
+    "save_checkpoint",
+    "solved_at",
+    "train_q_learning",
+]
 
 # --------------------------------------------------------------------------
 # Exploration
@@ -238,90 +84,13 @@ def epsilon_greedy(q_values, epsilon, rng):
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     q = np.asarray(q_values, dtype=float)
     if q.ndim != 1 or q.size == 0:
-        raise ValueError(f"q_values must be a non-empty 1-D array, got shape {q.shape}")
+        raise ArgumentError(f"q_values must be a non-empty 1-D array, got shape {q.shape}")
     if rng.random() < epsilon:
         return int(rng.integers(q.size))
     best = np.flatnonzero(q == q.max())
     if best.size == 1:
         return int(best[0])
     return int(best[rng.integers(best.size)])
-
-
-# --------------------------------------------------------------------------
-# Schedules: pure functions of the episode number (0-based)
-# --------------------------------------------------------------------------
-
-
-def log10_schedule(episode, start=1.0, floor=0.01, decay=0.995):
-    """The guide's schedule ``max(floor, min(start, 1 - log10((episode + 1) * decay)))``.
-
-    With the guide's values (start 1, floor 0.01, decay 0.995) it falls to the
-    floor at episode 9. M. Chan's tabular recipe is the same formula with
-    ``decay = 1/25``: it stays at ``start`` for 25 episodes and reaches the
-    floor at episode 244.
-
-    Args:
-        episode: episode number, 0-based, ``>= 0``.
-        start: cap of the value, in [0, 1].
-        floor: smallest value, in [0, start].
-        decay: multiplies ``episode + 1`` inside the logarithm, ``> 0``.
-
-    Returns:
-        float, the value for that episode.
-    """
-    episode = check_positive_int("episode", episode, minimum=0)
-    start = check_range("start", start, 0.0, 1.0)
-    floor = check_range("floor", floor, 0.0, start)
-    decay = check_range("decay", decay, 0.0, math.inf, low_open=True)
-    return max(floor, min(start, 1.0 - math.log10((episode + 1) * decay)))
-
-
-def exponential_schedule(episode, start=1.0, floor=0.01, decay=0.97):
-    """Exponential decay ``max(floor, start * decay ** episode)``.
-
-    Args:
-        episode: episode number, 0-based, ``>= 0``.
-        start: value at episode 0, in [0, 1].
-        floor: smallest value, in [0, start].
-        decay: factor per episode, in (0, 1].
-
-    Returns:
-        float, the value for that episode.
-    """
-    episode = check_positive_int("episode", episode, minimum=0)
-    start = check_range("start", start, 0.0, 1.0)
-    floor = check_range("floor", floor, 0.0, start)
-    decay = check_range("decay", decay, 0.0, 1.0, low_open=True)
-    return max(floor, start * decay**episode)
-
-
-def linear_schedule(episode, start=1.0, floor=0.01, duration=100):
-    """Straight line from ``start`` at episode 0 to ``floor`` at ``duration``, then flat.
-
-    Args:
-        episode: episode number, 0-based, ``>= 0``.
-        start: value at episode 0, in [0, 1].
-        floor: value from episode ``duration`` on, in [0, start].
-        duration: episodes the decay takes, an integer ``>= 1``.
-
-    Returns:
-        float, the value for that episode.
-    """
-    episode = check_positive_int("episode", episode, minimum=0)
-    start = check_range("start", start, 0.0, 1.0)
-    floor = check_range("floor", floor, 0.0, start)
-    duration = check_positive_int("duration", duration)
-    if episode >= duration:
-        return floor  # exactly, not start + (floor - start) with its rounding error
-    return start + (floor - start) * episode / duration
-
-
-SCHEDULES = {
-    "log10": log10_schedule,
-    "exponential": exponential_schedule,
-    "linear": linear_schedule,
-}
-"""The schedules by name, for widgets and configs."""
 
 
 # --------------------------------------------------------------------------
@@ -421,27 +190,6 @@ class QLearningResult:
         return self.solved_episode is not None
 
 
-def solved_at(returns, threshold, window=100):
-    """Episodes needed until the mean of ``window`` consecutive returns reaches ``threshold``.
-
-    Args:
-        returns: 1-D sequence of episode returns, in order.
-        threshold: the reward threshold (CartPole-v1: 475, v0: 195).
-        window: number of consecutive episodes averaged, ``>= 1``.
-
-    Returns:
-        the 1-based episode count ``n`` such that episodes ``n - window + 1 .. n``
-        are the first window to average at least ``threshold``; ``None`` if none does.
-    """
-    window = check_positive_int("window", window)
-    r = np.asarray(returns, dtype=float)
-    if r.size < window:
-        return None
-    means = np.convolve(r, np.ones(window) / window, mode="valid")
-    hits = np.flatnonzero(means >= threshold - 1e-9)
-    return int(hits[0]) + window if hits.size else None
-
-
 def train_q_learning(
     env,
     discretizer=None,
@@ -454,13 +202,12 @@ def train_q_learning(
 ):
     """Tabular Q-learning on a discrete-action Gymnasium environment.
 
-    Each step picks an action epsilon-greedily (as :func:`epsilon_greedy`,
-    ties broken at random), observes the transition and moves the visited
-    Q-value toward the Bellman target (Chapter 3):
-    ``Q[s, a] += alpha * (r + gamma * max Q[s'] - Q[s, a])``, with the
-    bootstrap cut only when the episode *terminated* (a time-limit truncation
-    keeps it). Epsilon and alpha are fixed within an episode and follow
-    ``config``'s schedules across episodes.
+    Each step picks an action with :func:`epsilon_greedy` (ties broken at
+    random), observes the transition and moves the visited Q-value toward the
+    Bellman target (Chapter 3): ``Q[s, a] += alpha * (r + gamma * max Q[s'] -
+    Q[s, a])``, with the bootstrap cut only when the episode *terminated* (a
+    time-limit truncation keeps it). Epsilon and alpha are fixed within an
+    episode and follow ``config``'s schedules across episodes.
 
     Args:
         env: a Gymnasium environment with a ``Discrete`` action space and a
@@ -470,8 +217,9 @@ def train_q_learning(
         config: a :class:`TabularConfig` (``TUNED_CONFIG`` or ``CHAN_CONFIG``).
         episodes: maximum number of training episodes, ``>= 1``.
         seed: seeds the environment's first reset and the exploration generator.
-        stop_when_solved: stop as soon as the 100-episode mean return reaches
-            ``env.spec.reward_threshold``.
+        stop_when_solved: stop as soon as the run is solved by the book's rule
+            (:func:`~tutorial_lib.gym_setup.solved_at`: the mean of the last 100
+            returns reaches ``env.spec.reward_threshold``).
         progress: show a tqdm progress bar.
 
     Returns:
@@ -481,96 +229,99 @@ def train_q_learning(
         ValueError: if the action space is not discrete or the observation
             does not match the discretiser.
     """
-    import gymnasium as gym
-
-    episodes = check_positive_int("episodes", episodes)
-    if not isinstance(env.action_space, gym.spaces.Discrete):
-        raise ValueError(
-            f"env.action_space must be gymnasium.spaces.Discrete, got {env.action_space}"
-        )
-    if discretizer is None:
-        discretizer = cartpole_discretizer(config.bins)
-    obs_shape = env.observation_space.shape
-    if obs_shape != (discretizer.n_dims,):
-        raise ValueError(
-            f"env observations have shape {obs_shape}, the discretizer expects "
-            f"({discretizer.n_dims},)"
-        )
-    gamma = check_range("gamma", config.gamma, 0.0, 1.0)
-    # The learning rate must stay in (0, 1]: a zero floor would stop learning for good.
-    check_range("config.alpha_floor", config.alpha_floor, 0.0, 1.0, low_open=True)
-    check_range("config.alpha_start", config.alpha_start, config.alpha_floor, 1.0)
-    check_range("config.epsilon_start", config.epsilon_start, 0.0, 1.0)
-    check_range("config.epsilon_floor", config.epsilon_floor, 0.0, config.epsilon_start)
-    spec = getattr(env, "spec", None)
-    threshold = getattr(spec, "reward_threshold", None)
-
-    n_actions = int(env.action_space.n)
-    actions = list(range(n_actions))
-    # The table as a list of rows of Python floats: per-step reads and writes
-    # of single entries are several times faster than on a numpy array.
-    q = [[0.0] * n_actions for _ in range(discretizer.n_states)]
-    to_row = discretizer._index_of_list
+    discretizer = _check_training_args(env, discretizer, config, episodes)
+    threshold = env.spec.reward_threshold if env.spec is not None else None
+    q_table = np.zeros((discretizer.n_states, int(env.action_space.n)))
     rng = np.random.default_rng(seed)
-    returns, lengths, epsilons, alphas = [], [], [], []
-    solved_episode = None
-    env_steps = 0
-    start_time = time.perf_counter()
+    log = _TrainingLog(threshold)
 
     with progress_bar(episodes, "Q-learning", enabled=progress) as bar:
         obs, _ = env.reset(seed=seed)
         for episode in range(episodes):
             if episode > 0:
                 obs, _ = env.reset()
-            epsilon = config.epsilon(episode)
-            alpha = config.alpha(episode)
-            state = to_row(obs.tolist())
+            epsilon, alpha = config.epsilon(episode), config.alpha(episode)
+            state = discretizer.index(obs)
             total, steps, done = 0.0, 0, False
             while not done:
-                # ALGO: epsilon-greedy action (random ties), one env step, one Bellman update.
-                row = q[state]
-                if rng.random() < epsilon:
-                    action = int(rng.integers(n_actions))
-                else:
-                    best = max(row)
-                    action = row.index(best)
-                    if row.count(best) > 1:  # a tie: pick among the best at random
-                        ties = [a for a in actions if row[a] == best]
-                        action = ties[int(rng.integers(len(ties)))]
+                # ALGO: an epsilon-greedy action, one environment step
+                action = epsilon_greedy(q_table[state], epsilon, rng)
                 obs, reward, terminated, truncated, _ = env.step(action)
-                next_state = to_row(obs.tolist())
-                # Bellman target (Chapter 3): no bootstrap past a real termination.
-                target = reward if terminated else reward + gamma * max(q[next_state])
-                row[action] += alpha * (target - row[action])
+                next_state = discretizer.index(obs)
+                # ALGO: the Bellman target (Chapter 3), no bootstrap past a real termination
+                target = reward if terminated else reward + config.gamma * q_table[next_state].max()
+                # ALGO: move Q(s, a) a fraction alpha of the way towards it
+                q_table[state, action] += alpha * (target - q_table[state, action])
                 state = next_state
                 total += reward
                 steps += 1
                 done = terminated or truncated
-            returns.append(total)
-            lengths.append(steps)
-            epsilons.append(epsilon)
-            alphas.append(alpha)
-            env_steps += steps
             bar.update(1)
-            if threshold is not None and len(returns) >= 100 and solved_episode is None:
-                if sum(returns[-100:]) / 100 >= threshold:
-                    solved_episode = len(returns)
-                    if stop_when_solved:
-                        break
+            if log.end_episode(total, steps, epsilon, alpha) and stop_when_solved:
+                break
+    return log.result(q_table, discretizer, config)
 
-    return QLearningResult(
-        q_table=np.array(q),
-        discretizer=discretizer,
-        returns=np.asarray(returns),
-        lengths=np.asarray(lengths, dtype=int),
-        epsilons=np.asarray(epsilons),
-        alphas=np.asarray(alphas),
-        solved_episode=solved_episode,
-        reward_threshold=threshold,
-        env_steps=env_steps,
-        wall_time_s=time.perf_counter() - start_time,
-        config=config,
-    )
+
+def _check_training_args(env, discretizer, config, episodes):
+    """The discretiser to train with, after checking everything :func:`train_q_learning` takes."""
+    check_positive_int("episodes", episodes)
+    if not isinstance(env.action_space, gym.spaces.Discrete):
+        raise ArgumentError(
+            f"env.action_space must be gymnasium.spaces.Discrete, got {env.action_space}"
+        )
+    if discretizer is None:
+        discretizer = cartpole_discretizer(config.bins)
+    obs_shape = env.observation_space.shape
+    if obs_shape != (discretizer.n_dims,):
+        raise ArgumentError(
+            f"env observations have shape {obs_shape}, the discretizer expects "
+            f"({discretizer.n_dims},)"
+        )
+    check_range("gamma", config.gamma, 0.0, 1.0)
+    # The learning rate must stay in (0, 1]: a zero floor would stop learning for good.
+    check_range("config.alpha_floor", config.alpha_floor, 0.0, 1.0, low_open=True)
+    check_range("config.alpha_start", config.alpha_start, config.alpha_floor, 1.0)
+    check_range("config.epsilon_start", config.epsilon_start, 0.0, 1.0)
+    check_range("config.epsilon_floor", config.epsilon_floor, 0.0, config.epsilon_start)
+    return discretizer
+
+
+class _TrainingLog:
+    """What :func:`train_q_learning` records of each episode, and when the run was solved."""
+
+    def __init__(self, threshold):
+        self.threshold = threshold
+        self.returns, self.lengths, self.epsilons, self.alphas = [], [], [], []
+        self.solved_episode = None
+        self.start = time.perf_counter()
+
+    def end_episode(self, total, steps, epsilon, alpha):
+        """Record a finished episode; True if the run is solved now (for the first time)."""
+        self.returns.append(total)
+        self.lengths.append(steps)
+        self.epsilons.append(epsilon)
+        self.alphas.append(alpha)
+        if self.solved_episode is not None or self.threshold is None:
+            return False
+        if solved_at(self.returns[-SOLVED_WINDOW:], self.threshold) is None:
+            return False
+        self.solved_episode = len(self.returns)
+        return True
+
+    def result(self, q_table, discretizer, config):
+        return QLearningResult(
+            q_table=q_table,
+            discretizer=discretizer,
+            returns=np.asarray(self.returns),
+            lengths=np.asarray(self.lengths, dtype=int),
+            epsilons=np.asarray(self.epsilons),
+            alphas=np.asarray(self.alphas),
+            solved_episode=self.solved_episode,
+            reward_threshold=self.threshold,
+            env_steps=int(sum(self.lengths)),
+            wall_time_s=time.perf_counter() - self.start,
+            config=config,
+        )
 
 
 def greedy_policy(q_table, discretizer):
@@ -587,7 +338,7 @@ def greedy_policy(q_table, discretizer):
     """
     q = np.asarray(q_table)
     if q.ndim != 2 or q.shape[0] != discretizer.n_states:
-        raise ValueError(
+        raise ArgumentError(
             f"q_table must have shape ({discretizer.n_states}, n_actions), got {q.shape}"
         )
 
@@ -600,24 +351,114 @@ def greedy_policy(q_table, discretizer):
 def evaluate_greedy(env, q_table, discretizer, episodes=20, seed=0):
     """Returns of the greedy policy (no exploration, no learning).
 
+    The episodes follow the book's one seeding rule
+    (:func:`~tutorial_lib.gym_setup.evaluate_policy`): episode ``i`` starts from
+    ``env.reset(seed=seed + i)``.
+
     Args:
         env: the environment, e.g. ``gymnasium.make("CartPole-v1")``.
         q_table: array of shape ``(n_states, n_actions)``.
         discretizer: the :class:`Discretizer` the table was trained with.
         episodes: number of evaluation episodes, ``>= 1``.
-        seed: seed of the first reset; later resets continue its stream.
+        seed: seed of the first episode.
 
     Returns:
         numpy array of ``episodes`` total rewards.
+
+    Raises:
+        ValueError: if the table does not fit the discretiser, or the discretiser and the
+            table do not fit ``env`` (its observation size and number of actions).
     """
-    episodes = check_positive_int("episodes", episodes)
-    policy = greedy_policy(q_table, discretizer)
-    totals = np.zeros(episodes)
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed if i == 0 else None)
-        done = False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(policy(obs))
-            totals[i] += reward
-            done = terminated or truncated
-    return totals
+    check_fits(env, q_table, discretizer)
+    return evaluate_policy(greedy_policy(q_table, discretizer), env, episodes, seed)
+
+
+def check_fits(env, q_table, discretizer):
+    """Raise ``ArgumentError`` unless ``q_table`` and ``discretizer`` fit ``env``: the
+    discretiser takes its observations and the table has a column per action."""
+    q_table = np.asarray(q_table)
+    n_actions = getattr(env.action_space, "n", None)
+    obs_shape = env.observation_space.shape
+    if obs_shape != (discretizer.n_dims,) or q_table.ndim != 2 or q_table.shape[1] != n_actions:
+        name = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
+        raise ArgumentError(
+            f"the Q-table takes observations of shape ({discretizer.n_dims},) and has "
+            f"{q_table.shape[-1]} actions, but {name} has observations of shape {obs_shape} "
+            f"and action space {env.action_space}"
+        )
+
+
+# --------------------------------------------------------------------------
+# Checkpoints: a trained table in one .npz file
+# --------------------------------------------------------------------------
+
+#: The format tag of a Q-table checkpoint.
+CHECKPOINT_FORMAT = "tutorial_lib.qtable/1"
+_CHECKPOINT_KEYS = ("format", "env_id", "q_table", "low", "high", "bins")
+
+
+def save_checkpoint(path, q_table, discretizer, env_id):
+    """Save a Q-table, its discretiser and the id of its environment in one ``.npz`` file.
+
+    Args:
+        path: the file to write (``numpy.savez`` adds ``.npz`` if it is missing).
+        q_table: array of shape ``(n_states, n_actions)``.
+        discretizer: the :class:`Discretizer` the table was trained with.
+        env_id: the Gymnasium id it was trained on.
+    """
+    q_table = np.asarray(q_table, dtype=float)
+    if q_table.ndim != 2 or q_table.shape[0] != discretizer.n_states:
+        raise ArgumentError(
+            f"q_table must have shape ({discretizer.n_states}, n_actions), got {q_table.shape}"
+        )
+    np.savez(
+        path,
+        format=CHECKPOINT_FORMAT,
+        env_id=str(env_id),
+        q_table=q_table,
+        low=discretizer.low,
+        high=discretizer.high,
+        bins=np.asarray(discretizer.bins),
+    )
+
+
+def load_checkpoint(path):
+    """Read a checkpoint written by :func:`save_checkpoint`.
+
+    Args:
+        path: the file.
+
+    Returns:
+        tuple: ``(q_table, discretizer, env_id)``.
+
+    Raises:
+        FileNotFoundError: there is no such file.
+        CheckpointError: the file is not a readable Q-table checkpoint of this format, lacks
+            a part, or its table does not fit its discretiser.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            found = {key: data[key] for key in data.files}
+    except FileNotFoundError:
+        raise
+    except Exception as error:
+        raise CheckpointError(f"{path} is not a readable Q-table checkpoint: {error}") from None
+    if str(found.get("format")) != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{path} is not a Q-table checkpoint of format {CHECKPOINT_FORMAT!r} "
+            f"(found {found.get('format')!r})"
+        )
+    missing = [key for key in _CHECKPOINT_KEYS if key not in found]
+    if missing:
+        raise CheckpointError(f"{path} is a Q-table checkpoint without {', '.join(missing)}")
+    try:
+        discretizer = Discretizer(found["low"], found["high"], found["bins"].tolist())
+    except ValueError as error:
+        raise CheckpointError(f"{path} holds a bad discretiser: {error}") from None
+    q_table = found["q_table"]
+    if q_table.ndim != 2 or q_table.shape[0] != discretizer.n_states:
+        raise CheckpointError(
+            f"{path}: its Q-table has shape {q_table.shape}, but its discretizer has "
+            f"{discretizer.n_states} states"
+        )
+    return q_table, discretizer, str(found["env_id"])

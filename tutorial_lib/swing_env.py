@@ -4,8 +4,14 @@ A Gymnasium environment written as a sibling of Gymnasium's ``cartpole.py``:
 one class, :class:`SwingEnv`, whose docstring is its manual, on pymunk's
 public API. It is registered as ``"tutorial_lib/Swing-v0"`` when
 :mod:`tutorial_lib` is imported; :func:`make_swing` makes it with the
-registered time limit. Everything built on it (controllers, episodes, the
-DQN) is in :mod:`tutorial_lib.swing`, which also re-exports these names.
+registered time limit. The pendulum physics it relies on (period, energy,
+amplitude) is in :mod:`tutorial_lib.swing_physics`; the controllers and episodes
+in :mod:`tutorial_lib.swing_control`; the DQN on the swing in
+:mod:`tutorial_lib.swing`, which also re-exports these names.
+
+Why one file of about 580 lines: like ``cartpole.py``, the environment is one
+class whose docstring is its manual (about 130 lines, in Gymnasium's sections);
+split, a reader would have to open two files to read one environment.
 
 Units are SI throughout: metres, kilograms, seconds, radians (degrees only
 where a name says ``_deg``).
@@ -20,6 +26,8 @@ import pymunk
 from gymnasium import spaces
 
 from tutorial_lib._validate import check_positive_int, check_range
+from tutorial_lib.errors import ArgumentError
+from tutorial_lib.swing_physics import com_amplitude_deg, compound_pendulum_period
 
 REWARDS = ("amplitude_gain", "apex", "apex_theta2")
 """Names accepted by ``SwingEnv(reward=...)``; the first is the default."""
@@ -216,28 +224,27 @@ class SwingEnv(gymnasium.Env):
         effort_penalty=4.0,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
+            raise ArgumentError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
         if reward not in REWARDS:
-            raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
+            raise ArgumentError(f"reward must be one of {REWARDS}, got {reward!r}")
         self.render_mode = render_mode
         self.reward_name = reward
-        self.rope_length_m = check_range("rope_length_m", rope_length_m, 0, math.inf, low_open=True)
-        self.robot_mass_kg = check_range("robot_mass_kg", robot_mass_kg, 0, math.inf, low_open=True)
-        self.gravity = check_range("gravity", gravity, 0, math.inf, low_open=True)
+        positive = dict(
+            rope_length_m=rope_length_m, robot_mass_kg=robot_mass_kg, gravity=gravity,
+            max_torque_nm=max_torque_nm, limb_speed_rad_s=limb_speed_rad_s,
+            control_hz=control_hz,
+        )  # fmt: skip
+        for name, value in positive.items():
+            setattr(self, name, check_range(name, value, 0, math.inf, low_open=True))
         if damping_half_life_s is not None:
             damping_half_life_s = check_range(
                 "damping_half_life_s", damping_half_life_s, 0, math.inf, low_open=True
             )
         self.damping_half_life_s = damping_half_life_s
-        self.max_torque_nm = check_range("max_torque_nm", max_torque_nm, 0, math.inf, low_open=True)
-        self.limb_speed_rad_s = check_range(
-            "limb_speed_rad_s", limb_speed_rad_s, 0, math.inf, low_open=True
-        )
         self.pump_range = check_range("pump_range", pump_range, 0, 1, low_open=True)
-        self.control_hz = check_range("control_hz", control_hz, 0, math.inf, low_open=True)
         self.substeps = check_positive_int("substeps", substeps)
         self.start_angle_deg = check_range("start_angle_deg", start_angle_deg, 0, 90)
         self.effort_penalty = check_range("effort_penalty", effort_penalty, 0, math.inf)
@@ -245,28 +252,10 @@ class SwingEnv(gymnasium.Env):
         self.metadata = {**self.metadata, "render_fps": self.control_hz}
 
         self.action_space = spaces.Discrete(len(ACTION_MEANINGS))
-        high = np.array(
-            [
-                math.pi,
-                self.THETA_DOT_MAX,
-                self.TORSO_LIMITS[1] + 0.1,
-                self.LEGS_LIMITS[1] + 0.1,
-                self.LIMB_RATE_MAX,
-                self.LIMB_RATE_MAX,
-            ],
-            dtype=np.float32,
-        )
-        low = np.array(
-            [
-                -math.pi,
-                -self.THETA_DOT_MAX,
-                self.TORSO_LIMITS[0] - 0.1,
-                self.LEGS_LIMITS[0] - 0.1,
-                -self.LIMB_RATE_MAX,
-                -self.LIMB_RATE_MAX,
-            ],
-            dtype=np.float32,
-        )
+        (torso_low, torso_high), (legs_low, legs_high) = self.TORSO_LIMITS, self.LEGS_LIMITS
+        w, rate = self.THETA_DOT_MAX, self.LIMB_RATE_MAX
+        high = np.array([math.pi, w, torso_high + 0.1, legs_high + 0.1, rate, rate], np.float32)
+        low = np.array([-math.pi, -w, torso_low - 0.1, legs_low - 0.1, -rate, -rate], np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._obs_low, self._obs_high = low, high
         s = self.pump_range
@@ -274,12 +263,12 @@ class SwingEnv(gymnasium.Env):
         self._legs_in, self._legs_out = s * self.LEGS_TARGETS[0], s * self.LEGS_TARGETS[1]
 
         self._build_space(0.0)
-        # The pendulum constants of the swing with the robot upright, used by
-        # the amplitude reward and by the pumping controller.
-        self.natural_frequency_rad_s = 2 * math.pi / self.compound_pendulum_period()
+        # The natural frequency of the swing with the robot upright, used by the
+        # amplitude reward and by the pumping controller.
+        period = compound_pendulum_period(self._bodies, self.gravity)
+        self.natural_frequency_rad_s = 2 * math.pi / period
         self._screen = None
         self._clock = None
-        self._font = None
 
     # ----------------------------------------------------------------- physics
     def _build_space(self, theta):
@@ -354,98 +343,29 @@ class SwingEnv(gymnasium.Env):
         self._swing, self._torso, self._legs = swing, torso, legs
         self._torso_motor, self._legs_motor = torso_motor, legs_motor
         self._bodies = (swing, torso, legs)
-        # Each body's mass and centre of gravity (in its own frame) never
-        # change: read them once for swing_amplitude_deg, called every step.
+        # Each body's mass and centre of gravity (in its own frame) never change: read
+        # them once for swing_amplitude_deg, called every step.
         self._com_parts = [(b, b.mass, b.center_of_gravity) for b in self._bodies]
 
-    def pendulum_constants(self):
-        """The swing seen as one rigid body, with the robot frozen in its current posture.
+    @property
+    def bodies(self):
+        """The three pymunk bodies: the swing (rope, seat, thighs), the torso, the lower legs.
 
-        Returns:
-            ``(inertia, mass, distance)``: the moment of inertia of all bodies
-            about the pivot (kg m^2, parallel-axis theorem on pymunk's
-            moments), their total mass (kg), and the distance from the pivot
-            to their centre of mass (m).
+        :mod:`tutorial_lib.swing_physics` reads the swing's period, energy and amplitude
+        from them.
         """
-        inertia, mass, com = 0.0, 0.0, pymunk.Vec2d(0, 0)
-        for body in self._bodies:
-            r = body.local_to_world(body.center_of_gravity)
-            inertia += body.moment + body.mass * r.dot(r)
-            mass += body.mass
-            com += body.mass * r
-        return inertia, mass, abs(com / mass)
-
-    def compound_pendulum_period(self):
-        """Small-angle period of the swing with the robot frozen in its current posture.
-
-        The rigid-body value ``T = 2 pi sqrt(I / (M g d))`` from
-        :meth:`pendulum_constants`.
-
-        Returns:
-            The period in seconds.
-        """
-        inertia, mass, d = self.pendulum_constants()
-        return 2 * math.pi * math.sqrt(inertia / (mass * self.gravity * d))
-
-    def mechanical_energy(self):
-        """Kinetic plus potential energy of every body, in joules (0 height at the pivot).
-
-        pymunk integrates with semi-implicit Euler: after a step the
-        velocities are those of the middle of the last physics substep, so
-        the potential energy is taken at the positions of that moment (half a
-        substep back). This time-centred sum is what the integrator keeps
-        constant; mixing velocities and positions of different instants would
-        show a spurious wobble of about ``omega * h`` of the swing's energy.
-
-        Returns:
-            The total mechanical energy of the swing and robot.
-        """
-        half = 0.5 * self.dt_s / self.substeps
-        energy = 0.0
-        for body in self._bodies:
-            v = body.velocity  # the velocity of the centre of gravity
-            y = body.local_to_world(body.center_of_gravity).y + v.y * half
-            energy += 0.5 * body.mass * v.dot(v) + 0.5 * body.moment * body.angular_velocity**2
-            energy += body.mass * self.gravity * y
-        return energy
-
-    def equivalent_amplitude_deg(self, theta, theta_dot):
-        """The amplitude a frozen, undamped swing would reach from this state, in degrees.
-
-        Args:
-            theta: rope angle in radians.
-            theta_dot: rope angular velocity in radians per second.
-
-        Returns:
-            ``arccos(cos theta - theta_dot^2 / (2 omega^2))`` in degrees
-            (180 if the swing has the energy to go over the top).
-        """
-        c = math.cos(theta) - theta_dot * theta_dot / (2 * self.natural_frequency_rad_s**2)
-        return math.degrees(math.acos(max(-1.0, c)))
+        return self._bodies
 
     def swing_amplitude_deg(self):
         """The amplitude the swing's centre of mass would reach if the robot froze now.
 
-        The angle ``Theta`` of the centre of mass of all bodies seen from the
-        pivot, and its rate, go through :meth:`equivalent_amplitude_deg`.
-        Unlike the rope's angle, the centre of mass does not jump when a limb
-        moves (the rope is kicked back, the body forward), so this measure
-        grows only when the swing really gains energy.
+        The default reward is its gain over a step; see
+        :func:`tutorial_lib.swing_physics.com_amplitude_deg`.
 
         Returns:
             The amplitude in degrees.
         """
-        m = x = y = vx = vy = 0.0
-        for body, mass, cog in self._com_parts:
-            p, v = body.local_to_world(cog), body.velocity
-            m += mass
-            x += mass * p.x
-            y += mass * p.y
-            vx += mass * v.x
-            vy += mass * v.y
-        angle = math.atan2(x, -y)
-        rate = (x * vy - y * vx) / (x * x + y * y)  # (r x v) / r^2, both times m^2
-        return self.equivalent_amplitude_deg(angle, rate)
+        return com_amplitude_deg(self._com_parts, self.natural_frequency_rad_s)
 
     # ------------------------------------------------------------- gym API
     def reset(self, *, seed=None, options=None):
@@ -496,7 +416,7 @@ class SwingEnv(gymnasium.Env):
         except TypeError:
             a = -1
         if not 0 <= a <= 4:
-            raise ValueError(f"action must be an integer in [0, 4], got {action!r}")
+            raise ArgumentError(f"action must be an integer in [0, 4], got {action!r}")
         if a == 0:
             self._legs_target = self._legs_out
         elif a == 1:
@@ -663,10 +583,6 @@ def make_swing(seed=None, render_mode=None, **kwargs):
     """
     import tutorial_lib
 
-    if render_mode == "rgb_array":
-        import os
-
-        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     env = gymnasium.make(tutorial_lib.SWING_ENV_ID, render_mode=render_mode, **kwargs)
     if seed is not None:
         env.action_space.seed(seed)

@@ -38,7 +38,7 @@ import numpy as np
 
 from tutorial_lib._progress import progress_bar
 from tutorial_lib._validate import check_positive_int
-from tutorial_lib.dqn import TUNED, TUNED_RUN, train_dqn
+from tutorial_lib.dqn import TUNED, TUNED_RUN, LinearEpsilon, Steps, train_dqn
 
 try:
     import optuna
@@ -75,7 +75,7 @@ ENV_ID = "CartPole-v1"
 
 #: The name of the search space below; a study remembers it, and a study made with another
 #: space (or other seeds or budget) refuses to be continued with this one.
-SEARCH_SPACE = "cartpole-dqn/1"
+SEARCH_SPACE = "cartpole-dqn/2"
 
 #: Tuning seeds are ``200, 201, ...`` (:func:`tuning_seeds`): never the seeds a result is
 #: reported on.
@@ -124,8 +124,9 @@ def suggest_config(trial):
     - ``lr``, the learning rate, on a log scale: it matters by factors, not by amounts.
     - ``width``, the units of each of the two hidden layers.
     - ``batch_size``, the transitions in one gradient step.
-    - ``target_update_every``, gradient steps between target-network syncs, on a log scale.
-    - ``exploration_steps``, the steps over which epsilon falls from 1.
+    - ``target_update_every``, environment steps between target-network syncs, on a log
+      scale.
+    - ``exploration_steps``, the environment steps over which epsilon falls from 1.
     - ``n_step``, the rewards summed before bootstrapping.
     - ``train_every``, environment steps per gradient step.
 
@@ -136,14 +137,16 @@ def suggest_config(trial):
         DQNConfig: the configuration to train.
     """
     width = trial.suggest_categorical("width", [32, 64, 128, 256])
+    target_every = trial.suggest_int("target_update_every", 10, 10_000, log=True)
+    exploration = trial.suggest_int("exploration_steps", 500, 10_000, step=500)
     return TUNED.replace(
         lr=trial.suggest_float("lr", 1e-4, 3e-2, log=True),
         hidden=(width, width),
         batch_size=trial.suggest_categorical("batch_size", [32, 64, 128, 256]),
-        target_update_every=trial.suggest_int("target_update_every", 1, 1000, log=True),
-        exploration_steps=trial.suggest_int("exploration_steps", 500, 10_000, step=500),
+        target_update_every=Steps(target_every),
+        epsilon=LinearEpsilon(start=1.0, end=TUNED.epsilon.end, steps=exploration),
         n_step=trial.suggest_categorical("n_step", [1, 2, 3, 5]),
-        train_every=trial.suggest_categorical("train_every", [1, 2, 4, 8]),
+        train_every=Steps(trial.suggest_categorical("train_every", [1, 2, 4, 8])),
     )
 
 

@@ -601,8 +601,8 @@ DIAGRAMS = [
     ("book/06_swing", "the-environment", "the swing's bodies"),
 ]
 WIDGETS = [
-    ("book/03_bellman", "ch3-stepper", "the Bellman step-through"),
-    ("book/03_bellman", "ch3-explorer", "the epsilon-schedule explorer"),
+    ("book/03_bellman", "bellman-stepper", "the Bellman step-through"),
+    ("book/03_bellman", "bellman-explorer", "the epsilon-schedule explorer"),
 ]
 
 SECTION = """

@@ -18,6 +18,7 @@ import dataclasses
 import numpy as np
 import torch
 
+from tutorial_lib._stats import running_mean
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn import (
     GUIDE,
@@ -26,6 +27,7 @@ from tutorial_lib.dqn import (
     NStepQueue,
     QNetwork,
     RunConfig,
+    Steps,
     TrainResult,
     dqn_targets,
     train_dqn,
@@ -512,6 +514,10 @@ def check_n_step_transitions(n_step_transitions):
     return passed("n_step_transitions")
 
 
+#: The target network's period when the widget's "target network" box is ticked.
+TARGET_EVERY = Steps(500)
+
+
 class TrainingWidget:
     """Pick a few hyperparameters, train a short DQN, watch the learning curve live.
 
@@ -545,7 +551,7 @@ class TrainingWidget:
                                    description="gamma")  # fmt: skip
         self.activation = w.Dropdown(options=["tanh", "relu"], value=base.activation,
                                      description="hidden")  # fmt: skip
-        self.target_network = w.Checkbox(value=base.target_update_every > 0,
+        self.target_network = w.Checkbox(value=base.target_update_every is not None,
                                          description="target network")  # fmt: skip
         self.episodes = w.IntSlider(value=100, min=10, max=500, step=10, description="episodes")
         self.seed = w.IntText(value=0, description="seed")
@@ -565,7 +571,7 @@ class TrainingWidget:
             lr=float(self.lr.value),
             gamma=float(self.gamma.value),
             activation=self.activation.value,
-            target_update_every=10 if self.target_network.value else 0,
+            target_update_every=TARGET_EVERY if self.target_network.value else None,
         )
 
     def run_config(self):
@@ -576,7 +582,7 @@ class TrainingWidget:
         import matplotlib.pyplot as plt
 
         returns = np.asarray(returns, dtype=float)
-        mean = np.array([returns[max(0, i - 99) : i + 1].mean() for i in range(len(returns))])
+        mean = running_mean(returns, 100)
         self.curve_points = list(enumerate(mean.tolist()))
         with self.output:
             self.output.clear_output(wait=True)

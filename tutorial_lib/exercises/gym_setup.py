@@ -1,4 +1,4 @@
-"""Check functions for the Chapter 1 lab (``notebooks/01_gym_setup_lab.ipynb``)."""
+"""The Chapter 1 lab (``notebooks/01_gym_setup_lab.ipynb``): its checks and its episode player."""
 
 import numpy as np
 
@@ -6,6 +6,7 @@ from tutorial_lib.exercises import ExerciseFailed, exercise, passed
 from tutorial_lib.gym_setup import (
     evaluate_policy,
     heuristic_policy,
+    lookahead_policy,
     make_cartpole,
     run_episode,
     termination_limits,
@@ -13,7 +14,7 @@ from tutorial_lib.gym_setup import (
 
 # A policy that balances for the whole 500 steps (it uses the angular velocity
 # too), used to check that a loop stops on truncation.
-_BALANCER = lambda obs: int(obs[2] + 0.5 * obs[3] > 0)  # noqa: E731
+_BALANCER = lookahead_policy
 _ALWAYS_LEFT = lambda obs: 0  # noqa: E731
 
 
@@ -126,3 +127,95 @@ def check_policy(policy, episodes=100, seed=0):
     return passed(
         f"your policy (mean return {mine.mean():.1f} vs the heuristic's {theirs.mean():.1f})"
     )
+
+
+class EpisodePlayer:
+    """A notebook widget: choose a policy and a seed, then step through the episode's frames.
+
+    Build it with a dict of named policies; display it as the last expression
+    of a cell. Its controls are attributes, so code (and tests) can drive it:
+    set ``policy_dropdown.value`` or ``seed_box.value`` to replay, and
+    ``frame_slider.value`` to show one frame.
+
+    Args:
+        policies: a dict from a name to a policy (a function obs -> action).
+        version: the CartPole version, ``"v0"`` or ``"v1"``.
+        seed: the episode seed shown first.
+        max_steps: cut long episodes to this many steps so replays stay quick.
+
+    Attributes:
+        policy_dropdown: ``ipywidgets.Dropdown`` of the policy names.
+        seed_box: ``ipywidgets.IntText`` with the episode seed.
+        play: ``ipywidgets.Play`` that advances ``frame_slider``.
+        frame_slider: ``ipywidgets.IntSlider`` over the frame numbers.
+        image: ``ipywidgets.Image`` showing the current frame (PNG bytes).
+        info: ``ipywidgets.HTML`` with the episode's return, length and end reason.
+        result: the :class:`EpisodeResult` of the episode on show.
+    """
+
+    def __init__(self, policies, version="v1", seed=0, max_steps=300):
+        import ipywidgets as widgets
+
+        if not policies:
+            raise ValueError("policies must be a non-empty dict of name -> policy")
+        self.policies = dict(policies)
+        self.env = make_cartpole(version, render_mode="rgb_array")
+        self.max_steps = max_steps
+        self.policy_dropdown = widgets.Dropdown(options=list(self.policies), description="policy")
+        self.seed_box = widgets.IntText(value=seed, description="seed")
+        self.play = widgets.Play(min=0, max=1, step=1, interval=33, description="play")
+        self.frame_slider = widgets.IntSlider(min=0, max=1, description="frame")
+        widgets.jslink((self.play, "value"), (self.frame_slider, "value"))
+        self.image = widgets.Image(format="png")
+        self.info = widgets.HTML()
+        self.policy_dropdown.observe(lambda change: self.replay(), names="value")
+        self.seed_box.observe(lambda change: self.replay(), names="value")
+        self.frame_slider.observe(lambda change: self.show_frame(change["new"]), names="value")
+        self.widget = widgets.VBox(
+            [
+                widgets.HBox([self.policy_dropdown, self.seed_box]),
+                widgets.HBox([self.play, self.frame_slider]),
+                self.image,
+                self.info,
+            ]
+        )
+        self.replay()
+
+    def replay(self):
+        """Run the chosen policy from the chosen seed and show its first frame."""
+        policy = self.policies[self.policy_dropdown.value]
+        self.result = run_episode(
+            self.env, policy, seed=self.seed_box.value, record_frames=True, max_steps=self.max_steps
+        )
+        last = len(self.result.frames) - 1
+        self.frame_slider.max = self.play.max = last
+        reason = (
+            "terminated (pole fell or cart left the track)"
+            if self.result.terminated
+            else "truncated (time limit)"
+            if self.result.truncated
+            else f"cut at {self.max_steps} steps for the replay"
+        )
+        self.info.value = (
+            f"<b>{self.policy_dropdown.value}</b>, seed {self.seed_box.value}: "
+            f"return {self.result.total_reward:.0f} over {self.result.length} steps, {reason}"
+        )
+        if self.frame_slider.value == 0:
+            self.show_frame(0)
+        else:
+            self.frame_slider.value = 0
+
+    def show_frame(self, index):
+        """Show frame ``index`` of the current episode."""
+        import io
+
+        from PIL import Image
+
+        buffer = io.BytesIO()
+        Image.fromarray(self.result.frames[index]).save(buffer, format="PNG")
+        self.image.value = buffer.getvalue()
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)

@@ -17,7 +17,7 @@ from tutorial_lib.bellman import (
     td_error,
 )
 from tutorial_lib.experiments import Item
-from tutorial_lib.experiments.common import figure_frame
+from tutorial_lib.experiments.plots import figure_frame
 from tutorial_lib.qtable import (
     TUNED_CONFIG,
     exponential_schedule,
@@ -49,13 +49,13 @@ def worked_example_numbers(q_value=2.0, reward=1.0, next_q_values=(3.0, 5.0), ga
         alpha: the learning rate.
 
     Returns:
-        dict of the glue names ``ch3_target``, ``ch3_new_q`` and ``ch3_td``.
+        dict of the glue names ``bellman_target``, ``bellman_new_q`` and ``bellman_td``.
     """
     target = bellman_target(reward, np.array(next_q_values), terminated=False, gamma=gamma)
     return {
-        "ch3_target": target,
-        "ch3_new_q": q_update(q_value=q_value, target=target, alpha=alpha),
-        "ch3_td": td_error(q_value, target),
+        "bellman_target": target,
+        "bellman_new_q": q_update(q_value=q_value, target=target, alpha=alpha),
+        "bellman_td": td_error(q_value, target),
     }
 
 
@@ -123,7 +123,7 @@ def first_below(curve, tol=1e-3):
 
 
 def convergence_numbers(curves):
-    """``ch3_updates_1e3_median`` and ``ch3_final_err_max`` of the seeds' error curves.
+    """``bellman_updates_1e3_median`` and ``bellman_final_err_max`` of the seeds' error curves.
 
     Args:
         curves: the array of :func:`error_curves`.
@@ -134,8 +134,8 @@ def convergence_numbers(curves):
     """
     below = [first_below(c) for c in curves]
     return {
-        "ch3_updates_1e3_median": None if None in below else float(np.median(below)),
-        "ch3_final_err_max": float(curves[:, -1].max()),
+        "bellman_updates_1e3_median": None if None in below else float(np.median(below)),
+        "bellman_final_err_max": float(curves[:, -1].max()),
     }
 
 
@@ -175,8 +175,8 @@ def alpha_numbers(study):
         study: the dict of :func:`alpha_study`; it must hold alphas 0.1, 0.2 and 1.
 
     Returns:
-        dict with ``ch3_alpha_small_final`` (median final error for alpha 0.1)
-        and ``ch3_alpha_02`` / ``ch3_alpha_one`` (median updates to get within
+        dict with ``bellman_alpha_small_final`` (median final error for alpha 0.1)
+        and ``bellman_alpha_02`` / ``bellman_alpha_one`` (median updates to get within
         0.001 of Q* for alpha 0.2 and 1, None unless every seed does).
     """
     to_1e3 = {}
@@ -184,9 +184,9 @@ def alpha_numbers(study):
         reached = [first_below(r) for r in runs]
         to_1e3[alpha] = None if None in reached else float(np.median(reached))
     return {
-        "ch3_alpha_small_final": float(np.median(study[0.1][:, -1])),
-        "ch3_alpha_02": to_1e3[0.2],
-        "ch3_alpha_one": to_1e3[1.0],
+        "bellman_alpha_small_final": float(np.median(study[0.1][:, -1])),
+        "bellman_alpha_02": to_1e3[0.2],
+        "bellman_alpha_one": to_1e3[1.0],
     }
 
 
@@ -258,7 +258,7 @@ def plot_gamma_study(mdp, sweeps=200):
 
 
 def gamma_numbers(mdp):
-    """``ch3_gamma1_sweeps`` (sweeps to converge with gamma 1) and ``ch3_endless_099``.
+    """``bellman_gamma1_sweeps`` (sweeps to converge with gamma 1) and ``bellman_endless_099``.
 
     Args:
         mdp: the corridor.
@@ -268,8 +268,10 @@ def gamma_numbers(mdp):
         endless corridor with gamma 0.99.
     """
     return {
-        "ch3_gamma1_sweeps": q_value_iteration(mdp, 1.0).iterations,
-        "ch3_endless_099": float(q_value_iteration(endless_corridor(mdp.n_states), 0.99).q.max()),
+        "bellman_gamma1_sweeps": q_value_iteration(mdp, 1.0).iterations,
+        "bellman_endless_099": float(
+            q_value_iteration(endless_corridor(mdp.n_states), 0.99).q.max()
+        ),
     }
 
 
@@ -314,16 +316,16 @@ def schedule_numbers(schedules):
         schedules: the dict of :func:`exploration_schedules`.
 
     Returns:
-        dict with ``ch3_guide_floor``, ``ch3_chan_floor`` and ``ch3_book_floor``
-        (first episode at the floor) and ``ch3_guide_eps8`` (the guide's
+        dict with ``bellman_guide_floor``, ``bellman_chan_floor`` and ``bellman_book_floor``
+        (first episode at the floor) and ``bellman_guide_eps8`` (the guide's
         epsilon at episode 8).
     """
     floor_at = floor_episodes(schedules)
     return {
-        "ch3_guide_floor": floor_at[GUIDE],
-        "ch3_guide_eps8": schedules[GUIDE][8],
-        "ch3_chan_floor": floor_at[CHAN],
-        "ch3_book_floor": floor_at[BOOK],
+        "bellman_guide_floor": floor_at[GUIDE],
+        "bellman_guide_eps8": schedules[GUIDE][8],
+        "bellman_chan_floor": floor_at[CHAN],
+        "bellman_book_floor": floor_at[BOOK],
     }
 
 

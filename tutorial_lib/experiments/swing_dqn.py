@@ -1,36 +1,34 @@
-"""The pymunk swing (Chapter 6; the module keeps the name ``ch5``): figures and numbers.
+"""Chapter 6, the pymunk swing: the shipped DQN agent and what it does.
 
-The page ``book/06_swing.md`` (Chapter 6) calls these functions and glues the numbers they
-return; :func:`items` calls the same functions in page order for
-``tutorial-lib figures --chapter 5``.
+The second half of the swing page's experiments (:mod:`tutorial_lib.experiments.swing`
+re-exports every name): the shipped runs and network (:func:`load_runs`,
+:func:`load_agent`), how high the network swings on held-out starts
+(:func:`held_out_scores`), how it moves in the swing's phase (:func:`action_shares`,
+:func:`posture_by_phase`) and the verdict against the guide and the hand-written
+controller (:func:`verdict_numbers`).
 
 The DQN is not trained here (a run takes many minutes): the learning curves
 and per-seed scores come from ``swing_dqn_runs.npz`` and the best seed's
 network from ``swing_dqn.pt``, both in the shipped ``tutorial_lib/checkpoints/``
-folder unless another folder is given. Everything else (the controller, the
-phase sweep, the shipped network's episodes) is simulated afresh.
+folder unless another folder is given.
 """
 
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
 
-from tutorial_lib.experiments import CHECKPOINT_DIR, Item
+from tutorial_lib.experiments import CHECKPOINT_DIR
 from tutorial_lib.gym_setup import even_frames
-from tutorial_lib.swing import (  # the studies the page shows are the chapter's library code
+from tutorial_lib.swing import (
     ACTION_MEANINGS,
     PumpingController,
-    controller_study,
-    evaluate_amplitude,
-    exploit_table,
+    evaluate_swing,
     greedy_policy,
     make_swing,
     plot_angles,
-    robot_postures,
     run_swing_episode,
     swing_phase,
 )
@@ -136,137 +134,6 @@ def load_agent(checkpoint_dir=None):
     return greedy_policy(network)
 
 
-# --------------------------------------------------------- the environment
-def pendulum_numbers(env=None):
-    """The swing seen as one rigid pendulum, robot frozen upright.
-
-    Args:
-        env: a swing (wrapped or not) just made or reset; ``None`` makes one.
-
-    Returns:
-        dict: ``ch5_mass`` (kg), ``ch5_period`` (small-angle period, s) and
-        ``ch5_distance`` (pivot to centre of mass, m).
-    """
-    swing = (make_swing() if env is None else env).unwrapped
-    _, mass, distance = swing.pendulum_constants()
-    return {
-        "ch5_mass": float(mass),
-        "ch5_period": float(swing.compound_pendulum_period()),
-        "ch5_distance": float(distance),
-    }
-
-
-def plot_robot(upright, leaning):
-    """Show the two frames of :func:`robot_postures` side by side, cropped around the seat.
-
-    Returns:
-        matplotlib.figure.Figure: the figure.
-    """
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3))
-    for ax, frame in zip(axes, [upright, leaning], strict=True):
-        ax.imshow(frame[130:260, 160:320])  # the part of the frame around the seat
-        ax.set_axis_off()
-    return fig
-
-
-# ------------------------------------------------------------- the rewards
-def format_exploit_table(table):
-    """The table of :func:`exploit_table` as text: one behaviour a line, one reward a column."""
-    rewards = list(dict.fromkeys(reward for reward, _ in table))
-    names = list(dict.fromkeys(name for _, name in table))
-    lines = [f"{'behaviour':20s} {'largest angle':>14s}" + "".join(f"{r:>16s}" for r in rewards)]
-    for name in names:
-        row = "".join(f"{table[r, name][0]:16.3g}" for r in rewards)
-        lines.append(f"{name:20s} {table['apex', name][1]:12.1f} °" + row)
-    return "\n".join(lines)
-
-
-def exploit_numbers(table):
-    """What the first reward pays for jiggling the torso and for pumping, and their ratio.
-
-    Args:
-        table: the result of :func:`exploit_table`.
-
-    Returns:
-        dict: ``ch5_exploit_jiggle``, ``ch5_exploit_pump``, ``ch5_exploit_ratio``.
-    """
-    jiggle = float(table["apex_theta2", "jiggling the torso"][0])
-    pump = float(table["apex_theta2", "pumping"][0])
-    return {
-        "ch5_exploit_jiggle": jiggle,
-        "ch5_exploit_pump": pump,
-        "ch5_exploit_ratio": jiggle / pump,
-    }
-
-
-# ------------------------------------------------------------ the controller
-def controller_numbers(study):
-    """The numbers the page quotes from :func:`controller_study`.
-
-    Returns:
-        dict: ``ch5_controller_deg`` (mean), ``ch5_controller_min``,
-        ``ch5_torso_only`` and ``ch5_legs_only`` (means), in degrees.
-    """
-    whole = study["whole body"]
-    return {
-        "ch5_controller_deg": float(whole.mean()),
-        "ch5_controller_min": float(whole.min()),
-        "ch5_torso_only": float(study["torso only"].mean()),
-        "ch5_legs_only": float(study["legs only"].mean()),
-    }
-
-
-def phase_sweep(phases_deg=PHASES_DEG, seed=0):
-    """The controller's largest angle in 60 s for each ``phase_deg``.
-
-    Args:
-        phases_deg: the phases to try, in degrees (each in [-180, 180]).
-        seed: the seed of every episode.
-
-    Returns:
-        dict: ``"phase_deg"`` (the phases) and ``"largest_deg"`` (one angle per phase).
-    """
-    env = make_swing()
-    phases_deg = np.asarray(phases_deg)
-    largest = [
-        evaluate_amplitude(PumpingController.for_env(env, phase_deg=p), [seed])[0]
-        for p in phases_deg
-    ]
-    return {"phase_deg": phases_deg, "largest_deg": np.array(largest)}
-
-
-def plot_phase_sweep(sweep):
-    """Plot the largest angle against the controller's phase (:func:`phase_sweep`).
-
-    Returns:
-        matplotlib.figure.Figure: the figure.
-    """
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3))
-    ax.plot(sweep["phase_deg"], sweep["largest_deg"], "o-")
-    ax.set_xlabel("phase_deg (how early the controller switches)")
-    ax.set_ylabel("largest angle in 60 s (deg)")
-    ax.grid(alpha=0.3)
-    return fig
-
-
-def phase_numbers(sweep, period_s):
-    """The best phase of the sweep, in degrees and in seconds ahead of the apex.
-
-    Args:
-        sweep: the result of :func:`phase_sweep`.
-        period_s: the swing's period in seconds (``ch5_period``).
-
-    Returns:
-        dict: ``ch5_best_phase`` and ``ch5_best_phase_s``.
-    """
-    best = sweep["phase_deg"][int(np.argmax(sweep["largest_deg"]))]
-    return {"ch5_best_phase": float(best), "ch5_best_phase_s": float(best / 360 * period_s)}
-
-
 # ------------------------------------------------------------------- the DQN
 def plot_training_curves(runs):
     """Plot every seed's largest angle per training episode (:func:`load_runs`).
@@ -304,27 +171,27 @@ def seed_numbers(runs):
         runs: the result of :func:`load_runs`.
 
     Returns:
-        dict: ``ch5_dqn_seeds``, ``ch5_dqn_best``, ``ch5_dqn_worst``,
-        ``ch5_dqn_mean`` (of the per-seed means), ``ch5_dqn_over20`` (seeds
-        whose mean reaches 20 degrees), ``ch5_failed_starts`` (evaluation
-        episodes under 10 degrees), ``ch5_eval_episodes``, ``ch5_dqn_ratio`` (the
+        dict: ``swing_dqn_seeds``, ``swing_dqn_best``, ``swing_dqn_worst``,
+        ``swing_dqn_mean`` (of the per-seed means), ``swing_dqn_over20`` (seeds
+        whose mean reaches 20 degrees), ``swing_failed_starts`` (evaluation
+        episodes under 10 degrees), ``swing_eval_episodes``, ``swing_dqn_ratio`` (the
         mean of all seeds as a percentage of the file's controller, not the best
-        seed's) and ``ch5_dqn_per_seed`` (every seed's mean, as text).
+        seed's) and ``swing_dqn_per_seed`` (every seed's mean, as text).
     """
     greedy = runs["greedy_deg"]
     per_seed = greedy.mean(axis=1)
     means = [f"{m:.1f}" for m in per_seed]
     per_seed_text = means[0] if len(means) == 1 else ", ".join(means[:-1]) + " and " + means[-1]
     return {
-        "ch5_dqn_seeds": len(runs["seeds"]),
-        "ch5_dqn_best": float(per_seed.max()),
-        "ch5_dqn_worst": float(per_seed.min()),
-        "ch5_dqn_mean": float(per_seed.mean()),
-        "ch5_dqn_over20": int(np.sum(per_seed >= 20)),
-        "ch5_failed_starts": int(np.sum(greedy < 10)),
-        "ch5_eval_episodes": int(greedy.size),
-        "ch5_dqn_ratio": float(100 * per_seed.mean() / runs["controller_deg"].mean()),
-        "ch5_dqn_per_seed": per_seed_text,
+        "swing_dqn_seeds": len(runs["seeds"]),
+        "swing_dqn_best": float(per_seed.max()),
+        "swing_dqn_worst": float(per_seed.min()),
+        "swing_dqn_mean": float(per_seed.mean()),
+        "swing_dqn_over20": int(np.sum(per_seed >= 20)),
+        "swing_failed_starts": int(np.sum(greedy < 10)),
+        "swing_eval_episodes": int(greedy.size),
+        "swing_dqn_ratio": float(100 * per_seed.mean() / runs["controller_deg"].mean()),
+        "swing_dqn_per_seed": per_seed_text,
     }
 
 
@@ -340,10 +207,12 @@ def held_out_scores(agent, seeds=HELD_OUT_SEEDS):
         :func:`tutorial_lib.swing.evaluate_swing` (``"peak_rope_deg"`` and ``"com_deg"``,
         one value per start).
     """
-    from tutorial_lib.swing import evaluate_swing
-
     controller = PumpingController.for_env(make_swing())
-    return {"DQN": evaluate_swing(agent, seeds), "controller": evaluate_swing(controller, seeds)}
+    episodes, seed = len(seeds), seeds[0]
+    return {
+        "DQN": evaluate_swing(agent, episodes, seed),
+        "controller": evaluate_swing(controller, episodes, seed),
+    }
 
 
 def checkpoint_numbers(scores, seeds=HELD_OUT_SEEDS):
@@ -354,22 +223,22 @@ def checkpoint_numbers(scores, seeds=HELD_OUT_SEEDS):
         seeds: the starts they were played from (for the page's text).
 
     Returns:
-        dict: ``ch5_ckpt_deg`` and ``ch5_ckpt_com_deg`` (the network's mean peak rope angle
-        and mean centre-of-mass amplitude), ``ch5_ctrl_heldout_deg`` and
-        ``ch5_ctrl_heldout_com_deg`` (the controller's), ``ch5_ckpt_com_pct`` (the network's
+        dict: ``swing_ckpt_deg`` and ``swing_ckpt_com_deg`` (the network's mean peak rope angle
+        and mean centre-of-mass amplitude), ``swing_ctrl_heldout_deg`` and
+        ``swing_ctrl_heldout_com_deg`` (the controller's), ``swing_ckpt_com_pct`` (the network's
         centre-of-mass amplitude as a percentage of the controller's), and
-        ``ch5_heldout_n``, ``ch5_heldout_first`` and ``ch5_heldout_last`` (the starts).
+        ``swing_heldout_n``, ``swing_heldout_first`` and ``swing_heldout_last`` (the starts).
     """
     dqn, ctrl = scores["DQN"], scores["controller"]
     return {
-        "ch5_ckpt_deg": float(np.mean(dqn["peak_rope_deg"])),
-        "ch5_ckpt_com_deg": float(np.mean(dqn["com_deg"])),
-        "ch5_ctrl_heldout_deg": float(np.mean(ctrl["peak_rope_deg"])),
-        "ch5_ctrl_heldout_com_deg": float(np.mean(ctrl["com_deg"])),
-        "ch5_ckpt_com_pct": float(100 * np.mean(dqn["com_deg"]) / np.mean(ctrl["com_deg"])),
-        "ch5_heldout_n": len(seeds),
-        "ch5_heldout_first": int(min(seeds)),
-        "ch5_heldout_last": int(max(seeds)),
+        "swing_ckpt_deg": float(np.mean(dqn["peak_rope_deg"])),
+        "swing_ckpt_com_deg": float(np.mean(dqn["com_deg"])),
+        "swing_ctrl_heldout_deg": float(np.mean(ctrl["peak_rope_deg"])),
+        "swing_ctrl_heldout_com_deg": float(np.mean(ctrl["com_deg"])),
+        "swing_ckpt_com_pct": float(100 * np.mean(dqn["com_deg"]) / np.mean(ctrl["com_deg"])),
+        "swing_heldout_n": len(seeds),
+        "swing_heldout_first": int(min(seeds)),
+        "swing_heldout_last": int(max(seeds)),
     }
 
 
@@ -482,13 +351,13 @@ def action_numbers(dqn_episode, controller_episode):
     """How often the DQN and the controller flip the torso, and how often the DQN does nothing.
 
     Returns:
-        dict: ``ch5_torso_switches``, ``ch5_pump_switches`` and
-        ``ch5_nothing_pct`` (percentage of the DQN's steps with "do nothing").
+        dict: ``swing_torso_switches``, ``swing_pump_switches`` and
+        ``swing_nothing_pct`` (percentage of the DQN's steps with "do nothing").
     """
     return {
-        "ch5_torso_switches": torso_switches(dqn_episode),
-        "ch5_pump_switches": torso_switches(controller_episode),
-        "ch5_nothing_pct": float(100 * np.mean(dqn_episode.actions == 4)),
+        "swing_torso_switches": torso_switches(dqn_episode),
+        "swing_pump_switches": torso_switches(controller_episode),
+        "swing_nothing_pct": float(100 * np.mean(dqn_episode.actions == 4)),
     }
 
 
@@ -542,13 +411,13 @@ def posture_numbers(dqn_episode):
     """The DQN's mean torso angle while the swing moves forward and while it moves back.
 
     Returns:
-        dict: ``ch5_torso_forward`` and ``ch5_torso_back``, in degrees (positive leans back).
+        dict: ``swing_torso_forward`` and ``swing_torso_back``, in degrees (positive leans back).
     """
     forward = dqn_episode.observations[:-1, 1] > 0
     torso = np.degrees(dqn_episode.observations[:-1, 2])
     return {
-        "ch5_torso_forward": float(torso[forward].mean()),
-        "ch5_torso_back": float(torso[~forward].mean()),
+        "swing_torso_forward": float(torso[forward].mean()),
+        "swing_torso_back": float(torso[~forward].mean()),
     }
 
 
@@ -584,14 +453,14 @@ def plot_comparison(runs, dqn_deg, controller_deg):
 
 
 def verdict_numbers(runs, controller_deg):
-    """``ch5_verdict``: how many seeds reach 20 degrees, 45 degrees and 90% of the controller.
+    """``swing_verdict``: how many seeds reach 20 degrees, 45 degrees and 90% of the controller.
 
     Args:
         runs: the result of :func:`load_runs`.
         controller_deg: the controller's largest angles on the evaluation starts.
 
     Returns:
-        dict: ``ch5_verdict``, a Markdown string (the page glues it as Markdown).
+        dict: ``swing_verdict``, a Markdown string (the page glues it as Markdown).
     """
     per_seed = runs["greedy_deg"].mean(axis=1)
     n_20 = int(np.sum(per_seed >= 20))
@@ -605,122 +474,4 @@ def verdict_numbers(runs, controller_deg):
         f"{n_20} of {len(per_seed)} seeds {reach(n_20)} 20 degrees on average over five "
         f"starts, {n_45} {reach(n_45)} 45, and {n_90} {reach(n_90)} 90% of the controller."
     )
-    return {"ch5_verdict": verdict}
-
-
-# ----------------------------------------------------------------- speed
-def measure_env_speed(steps=30_000, seed=0):
-    """Time random-action steps of the bare :class:`tutorial_lib.swing.SwingEnv`.
-
-    A timing: the wall-clock figure falls when other jobs share the machine.
-
-    Args:
-        steps: how many steps to time.
-        seed: the seed of the reset and of the random actions.
-
-    Returns:
-        dict: ``ch5_steps_wall`` and ``ch5_steps_cpu``, steps per second of
-        wall-clock and of CPU time.
-    """
-    from tutorial_lib.swing import SwingEnv
-
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
-    env = SwingEnv()
-    env.reset(seed=seed)
-    actions = np.random.default_rng(seed).integers(0, 5, steps).tolist()
-    wall, cpu = time.perf_counter(), time.process_time()
-    for a in actions:
-        env.step(a)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
-    return {"ch5_steps_wall": float(steps / wall), "ch5_steps_cpu": float(steps / max(cpu, 1e-9))}
-
-
-def reach_text(times_s, angle_deg):
-    """A phrase on how long the runs took to first reach ``angle_deg`` (``None``: never)."""
-    reached = [t for t in times_s if t is not None]
-    if not reached:
-        return f"no training episode reached {angle_deg} degrees in any run"
-    return (
-        f"a training episode first reached {angle_deg} degrees after a median of "
-        f"{np.median(reached):.0f} s of training, in {len(reached)} of {len(times_s)} runs"
-    )
-
-
-def training_numbers(runs):
-    """How long the shipped runs trained, from the runs file's ``info``.
-
-    Returns:
-        dict: ``ch5_train_s`` (median wall-clock seconds of a run) and
-        ``ch5_reach`` (a Markdown sentence on the time to reach 20 and 45 degrees).
-    """
-    info = runs["info"]
-    reach = f"{reach_text(info['time_to_20_s'], 20)}; {reach_text(info['time_to_45_s'], 45)}."
-    return {"ch5_train_s": float(np.median(info["train_wall_s"])), "ch5_reach": reach}
-
-
-# ------------------------------------------------------------------ items
-def items(quick=False):
-    """Yield the chapter's figures and numbers, in page order, as Item objects.
-
-    The page has no quick mode; ``quick=True`` uses two evaluation starts
-    instead of five, a coarser phase sweep, fewer animation frames and a
-    shorter timing, to check the plumbing in a few seconds.
-    """
-    seeds = EVAL_SEEDS[:2] if quick else EVAL_SEEDS
-    phases = PHASES_DEG[::3] if quick else PHASES_DEG
-
-    pendulum = pendulum_numbers()
-    yield Item("pendulum", numbers=pendulum)
-    yield Item("robot", figure=plot_robot(*robot_postures()))
-    yield Item("exploit", numbers=exploit_numbers(exploit_table()))
-
-    study = controller_study(seeds)
-    yield Item("controller", numbers=controller_numbers(study))
-    sweep = phase_sweep(phases)
-    yield Item(
-        "phase_sweep",
-        figure=plot_phase_sweep(sweep),
-        numbers=phase_numbers(sweep, pendulum["ch5_period"]),
-    )
-
-    runs = load_runs()
-    yield Item("dqn_curves", figure=plot_training_curves(runs), numbers=seed_numbers(runs))
-
-    agent = load_agent()
-    held_out = HELD_OUT_SEEDS[:3] if quick else HELD_OUT_SEEDS
-    scores = held_out_scores(agent, held_out)
-    dqn_deg = scores["DQN"]["peak_rope_deg"]
-    episodes = demo_episodes(agent, frame_every=15 if quick else 3)
-    yield Item(
-        "shipped_angles",
-        figure=plot_demo_angles(episodes),
-        numbers=checkpoint_numbers(scores, held_out),
-    )
-    dqn_episode, controller_episode = episodes["DQN"], episodes["hand-written controller"]
-    yield Item("shipped_swing", frames=animation_frames(dqn_episode), fps=ANIMATION_FPS)
-
-    omega = natural_frequency()
-    yield Item(
-        "action_shares",
-        figure=plot_action_shares(action_shares(dqn_episode, omega)),
-        numbers=action_numbers(dqn_episode, controller_episode),
-    )
-    postures = {
-        "DQN": posture_by_phase(dqn_episode, omega),
-        "controller": posture_by_phase(controller_episode, omega),
-    }
-    yield Item(
-        "posture_by_phase",
-        figure=plot_posture_by_phase(postures),
-        numbers=posture_numbers(dqn_episode),
-    )
-
-    controller_deg = study["whole body"]
-    yield Item(
-        "comparison",
-        figure=plot_comparison(runs, dqn_deg, scores["controller"]["peak_rope_deg"]),
-        numbers=verdict_numbers(runs, controller_deg),
-    )
-    speed = measure_env_speed(3_000 if quick else 30_000)  # quoted by the measuring appendix
-    yield Item("speed", numbers={**training_numbers(runs), **speed})
+    return {"swing_verdict": verdict}

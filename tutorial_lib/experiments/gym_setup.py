@@ -13,6 +13,7 @@ from tutorial_lib.gym_setup import (
     evaluate_policy,
     even_frames,
     heuristic_policy,
+    lookahead_policy,
     make_cartpole,
     random_policy,
     run_episode,
@@ -44,18 +45,6 @@ def cap_frames(frames, max_frames=MAX_ITEM_FRAMES):
     return even_frames(frames, max_frames)
 
 
-def lookahead_policy(obs):
-    """The exercise's solution: push toward where the pole will be.
-
-    Args:
-        obs: a CartPole observation ``[x, x_dot, theta, theta_dot]``.
-
-    Returns:
-        1 (push right) if the angle plus half the angular velocity is positive, else 0.
-    """
-    return int(obs[2] + 0.5 * obs[3] > 0)
-
-
 # --------------------------------------------------------------------------
 # Observations, limits and versions
 # --------------------------------------------------------------------------
@@ -65,13 +54,13 @@ def bound_numbers():
     """The observation-space bounds of CartPole-v1 the page quotes.
 
     Returns:
-        dict with ``ch1_angle_bound_deg`` (the pole-angle bound, in degrees) and
-        ``ch1_x_bound`` (the cart-position bound).
+        dict with ``gym_setup_angle_bound_deg`` (the pole-angle bound, in degrees) and
+        ``gym_setup_x_bound`` (the cart-position bound).
     """
     high = make_cartpole("v1").observation_space.high
     return {
-        "ch1_angle_bound_deg": float(np.degrees(high[2])),
-        "ch1_x_bound": float(high[0]),
+        "gym_setup_angle_bound_deg": float(np.degrees(high[2])),
+        "gym_setup_x_bound": float(high[0]),
     }
 
 
@@ -91,19 +80,19 @@ def limit_numbers(limits):
         limits: the dict of :func:`version_limits`.
 
     Returns:
-        dict of the glue names ``ch1_angle_deg``, ``ch1_angle_rad``, ``ch1_x_limit``
-        (from v1), ``ch1_v0_steps``, ``ch1_v1_steps``, ``ch1_v0_threshold`` and
-        ``ch1_v1_threshold``.
+        dict of the glue names ``gym_setup_angle_deg``, ``gym_setup_angle_rad``, ``gym_setup_x_limit``
+        (from v1), ``gym_setup_v0_steps``, ``gym_setup_v1_steps``, ``gym_setup_v0_threshold`` and
+        ``gym_setup_v1_threshold``.
     """
     v0, v1 = limits["v0"], limits["v1"]
     return {
-        "ch1_angle_deg": v1["angle_deg"],
-        "ch1_angle_rad": v1["angle_rad"],
-        "ch1_x_limit": v1["x"],
-        "ch1_v0_steps": v0["max_episode_steps"],
-        "ch1_v1_steps": v1["max_episode_steps"],
-        "ch1_v0_threshold": v0["reward_threshold"],
-        "ch1_v1_threshold": v1["reward_threshold"],
+        "gym_setup_angle_deg": v1["angle_deg"],
+        "gym_setup_angle_rad": v1["angle_rad"],
+        "gym_setup_x_limit": v1["x"],
+        "gym_setup_v0_steps": v0["max_episode_steps"],
+        "gym_setup_v1_steps": v1["max_episode_steps"],
+        "gym_setup_v0_threshold": v0["reward_threshold"],
+        "gym_setup_v1_threshold": v1["reward_threshold"],
     }
 
 
@@ -186,25 +175,25 @@ def policy_returns(policy, episodes=100, seed=0):
 
 
 def random_numbers(random_returns):
-    """``ch1_random_mean`` and ``ch1_random_max`` of the random policy's returns."""
+    """``gym_setup_random_mean`` and ``gym_setup_random_max`` of the random policy's returns."""
     return {
-        "ch1_random_mean": float(np.mean(random_returns)),
-        "ch1_random_max": float(np.max(random_returns)),
+        "gym_setup_random_mean": float(np.mean(random_returns)),
+        "gym_setup_random_max": float(np.max(random_returns)),
     }
 
 
 def heuristic_numbers(heuristic_returns, random_returns):
-    """``ch1_heuristic_mean`` and ``ch1_heuristic_ratio`` (its mean over the random one's)."""
+    """``gym_setup_heuristic_mean`` and ``gym_setup_heuristic_ratio`` (its mean over the random one's)."""
     mean = float(np.mean(heuristic_returns))
     return {
-        "ch1_heuristic_mean": mean,
-        "ch1_heuristic_ratio": mean / float(np.mean(random_returns)),
+        "gym_setup_heuristic_mean": mean,
+        "gym_setup_heuristic_ratio": mean / float(np.mean(random_returns)),
     }
 
 
 def lookahead_numbers(lookahead_returns):
-    """``ch1_lookahead_mean``, the mean return of the exercise's solution."""
-    return {"ch1_lookahead_mean": float(np.mean(lookahead_returns))}
+    """``gym_setup_lookahead_mean``, the mean return of the exercise's solution."""
+    return {"gym_setup_lookahead_mean": float(np.mean(lookahead_returns))}
 
 
 # --------------------------------------------------------------------------

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from tutorial_lib.experiments import Item
-from tutorial_lib.experiments.ch1 import cap_frames
+from tutorial_lib.experiments.gym_setup import cap_frames
 from tutorial_lib.gym_setup import Table, make_cartpole, random_policy
 from tutorial_lib.qtable import (
     CHAN_CONFIG,
@@ -172,12 +172,12 @@ def training_numbers(study):
         study: a :class:`TrainingStudy`.
 
     Returns:
-        dict of the glue names ``ch2_n_seeds``, ``ch2_n_solved``,
-        ``ch2_median_solved``, ``ch2_min_solved``, ``ch2_max_solved`` (episodes
-        to solve, book recipe), ``ch2_chan_n_solved``, ``ch2_chan_median``,
-        ``ch2_median_time`` (seconds of training until solved),
-        ``ch2_failures`` (the seeds that did not solve, or ``"none"``) and
-        ``ch2_eps_floor_episode`` (first episode at the epsilon floor, first seed).
+        dict of the glue names ``qtables_n_seeds``, ``qtables_n_solved``,
+        ``qtables_median_solved``, ``qtables_min_solved``, ``qtables_max_solved`` (episodes
+        to solve, book recipe), ``qtables_chan_n_solved``, ``qtables_chan_median``,
+        ``qtables_median_time`` (seconds of training until solved),
+        ``qtables_failures`` (the seeds that did not solve, or ``"none"``) and
+        ``qtables_eps_floor_episode`` (first episode at the epsilon floor, first seed).
     """
     runs = study.runs
     solved = [r.solved_episode for r in runs if r.solved]
@@ -189,16 +189,16 @@ def training_numbers(study):
     ]
     at_floor = np.flatnonzero(runs[0].epsilons <= runs[0].config.epsilon_floor)
     return {
-        "ch2_n_seeds": len(runs),
-        "ch2_n_solved": len(solved),
-        "ch2_median_solved": _median(solved),
-        "ch2_min_solved": min(solved) if solved else 0,
-        "ch2_max_solved": max(solved) if solved else 0,
-        "ch2_chan_n_solved": len(chan_solved),
-        "ch2_chan_median": _median(chan_solved),
-        "ch2_median_time": _median(time_to_solved),
-        "ch2_failures": ", ".join(map(str, failed)) if failed else "none",
-        "ch2_eps_floor_episode": int(at_floor[0]) if at_floor.size else None,
+        "qtables_n_seeds": len(runs),
+        "qtables_n_solved": len(solved),
+        "qtables_median_solved": _median(solved),
+        "qtables_min_solved": min(solved) if solved else 0,
+        "qtables_max_solved": max(solved) if solved else 0,
+        "qtables_chan_n_solved": len(chan_solved),
+        "qtables_chan_median": _median(chan_solved),
+        "qtables_median_time": _median(time_to_solved),
+        "qtables_failures": ", ".join(map(str, failed)) if failed else "none",
+        "qtables_eps_floor_episode": int(at_floor[0]) if at_floor.size else None,
     }
 
 
@@ -371,7 +371,7 @@ def greedy_episode(result, seed=1000):
 
 
 def greedy_numbers(returns, episode):
-    """``ch2_greedy_mean``, and ``ch2_cart_min`` / ``ch2_cart_max`` of the recorded episode.
+    """``qtables_greedy_mean``, and ``qtables_cart_min`` / ``qtables_cart_max`` of the recorded episode.
 
     Args:
         returns: the returns of :func:`greedy_returns`.
@@ -381,9 +381,9 @@ def greedy_numbers(returns, episode):
         dict of the three numbers.
     """
     return {
-        "ch2_greedy_mean": float(np.mean(returns)),
-        "ch2_cart_min": float(episode.cart_x.min()),
-        "ch2_cart_max": float(episode.cart_x.max()),
+        "qtables_greedy_mean": float(np.mean(returns)),
+        "qtables_cart_min": float(episode.cart_x.min()),
+        "qtables_cart_max": float(episode.cart_x.max()),
     }
 
 
@@ -399,8 +399,8 @@ def finer_bins_numbers(seeds=range(5), episodes=300):
         episodes: at most this many episodes per run (it stops when solved).
 
     Returns:
-        dict: ``ch2_fine_solved`` (runs that solved CartPole-v1), ``ch2_fine_seeds`` and
-        ``ch2_fine_episodes``.
+        dict: ``qtables_fine_solved`` (runs that solved CartPole-v1), ``qtables_fine_seeds`` and
+        ``qtables_fine_episodes``.
     """
     config = dataclasses.replace(TUNED_CONFIG, bins=FINE_BINS)
     runs = [
@@ -410,9 +410,9 @@ def finer_bins_numbers(seeds=range(5), episodes=300):
         for s in seeds
     ]
     return {
-        "ch2_fine_solved": sum(r.solved_episode is not None for r in runs),
-        "ch2_fine_seeds": len(runs),
-        "ch2_fine_episodes": episodes,
+        "qtables_fine_solved": sum(r.solved_episode is not None for r in runs),
+        "qtables_fine_seeds": len(runs),
+        "qtables_fine_episodes": episodes,
     }
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from tutorial_lib.dqn import TUNED, TUNED_RUN
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
-from tutorial_lib.experiments.ch4 import held_out_means, tuned_runs
+from tutorial_lib.experiments.runs import held_out_means, tuned_runs
 
 __all__ = [
     "HELDOUT_FILE",
@@ -57,7 +57,7 @@ HELDOUT_FILE = CHECKPOINT_DIR / "tune_heldout.npz"
 SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
 
 #: Greedy episodes each final network is scored on after training, from
-#: :data:`~tutorial_lib.experiments.ch4.HELD_OUT_EVAL_SEED`.
+#: :data:`~tutorial_lib.experiments.runs.HELD_OUT_EVAL_SEED`.
 HELD_OUT_EPISODES = 100
 
 
@@ -88,19 +88,19 @@ def study_numbers(study):
     state = optuna.trial.TrialState
     best = study.best_trial
     numbers = {
-        "ch7_trials": len(states),
-        "ch7_complete": states.count(state.COMPLETE),
-        "ch7_pruned": states.count(state.PRUNED),
-        "ch7_failed": states.count(state.FAIL),
-        "ch7_seeds": int(study.user_attrs["seeds"]),
-        "ch7_max_steps": int(study.user_attrs["max_steps"]),
-        "ch7_best_trial": best.number,
-        "ch7_best_value": float(best.value),
-        "ch7_search_hours": _search_hours(study),
-        "ch7_first_tuning_seed": _tune().TUNING_SEED_START,
+        "tuning_trials": len(states),
+        "tuning_complete": states.count(state.COMPLETE),
+        "tuning_pruned": states.count(state.PRUNED),
+        "tuning_failed": states.count(state.FAIL),
+        "tuning_seeds": int(study.user_attrs["seeds"]),
+        "tuning_max_steps": int(study.user_attrs["max_steps"]),
+        "tuning_best_trial": best.number,
+        "tuning_best_value": float(best.value),
+        "tuning_search_hours": _search_hours(study),
+        "tuning_first_tuning_seed": _tune().TUNING_SEED_START,
     }
     for name, value in best.params.items():
-        numbers[f"ch7_best_{name}"] = float(value) if isinstance(value, float) else int(value)
+        numbers[f"tuning_best_{name}"] = float(value) if isinstance(value, float) else int(value)
     return numbers
 
 
@@ -222,27 +222,27 @@ def _steps(data, name):
 
 def heldout_numbers(data):
     """Glued numbers of the comparison: solved runs, median steps and held-out scores of each."""
-    numbers = {"ch7_report_seeds": len(data["seeds"]),
-               "ch7_report_first": int(data["seeds"][0]),
-               "ch7_report_last": int(data["seeds"][-1])}  # fmt: skip
+    numbers = {"tuning_report_seeds": len(data["seeds"]),
+               "tuning_report_first": int(data["seeds"][0]),
+               "tuning_report_last": int(data["seeds"][-1])}  # fmt: skip
     for name in ("tuned", "searched"):
         solved = data[f"{name}_solved_step"] >= 0
-        numbers[f"ch7_{name}_solved"] = int(solved.sum())
-        numbers[f"ch7_{name}_median_steps"] = float(np.median(_steps(data, name)))
-        numbers[f"ch7_{name}_median_s"] = float(np.median(data[f"{name}_wall_s"]))
-        numbers[f"ch7_{name}_heldout_median"] = float(np.median(data[f"{name}_held_out"]))
-        numbers[f"ch7_{name}_heldout_min"] = float(np.min(data[f"{name}_held_out"]))
+        numbers[f"tuning_{name}_solved"] = int(solved.sum())
+        numbers[f"tuning_{name}_median_steps"] = float(np.median(_steps(data, name)))
+        numbers[f"tuning_{name}_median_s"] = float(np.median(data[f"{name}_wall_s"]))
+        numbers[f"tuning_{name}_heldout_median"] = float(np.median(data[f"{name}_held_out"]))
+        numbers[f"tuning_{name}_heldout_min"] = float(np.min(data[f"{name}_held_out"]))
     quicker = _steps(data, "searched") < _steps(data, "tuned")
-    numbers["ch7_searched_quicker_seeds"] = int(quicker.sum())
-    numbers["ch7_verdict"] = _verdict(numbers)
+    numbers["tuning_searched_quicker_seeds"] = int(quicker.sum())
+    numbers["tuning_verdict"] = _verdict(numbers)
     return numbers
 
 
 def _verdict(n):
     """One sentence: did the search beat the hand-tuned preset on the held-out seeds?"""
-    fewer = n["ch7_searched_median_steps"] < n["ch7_tuned_median_steps"]
-    solved = (n["ch7_searched_solved"] > n["ch7_tuned_solved"]) - (
-        n["ch7_searched_solved"] < n["ch7_tuned_solved"]
+    fewer = n["tuning_searched_median_steps"] < n["tuning_tuned_median_steps"]
+    solved = (n["tuning_searched_solved"] > n["tuning_tuned_solved"]) - (
+        n["tuning_searched_solved"] < n["tuning_tuned_solved"]
     )
     if fewer and solved >= 0:
         return "the search's configuration beat the hand-tuned preset on these seeds"
@@ -254,11 +254,11 @@ def _verdict(n):
 def curse_numbers(study, data):
     """The best trial's value on its tuning seeds beside its median on the held-out seeds.
 
-    ``ch7_curse_ratio`` is held-out median steps / tuning-seed median steps: above 1 when the
+    ``tuning_curse_ratio`` is held-out median steps / tuning-seed median steps: above 1 when the
     best of many trials was partly luck on the seeds that chose it.
     """
     held_out = float(np.median(_steps(data, "searched")))
-    return {"ch7_curse_ratio": held_out / float(study.best_value)}
+    return {"tuning_curse_ratio": held_out / float(study.best_value)}
 
 
 def plot_heldout(data):
@@ -300,10 +300,10 @@ def rerun_numbers(data, rerun, index=0):
     """Glued numbers of :func:`rerun_seed` beside the shipped run of the same seed."""
     shipped = int(data["searched_solved_step"][index])
     return {
-        "ch7_rerun_seed": rerun["seed"],
-        "ch7_rerun_steps": rerun["solved_step"],
-        "ch7_rerun_shipped_steps": shipped,
-        "ch7_rerun_same": "the same number of steps"
+        "tuning_rerun_seed": rerun["seed"],
+        "tuning_rerun_steps": rerun["solved_step"],
+        "tuning_rerun_shipped_steps": shipped,
+        "tuning_rerun_same": "the same number of steps"
         if rerun["solved_step"] == shipped
         else "a different number of steps (this machine's CPU kernels round differently)",
     }
@@ -322,15 +322,17 @@ def load_scaling(path=SCALING_FILE):
 def scaling_numbers(scaling):
     """Glued numbers: trials per hour with each worker count; the speed-ups of 2 and of the most."""
     rows = scaling["runs"]
-    numbers = {f"ch7_per_hour_{r['workers']}": float(r["trials_per_hour"]) for r in rows}
-    numbers["ch7_scaling_trials"] = int(rows[0]["trials"])
-    numbers["ch7_scaling_cores"] = int(scaling["cores"])
-    numbers["ch7_scaling_speedup"] = float(rows[-1]["trials_per_hour"] / rows[0]["trials_per_hour"])
-    numbers["ch7_scaling_speedup_2"] = float(
+    numbers = {f"tuning_per_hour_{r['workers']}": float(r["trials_per_hour"]) for r in rows}
+    numbers["tuning_scaling_trials"] = int(rows[0]["trials"])
+    numbers["tuning_scaling_cores"] = int(scaling["cores"])
+    numbers["tuning_scaling_speedup"] = float(
+        rows[-1]["trials_per_hour"] / rows[0]["trials_per_hour"]
+    )
+    numbers["tuning_scaling_speedup_2"] = float(
         rows[1]["trials_per_hour"] / rows[0]["trials_per_hour"]
     )
-    numbers["ch7_scaling_max_workers"] = int(rows[-1]["workers"])
-    numbers["ch7_per_hour_max"] = float(rows[-1]["trials_per_hour"])
+    numbers["tuning_scaling_max_workers"] = int(rows[-1]["workers"])
+    numbers["tuning_per_hour_max"] = float(rows[-1]["trials_per_hour"])
     return numbers
 
 
@@ -371,4 +373,4 @@ def items(quick=False):
     yield Item("rerun", numbers=rerun_numbers(data, rerun_seed(data)))  # a few seconds
     scaling = load_scaling()
     yield Item("scaling", figure=plot_scaling(scaling), numbers=scaling_numbers(scaling))
-    yield Item("page_time", numbers={"ch7_page_time": time.perf_counter() - t0})
+    yield Item("page_time", numbers={"tuning_page_time": time.perf_counter() - t0})

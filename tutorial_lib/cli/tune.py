@@ -1,0 +1,77 @@
+"""``tutorial-lib tune``: search the DQN's hyperparameters with Optuna (the chapter *Tuning the DQN*)."""
+
+import sys
+
+from tutorial_lib.cli.common import PROG, UsageError, positive_int
+
+
+def add_parser(commands):
+    """Add ``tune`` to the subcommands."""
+    parser = commands.add_parser(
+        "tune",
+        help="search the DQN's hyperparameters with Optuna (needs tutorial_lib[tune])",
+        description=(
+            "Add --trials trials to the Optuna study --study, run by --workers processes that "
+            "share it through its storage. Each trial trains the DQN on CartPole-v1 for --seeds "
+            "seeds (200, 201, ...) in turn; its value is the median steps to solve, an unsolved "
+            "seed counting as --max-steps. Run again, it continues the study. With a database "
+            "--storage, the same command on other machines joins the same study."
+        ),
+    )
+    parser.add_argument("--study", required=True, metavar="NAME", help="the study's name")
+    parser.add_argument(
+        "--trials", type=positive_int, default=20, metavar="N", help="trials to add (default 20)"
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=1,
+        metavar="W",
+        help="worker processes, each on one core (default 1)",
+    )
+    parser.add_argument(
+        "--seeds", type=positive_int, default=3, metavar="K", help="seeds per trial (default 3)"
+    )
+    parser.add_argument(
+        "--storage",
+        default=None,
+        metavar="URL",
+        help="a journal file path, or a database URL such as "
+        "postgresql+psycopg://user:password@host/db (default runs/tune/NAME.log)",
+    )
+    parser.add_argument(
+        "--max-steps",
+        type=positive_int,
+        default=30_000,
+        metavar="S",
+        help="step budget of each seed (default 30000)",
+    )
+    parser.set_defaults(run=run)
+
+
+def run(args):
+    """Search the DQN's hyperparameters with Optuna; print the best trial."""
+    try:
+        from tutorial_lib import tune
+    except ImportError as error:
+        raise UsageError(str(error)) from None
+
+    summary = tune.tune(
+        args.study,
+        args.trials,
+        workers=args.workers,
+        seeds=args.seeds,
+        storage=args.storage,
+        max_steps=args.max_steps,
+    )
+    counts = ", ".join(f"{n} {state.lower()}" for state, n in sorted(summary.counts().items()))
+    print(
+        f"study {args.study!r} in {summary.storage}: {len(summary.study.trials)} trials "
+        f"({counts}); this run finished {summary.new_trials} in {summary.wall_time_s:.1f} s"
+    )
+    print(tune.best_summary(summary.study))
+    for number in summary.recovered:
+        print(f"trial {number} lost its worker: marked failed and queued again", file=sys.stderr)
+    for line in summary.lost_workers:
+        print(f"{PROG}: {line}; run the same command again to add trials", file=sys.stderr)
+    return 1 if summary.lost_workers else 0

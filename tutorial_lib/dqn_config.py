@@ -1,0 +1,405 @@
+"""The DQN's hyperparameters and a run's protocol (Chapters 4 and 5 of the book).
+
+:class:`DQNConfig` holds the algorithm's hyperparameters, with the guide's recipe
+(:data:`GUIDE`) beside a tuned one (:data:`TUNED`); :class:`RunConfig` holds how long a run
+trains and when it counts as solved (:data:`GUIDE_RUN`, :data:`TUNED_RUN`). Both are frozen
+dataclasses, checked when they are made: a bad value raises
+:class:`~tutorial_lib.errors.ArgumentError` naming the field and its allowed range.
+
+No field's meaning depends on another field. Where a number needs a unit, the unit is part of
+the value: ``train_every=Steps(4)`` (a gradient step every 4 environment steps) or
+``Episodes(1)`` (after every episode, as the guide); ``target_update_every=Steps(100)``,
+counted in environment steps as CleanRL and Stable-Baselines3 count it. The exploration
+schedule is one object too: :class:`LinearEpsilon` (per environment step) or
+:class:`GuideEpsilon` (the guide's, per episode).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from tutorial_lib._validate import check_choice, check_positive_int, check_range
+from tutorial_lib.errors import ArgumentError
+from tutorial_lib.schedules import linear_schedule, log10_schedule
+
+__all__ = [
+    "ACTIVATION_NAMES",
+    "GUIDE",
+    "GUIDE_RUN",
+    "TUNED",
+    "TUNED_RUN",
+    "DQNConfig",
+    "Episodes",
+    "GuideEpsilon",
+    "LinearEpsilon",
+    "RunConfig",
+    "Steps",
+    "config_from_dict",
+    "config_to_dict",
+]
+
+#: Activation names a :class:`DQNConfig` accepts (``"linear"`` means none).
+ACTIVATION_NAMES = ("tanh", "relu", "sigmoid", "elu", "linear")
+
+_LOSSES = ("mse", "huber")
+_SOLVED_BY = ("train_mean", "greedy_eval")
+
+
+# ---------------------------------------------------------------------------
+# Periods and schedules: a number with its unit
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Steps:
+    """Every ``n`` environment steps: due after steps ``n, 2n, 3n, ...`` of the run."""
+
+    n: int
+
+    def __post_init__(self):
+        check_positive_int("Steps(n)", self.n)
+
+    def due(self, step, episode=None, episode_ended=False):
+        """Whether the period is over after environment step ``step`` (1-based) of the run."""
+        return step % self.n == 0
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """Every ``n`` episodes: due at the end of episodes ``n, 2n, ...`` of the run."""
+
+    n: int
+
+    def __post_init__(self):
+        check_positive_int("Episodes(n)", self.n)
+
+    def due(self, step, episode=None, episode_ended=False):
+        """Whether the period is over after a step of episode ``episode`` (0-based) that
+        ``episode_ended`` or not."""
+        if episode is None:
+            raise ArgumentError("Episodes(n).due needs the episode (0-based) and episode_ended")
+        return episode_ended and (episode + 1) % self.n == 0
+
+
+@dataclass(frozen=True)
+class LinearEpsilon:
+    """Epsilon falling linearly from ``start`` to ``end`` over ``steps`` environment steps."""
+
+    start: float = 1.0
+    end: float = 0.05
+    steps: int = 10_000
+
+    def __post_init__(self):
+        check_range("LinearEpsilon.start", self.start, 0.0, 1.0)
+        check_range("LinearEpsilon.end", self.end, 0.0, self.start)
+        check_positive_int("LinearEpsilon.steps", self.steps)
+
+    def __call__(self, episode, step):
+        """Epsilon at environment step ``step`` of the run (the episode does not matter)."""
+        return linear_schedule(step, self.start, self.end, self.steps)
+
+
+@dataclass(frozen=True)
+class GuideEpsilon:
+    """The guide's epsilon per episode: ``max(end, min(start, 1 - log10((e + 1) * decay)))``."""
+
+    start: float = 1.0
+    end: float = 0.01
+    decay: float = 0.995
+
+    def __post_init__(self):
+        check_range("GuideEpsilon.start", self.start, 0.0, 1.0)
+        check_range("GuideEpsilon.end", self.end, 0.0, self.start)
+        check_range("GuideEpsilon.decay", self.decay, 0.0, math.inf, low_open=True)
+
+    def __call__(self, episode, step):
+        """Epsilon in episode ``episode`` (0-based) of the run (the step does not matter)."""
+        return log10_schedule(episode, self.start, self.end, self.decay)
+
+
+_PERIODS = {"Steps": Steps, "Episodes": Episodes}
+_EPSILONS = {"LinearEpsilon": LinearEpsilon, "GuideEpsilon": GuideEpsilon}
+
+
+def _check_kind(name, value, kinds, hint):
+    if not isinstance(value, kinds):
+        allowed = " or ".join(kind.__name__ for kind in kinds)
+        raise ArgumentError(f"{name} must be {allowed} ({hint}), got {value!r}")
+    return value
+
+
+# ---------------------------------------------------------------------------
+# The algorithm's hyperparameters
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """The hyperparameters of the DQN algorithm, checked when the config is made.
+
+    Attributes:
+        hidden: sizes of the hidden layers.
+        activation: hidden activation, one of :data:`ACTIVATION_NAMES`.
+        output_activation: activation of the output layer, ``None`` (or
+            ``"linear"``) for a linear output.
+        loss: ``"mse"`` or ``"huber"`` (smooth L1 with delta 1).
+        lr: Adam learning rate.
+        lr_decay: Keras-style inverse-time decay: the k-th optimiser step uses
+            ``lr / (1 + lr_decay * k)``; 0 keeps ``lr`` fixed.
+        gamma: discount factor in [0, 1].
+        batch_size: transitions per gradient step (fewer while the memory holds
+            fewer, as in the guide).
+        buffer_capacity: replay memory size, in transitions.
+        learning_starts: transitions in memory before the first gradient step.
+        train_every: when a gradient step is due: ``Steps(n)``, every ``n``
+            environment steps, or ``Episodes(n)``, after every ``n``-th episode
+            (the guide: ``Episodes(1)``).
+        target_update_every: ``Steps(n)``: copy the online network into the
+            target network every ``n`` environment steps; ``None``: no target
+            network (the online network gives the targets).
+        double_dqn: pick the next action with the online network, value it with
+            the target network.
+        n_step: rewards summed into each stored transition before its target
+            bootstraps, with ``gamma ** n_step`` (see
+            :class:`~tutorial_lib.replay.NStepQueue`); 1 is the one-step target
+            of the guide and of plain DQN.
+        max_grad_norm: clip the gradient norm to this; ``None`` for no clipping.
+        epsilon: the exploration schedule, :class:`LinearEpsilon` (per
+            environment step) or :class:`GuideEpsilon` (the guide's, per episode).
+        truncation_is_terminal: treat a time-limit truncation as the end of the
+            future (what the guide's code did); the correct choice is False.
+    """
+
+    hidden: tuple[int, ...] = (24, 48)
+    activation: str = "tanh"
+    output_activation: str | None = None
+    loss: str = "mse"
+    lr: float = 0.01
+    lr_decay: float = 0.0
+    gamma: float = 0.99
+    batch_size: int = 64
+    buffer_capacity: int = 100_000
+    learning_starts: int = 1
+    train_every: Steps | Episodes = Steps(1)
+    target_update_every: Steps | None = None
+    double_dqn: bool = False
+    n_step: int = 1
+    max_grad_norm: float | None = None
+    epsilon: LinearEpsilon | GuideEpsilon = LinearEpsilon()
+    truncation_is_terminal: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(self.hidden))
+        for size in self.hidden:
+            check_positive_int("hidden", size)
+        check_choice("activation", self.activation, ACTIVATION_NAMES)
+        if self.output_activation is not None:
+            check_choice("output_activation", self.output_activation, ACTIVATION_NAMES)
+        check_choice("loss", self.loss, _LOSSES)
+        check_range("lr", self.lr, 0.0, math.inf, low_open=True, high_open=True)
+        check_range("lr_decay", self.lr_decay, 0.0, math.inf, high_open=True)
+        check_range("gamma", self.gamma, 0.0, 1.0)
+        check_positive_int("buffer_capacity", self.buffer_capacity)
+        check_positive_int("batch_size", self.batch_size)
+        _check_at_most("batch_size", self.batch_size, "buffer_capacity", self.buffer_capacity)
+        check_positive_int("learning_starts", self.learning_starts)
+        _check_at_most(
+            "learning_starts", self.learning_starts, "buffer_capacity", self.buffer_capacity
+        )
+        hint = "Steps(4): every 4 environment steps; Episodes(1): after every episode"
+        _check_kind("train_every", self.train_every, (Steps, Episodes), hint)
+        if self.target_update_every is not None:
+            hint = "Steps(n): every n environment steps, or None for no target network"
+            _check_kind("target_update_every", self.target_update_every, (Steps,), hint)
+        check_positive_int("n_step", self.n_step)
+        if self.max_grad_norm is not None:
+            check_range("max_grad_norm", self.max_grad_norm, 0.0, math.inf, low_open=True)
+        hint = "LinearEpsilon(end=0.05, steps=10_000), or the guide's GuideEpsilon()"
+        _check_kind("epsilon", self.epsilon, (LinearEpsilon, GuideEpsilon), hint)
+
+    def replace(self, **changes) -> DQNConfig:
+        """A copy with some fields changed (checked again)."""
+        return _replace(self, changes)
+
+
+# ---------------------------------------------------------------------------
+# A run's protocol
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """How long a run trains and when it counts as solved: the protocol, not the algorithm.
+
+    Attributes:
+        env_id: Gymnasium id the run is for (``None`` for any env).
+        max_episodes: budget in episodes (``None`` for no episode limit).
+        max_steps: budget in environment steps (``None`` for no step limit).
+        solved_threshold: return that counts as solving; ``None`` takes the
+            environment's ``reward_threshold`` (if it has none, never solved).
+        solved_by: ``"train_mean"`` (the book's rule,
+            :func:`~tutorial_lib.gym_setup.solved_at`, on the training returns:
+            the mean of the last ``solved_window`` reaches the threshold) or
+            ``"greedy_eval"`` (the greedy mean of ``eval_episodes`` fresh
+            episodes, tried after each training episode whose return reaches
+            ``eval_trigger``).
+        solved_window: episodes in the training mean.
+        eval_episodes: episodes of the greedy evaluation.
+        eval_trigger: the training return from which ``"greedy_eval"`` tries its
+            evaluation (``None``: the solved threshold itself).
+        stop_when_solved: end training at the first solve.
+    """
+
+    env_id: str | None = "CartPole-v1"
+    max_episodes: int | None = 500
+    max_steps: int | None = None
+    solved_threshold: float | None = None
+    solved_by: str = "train_mean"
+    solved_window: int = 100
+    eval_episodes: int = 100
+    eval_trigger: float | None = None
+    stop_when_solved: bool = False
+
+    def __post_init__(self):
+        if self.max_episodes is None and self.max_steps is None:
+            raise ArgumentError("max_episodes and max_steps cannot both be None (no budget)")
+        if self.max_episodes is not None:
+            check_positive_int("max_episodes", self.max_episodes)
+        if self.max_steps is not None:
+            check_positive_int("max_steps", self.max_steps)
+        if self.solved_threshold is not None:
+            check_range("solved_threshold", self.solved_threshold, -math.inf, math.inf)
+        check_choice("solved_by", self.solved_by, _SOLVED_BY)
+        check_positive_int("solved_window", self.solved_window)
+        check_positive_int("eval_episodes", self.eval_episodes)
+        if self.eval_trigger is not None:
+            check_range("eval_trigger", self.eval_trigger, -math.inf, math.inf)
+
+    def replace(self, **changes) -> RunConfig:
+        """A copy with some fields changed (checked again)."""
+        return _replace(self, changes)
+
+
+def _replace(config, changes):
+    names = {f.name for f in dataclasses.fields(config)}
+    unknown = sorted(set(changes) - names)
+    if unknown:
+        other = RunConfig if isinstance(config, DQNConfig) else DQNConfig
+        hint = [n for n in unknown if n in {f.name for f in dataclasses.fields(other)}]
+        where = f" ({', '.join(hint)} belongs to {other.__name__})" if hint else ""
+        raise ArgumentError(
+            f"{type(config).__name__} has no field {', '.join(unknown)}{where}; "
+            f"its fields are {sorted(names)}"
+        )
+    return dataclasses.replace(config, **changes)
+
+
+def _check_at_most(name, value, limit_name, limit):
+    if value > limit:
+        raise ArgumentError(f"{name} must be <= {limit_name} ({limit}), got {value}")
+
+
+# ---------------------------------------------------------------------------
+# Plain dicts of a config, for checkpoints (numbers, strings and lists only)
+# ---------------------------------------------------------------------------
+
+
+def config_to_dict(config):
+    """A :class:`DQNConfig` or :class:`RunConfig` as a dict of numbers, strings and lists."""
+    data = {}
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if isinstance(value, (Steps, Episodes, LinearEpsilon, GuideEpsilon)):
+            value = {"kind": type(value).__name__, **dataclasses.asdict(value)}
+        elif isinstance(value, tuple):
+            value = list(value)
+        data[f.name] = value
+    return data
+
+
+def config_from_dict(kind, data):
+    """The config of :func:`config_to_dict`'s dict; ``kind`` is DQNConfig or RunConfig."""
+    data = dict(data)
+    if kind is DQNConfig:
+        data["hidden"] = tuple(data["hidden"])
+        for name, kinds in (
+            ("train_every", _PERIODS),
+            ("target_update_every", _PERIODS),
+            ("epsilon", _EPSILONS),
+        ):
+            value = data.get(name)
+            if isinstance(value, dict):
+                fields = {k: v for k, v in value.items() if k != "kind"}
+                data[name] = kinds[value["kind"]](**fields)
+    return kind(**data)
+
+
+# ---------------------------------------------------------------------------
+# Presets
+# ---------------------------------------------------------------------------
+
+#: The guide's recipe as its code ran it (Table 2, with the learning rate 0.01
+#: that the code used, not the 1.0 that the table prints). Keras's Adam had an
+#: epsilon of 1e-7 where torch's has 1e-8: a difference too small to matter here.
+GUIDE = DQNConfig(
+    hidden=(24, 48),
+    activation="tanh",
+    output_activation=None,
+    loss="mse",
+    lr=0.01,
+    lr_decay=0.01,
+    gamma=1.0,
+    batch_size=64,
+    buffer_capacity=100_000,
+    learning_starts=1,
+    train_every=Episodes(1),
+    target_update_every=None,
+    epsilon=GuideEpsilon(start=1.0, end=0.01, decay=0.995),
+    truncation_is_terminal=True,
+)
+
+#: The guide's protocol: 2 000 episodes of CartPole-v0, "solved" read off the
+#: mean of the last 100 training returns.
+GUIDE_RUN = RunConfig(
+    env_id="CartPole-v0", max_episodes=2000, solved_by="train_mean", solved_window=100
+)
+
+#: A tuned recipe for CartPole-v1: target network, Huber loss, a gradient step
+#: every 4 steps of experience, clipped gradients, 3-step returns, linear epsilon.
+#: Double DQN is left out: over 20 seeds it solved in about as many steps
+#: (Chapter 5's ladder) and costs a forward pass per update. Chosen by comparing
+#: variants over seeds 0-19; ``benchmarks/bench_dqn.py`` measures it on seeds
+#: 100-119, which no choice used.
+TUNED = DQNConfig(
+    hidden=(128, 128),
+    activation="relu",
+    output_activation=None,
+    loss="huber",
+    lr=5e-3,
+    lr_decay=0.0,
+    gamma=0.99,
+    batch_size=64,
+    buffer_capacity=50_000,
+    learning_starts=500,
+    train_every=Steps(4),
+    target_update_every=Steps(100),
+    double_dqn=False,
+    n_step=3,
+    max_grad_norm=10.0,
+    epsilon=LinearEpsilon(start=1.0, end=0.02, steps=3_000),
+    truncation_is_terminal=False,
+)
+
+#: The tuned protocol: at most 60 000 steps of CartPole-v1, solved when the
+#: greedy policy's mean over 100 fresh episodes reaches 475 (tried after each
+#: training episode that reaches 475), stopping there.
+TUNED_RUN = RunConfig(
+    env_id="CartPole-v1",
+    max_episodes=None,
+    max_steps=60_000,
+    solved_by="greedy_eval",
+    eval_episodes=100,
+    stop_when_solved=True,
+)
