@@ -12,6 +12,10 @@ The search is Optuna's, not a loop of our own. The library's part is small:
   file by default, or any database URL Optuna's RDB storage accepts), and ``workers`` processes
   that share it. ``tutorial-lib tune`` is :func:`tune` from a terminal.
 
+The worker processes themselves are :mod:`tutorial_lib.tune_workers`'s: how they start with
+Ctrl-C ignored, what one runs, how Ctrl-C stops them, and how the trial of a worker that died
+(:func:`recover_dead_trials`, re-exported here) is marked failed and queued again.
+
 The value is counted in steps, not seconds, because seconds depend on the machine and on what
 else it runs (two workers on two cores share the memory bus); steps do not. The seeds a search
 tunes on (:func:`tuning_seeds`, from 200) are never the seeds a result is reported on
@@ -27,9 +31,6 @@ import contextlib
 import dataclasses
 import math
 import multiprocessing
-import os
-import signal
-import socket
 import time
 import warnings
 from pathlib import Path
@@ -46,6 +47,15 @@ except ImportError as error:  # pragma: no cover - the message is the point
     raise ImportError(
         "tutorial_lib.tune needs Optuna: pip install 'tutorial_lib[tune]' (or pip install optuna)"
     ) from error
+
+from tutorial_lib.tune_workers import (
+    MAX_RETRY,
+    interrupt_workers,
+    lost_workers,
+    recover_dead_trials,
+    run_worker,
+    start_workers,
+)
 
 __all__ = [
     "DEFAULT_MAX_STEPS",
@@ -88,10 +98,9 @@ REPORT_SEEDS = range(300, 320)
 DEFAULT_MAX_STEPS = 30_000
 
 # How long a database-backed worker may be silent before another worker marks its trial failed
-# and queues it again (Optuna's heartbeat), and how often a queued trial is tried again.
+# and queues it again (Optuna's heartbeat; MAX_RETRY, from tune_workers, says how often).
 HEARTBEAT_INTERVAL_S = 10
 HEARTBEAT_GRACE_S = 30
-MAX_RETRY = 1
 
 
 class TuneError(ValueError):
@@ -333,121 +342,6 @@ def _describe(protocol):
     )
 
 
-# ---------------------------------------------------------------------------
-# Workers
-# ---------------------------------------------------------------------------
-
-
-def _worker_tag():
-    return f"{socket.gethostname()}:{os.getpid()}"
-
-
-def _run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
-    """One worker: load the study and run ``n_trials`` trials of it (in a process of its own)."""
-    import threading
-
-    import torch
-    from tqdm import tqdm
-
-    torch.set_num_threads(1)
-    # tqdm's default lock is a multiprocessing semaphore, which a killed worker would leave
-    # behind (and Python would warn about it); this worker draws no bar, a thread lock will do.
-    tqdm.set_lock(threading.RLock())
-    # (not even Optuna's warning with a traceback when Ctrl-C fails a trial)
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    storage = open_storage(storage_spec)
-    study = optuna.load_study(
-        study_name=study_name, storage=storage, sampler=make_sampler(), pruner=make_pruner()
-    )
-    seeds = tuning_seeds(n_seeds)
-
-    def tagged_objective(trial):
-        # Draw every hyperparameter before the trial is tagged as this worker's: a trial
-        # queued again after its worker died then repeats the whole point, not part of it.
-        # (objective's own suggest_config gets the same values back.)
-        suggest_config(trial)
-        trial.set_user_attr("worker", _worker_tag())
-        return objective(trial, seeds, max_steps)
-
-    # A worker ignores Ctrl-C (see _start); the command passes it on once, as SIGTERM. Optuna
-    # then marks the running trial failed, and the worker ends quietly.
-    signal.signal(signal.SIGTERM, _stop_worker)
-    try:
-        study.optimize(tagged_objective, n_trials=n_trials)
-    except KeyboardInterrupt:
-        pass
-    except Exception:
-        if not _STOP_REQUESTED:
-            raise  # a real error; one caused by the interruption itself is not
-
-
-_STOP_REQUESTED = False
-
-
-def _stop_worker(signum, frame):
-    """SIGTERM in a worker: stop the running trial as Ctrl-C would (once)."""
-    global _STOP_REQUESTED
-    signal.signal(signum, signal.SIG_IGN)
-    _STOP_REQUESTED = True
-    raise KeyboardInterrupt
-
-
-def _start(processes):
-    """Start the worker processes with Ctrl-C ignored: it is the command's to handle.
-
-    A terminal sends Ctrl-C to every process of the command at once; the command then stops
-    each worker once (:func:`_interrupt`), so no signal lands in the middle of another's
-    clean-up.
-    """
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited by the new processes
-    try:
-        for process in processes:
-            process.start()
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def _worker_alive(tag):
-    """Whether the worker ``host:pid`` is still running (unknown hosts count as alive)."""
-    host, _, pid = str(tag).rpartition(":")
-    if host != socket.gethostname() or not pid.isdigit():
-        return True  # another machine's worker: the database's heartbeat watches it
-    try:
-        os.kill(int(pid), 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def recover_dead_trials(study, storage):
-    """Mark failed, and queue once more, the running trials whose worker on this machine is gone.
-
-    A worker killed mid-trial (``kill -9``, a crash) cannot say so itself; its trial would stay
-    "running" for ever. A database storage also has Optuna's heartbeat for workers on other
-    machines; a journal file has only this.
-
-    Returns:
-        list[int]: the numbers of the trials marked failed.
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        retry = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
-    study_id = storage.get_study_id_from_name(study.study_name)
-    failed = []
-    for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        tag = trial.user_attrs.get("worker")
-        if tag is None or _worker_alive(tag):
-            continue
-        trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, trial.number)
-        with contextlib.suppress(optuna.exceptions.UpdateFinishedTrialError):
-            if storage.set_trial_state_values(trial_id, state=optuna.trial.TrialState.FAIL):
-                failed.append(trial.number)
-                retry(study, storage.get_trial(trial_id))
-    return failed
-
-
 @dataclasses.dataclass
 class TuneSummary:
     """What :func:`tune` did.
@@ -527,13 +421,13 @@ def tune(
     context = multiprocessing.get_context("spawn")  # a forked torch can hang on its threads
     processes = [
         context.Process(
-            target=_run_worker, args=(study_name, spec, share, seeds, max_steps), daemon=True
+            target=run_worker, args=(study_name, spec, share, seeds, max_steps), daemon=True
         )
         for share in shares
     ]
     with warnings.catch_warnings(), progress_bar(trials, "trials", progress, "trial") as bar:
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        _start(processes)
+        start_workers(processes)
         try:
             while any(process.is_alive() for process in processes):
                 time.sleep(0.5)
@@ -541,7 +435,7 @@ def tune(
                 # a dead worker's trial is queued again while the others can still run it
                 recovered += recover_dead_trials(study, opened)
         except KeyboardInterrupt:
-            _interrupt(processes)
+            interrupt_workers(processes)
             recover_dead_trials(study, opened)
             raise
         recovered += recover_dead_trials(study, opened)
@@ -551,38 +445,9 @@ def tune(
         storage=_shown(spec),
         new_trials=_finished(study) - before,
         wall_time_s=time.perf_counter() - start,
-        lost_workers=_lost_workers(processes),
+        lost_workers=lost_workers(processes),
         recovered=recovered,
     )
-
-
-def _interrupt(processes, grace_s=30):
-    """Stop every worker after Ctrl-C: SIGTERM once each, then wait.
-
-    Each worker's Optuna marks its running trial failed before the worker ends. A worker that
-    has not ended after ``grace_s`` seconds is killed; its trial is then marked failed by
-    :func:`recover_dead_trials`.
-    """
-    for process in processes:
-        if process.is_alive():
-            process.terminate()
-    deadline = time.monotonic() + grace_s
-    for process in processes:
-        process.join(max(0.0, deadline - time.monotonic()))
-        if process.is_alive():
-            process.kill()
-            process.join()
-
-
-def _lost_workers(processes):
-    """A line for each worker that ended badly."""
-    lines = []
-    for i, process in enumerate(processes, start=1):
-        code = process.exitcode
-        if code:
-            how = f"killed by signal {-code}" if code < 0 else f"exit status {code}"
-            lines.append(f"worker {i} (pid {process.pid}) stopped early: {how}")
-    return lines
 
 
 def best_summary(study):

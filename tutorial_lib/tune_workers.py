@@ -1,0 +1,206 @@
+"""Chapter 7, Tuning the DQN: the worker processes of :func:`tutorial_lib.tune.tune`.
+
+:mod:`tutorial_lib.tune` holds the search; this module holds the processes that run it and
+what keeps them honest:
+
+- :func:`start_workers`: start the worker processes with Ctrl-C ignored (the command handles
+  it), and :func:`run_worker`, the body of one worker: load the study, run trials, stop cleanly
+  on SIGTERM;
+- :func:`interrupt_workers`: after Ctrl-C, stop each worker once, and kill one that does not;
+- :func:`worker_tag` and :func:`worker_alive`: the tag a worker puts on its trial, and whether
+  the process it names still runs;
+- :func:`recover_dead_trials`: fail, and queue once more, the running trials whose worker is
+  gone;
+- :func:`lost_workers`: a line for each worker that ended badly.
+
+A journal file (the default storage) has no heartbeat: a worker killed with ``kill -9`` cannot
+say it has gone, so the command looks for itself. A database storage also has Optuna's heartbeat,
+which watches the workers of every machine.
+
+This module imports without Optuna (the ``tune`` extra): it imports Optuna where it uses it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import time
+import warnings
+
+__all__ = [
+    "MAX_RETRY",
+    "interrupt_workers",
+    "lost_workers",
+    "recover_dead_trials",
+    "run_worker",
+    "start_workers",
+    "worker_alive",
+    "worker_tag",
+]
+
+#: How many times a trial whose worker died is queued again (by us or by Optuna's heartbeat).
+MAX_RETRY = 1
+
+
+# ---------------------------------------------------------------------------
+# Starting and stopping the workers
+# ---------------------------------------------------------------------------
+
+
+def start_workers(processes):
+    """Start the worker processes with Ctrl-C ignored: it is the command's to handle.
+
+    A terminal sends Ctrl-C to every process of the command at once; the command then stops
+    each worker once (:func:`interrupt_workers`), so no signal lands in the middle of another's
+    clean-up.
+    """
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # inherited by the new processes
+    try:
+        for process in processes:
+            process.start()
+    finally:
+        # As it was: a command started with Ctrl-C ignored (a background job) keeps ignoring it.
+        signal.signal(signal.SIGINT, previous)
+
+
+def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
+    """One worker: load the study and run ``n_trials`` trials of it (in a process of its own)."""
+    import threading
+
+    import optuna
+    import torch
+    from tqdm import tqdm
+
+    # The search itself is tune's. tune imports this module, so the worker imports tune only
+    # here, in its own process, once both modules are loaded.
+    from tutorial_lib import tune
+
+    torch.set_num_threads(1)
+    # tqdm's default lock is a multiprocessing semaphore, which a killed worker would leave
+    # behind (and Python would warn about it); this worker draws no bar, a thread lock will do.
+    tqdm.set_lock(threading.RLock())
+    # (not even Optuna's warning with a traceback when Ctrl-C fails a trial)
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    storage = tune.open_storage(storage_spec)
+    study = optuna.load_study(
+        study_name=study_name,
+        storage=storage,
+        sampler=tune.make_sampler(),
+        pruner=tune.make_pruner(),
+    )
+    seeds = tune.tuning_seeds(n_seeds)
+    tag = worker_tag()
+
+    def tagged_objective(trial):
+        # Draw every hyperparameter before the trial is tagged as this worker's: a trial
+        # queued again after its worker died then repeats the whole point, not part of it.
+        # (objective's own suggest_config gets the same values back.)
+        tune.suggest_config(trial)
+        trial.set_user_attr("worker", tag)
+        return tune.objective(trial, seeds, max_steps)
+
+    # A worker ignores Ctrl-C (see start_workers); the command passes it on once, as SIGTERM.
+    # Optuna then marks the running trial failed, and the worker ends quietly.
+    signal.signal(signal.SIGTERM, _stop_worker)
+    try:
+        study.optimize(tagged_objective, n_trials=n_trials)
+    except KeyboardInterrupt:
+        pass
+    except Exception:
+        if not _STOP_REQUESTED:
+            raise  # a real error; one caused by the interruption itself is not
+
+
+_STOP_REQUESTED = False
+
+
+def _stop_worker(signum, frame):
+    """SIGTERM in a worker: stop the running trial as Ctrl-C would (once)."""
+    global _STOP_REQUESTED
+    signal.signal(signum, signal.SIG_IGN)
+    _STOP_REQUESTED = True
+    raise KeyboardInterrupt
+
+
+def interrupt_workers(processes, grace_s=30):
+    """Stop every worker after Ctrl-C: SIGTERM once each, then wait.
+
+    Each worker's Optuna marks its running trial failed before the worker ends. A worker that
+    has not ended after ``grace_s`` seconds is killed; its trial is then marked failed by
+    :func:`recover_dead_trials`.
+    """
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + grace_s
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join()
+
+
+def lost_workers(processes):
+    """A line for each worker that ended badly."""
+    lines = []
+    for i, process in enumerate(processes, start=1):
+        code = process.exitcode
+        if code:
+            how = f"killed by signal {-code}" if code < 0 else f"exit status {code}"
+            lines.append(f"worker {i} (pid {process.pid}) stopped early: {how}")
+    return lines
+
+
+# ---------------------------------------------------------------------------
+# Which worker runs a trial, and whether it still runs
+# ---------------------------------------------------------------------------
+
+
+def worker_tag():
+    """This process's tag, ``host:pid``: what a worker writes on the trial it runs."""
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def worker_alive(tag):
+    """Whether the worker ``host:pid`` is still running (unknown hosts count as alive)."""
+    host, _, pid = str(tag).rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return True  # another machine's worker: the database's heartbeat watches it
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def recover_dead_trials(study, storage):
+    """Mark failed, and queue once more, the running trials whose worker on this machine is gone.
+
+    A worker killed mid-trial (``kill -9``, a crash) cannot say so itself; its trial would stay
+    "running" for ever. A database storage also has Optuna's heartbeat for workers on other
+    machines; a journal file has only this.
+
+    Returns:
+        list[int]: the numbers of the trials marked failed.
+    """
+    import optuna
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        retry = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
+    study_id = storage.get_study_id_from_name(study.study_name)
+    failed = []
+    for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        tag = trial.user_attrs.get("worker")
+        if tag is None or worker_alive(tag):
+            continue
+        trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, trial.number)
+        with contextlib.suppress(optuna.exceptions.UpdateFinishedTrialError):
+            if storage.set_trial_state_values(trial_id, state=optuna.trial.TrialState.FAIL):
+                failed.append(trial.number)
+                retry(study, storage.get_trial(trial_id))
+    return failed
