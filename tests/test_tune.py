@@ -277,10 +277,24 @@ def test_a_worker_killed_mid_trial_loses_only_its_trial(tmp_path):
     assert len(others) == 3 and all(t.state != optuna.trial.TrialState.FAIL for t in others)
 
 
+# The command as a terminal starts it, with Ctrl-C's default handler. A test run started in the
+# background by a shell without job control (``pytest ... &``) inherits SIGINT ignored, and so
+# would the command: the Unix convention for background jobs, which the command keeps.
+WITH_CTRL_C = [
+    sys.executable,
+    "-c",
+    "import signal, sys\n"
+    "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+    "from tutorial_lib.cli import main\n"
+    "sys.exit(main())",
+    "tune",
+]
+
+
 def test_ctrl_c_stops_every_worker_and_keeps_the_study(tmp_path):
     journal = tmp_path / "runs" / "tune" / "c.log"
     command = subprocess.Popen(
-        [*COMMAND, "--study", "c", "--trials", "4", "--workers", "2", "--seeds", "1",
+        [*WITH_CTRL_C, "--study", "c", "--trials", "4", "--workers", "2", "--seeds", "1",
          "--max-steps", "20000"],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
