@@ -18,7 +18,7 @@ import optuna
 import pytest
 from postgres import postgres_server
 
-from tutorial_lib import tune
+from tutorial_lib import tune, tune_workers
 from tutorial_lib.dqn import TUNED
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,6 +43,19 @@ def retried_from(trial):
 
 def workers_of(trials):
     return {t.user_attrs.get("worker") for t in trials}
+
+
+def pid_of(tag):
+    """The pid in a worker's tag, ``host:pid:start`` (or ``host:pid``)."""
+    return int(tag.split(":")[1])
+
+
+def start_time(pid):
+    """When the process ``pid`` started: field 22 of ``/proc/<pid>/stat``."""
+    return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[19]
+
+
+HAS_PROC = Path("/proc/self/stat").exists()
 
 
 # ---------------------------------------------------------------- the search itself
@@ -147,6 +160,42 @@ def test_a_dead_workers_trial_is_failed_and_queued_again(tmp_path):
     assert tune.recover_dead_trials(study, storage) == []  # once only
 
 
+@pytest.mark.skipif(not HAS_PROC, reason="the start time is read from Linux's /proc")
+def test_a_tag_names_the_process_not_only_its_pid(tmp_path):
+    host, pid = socket.gethostname(), os.getpid()
+    assert tune_workers.worker_tag() == f"{host}:{pid}:{start_time(pid)}"
+    ended = subprocess.Popen(["true"])  # ends at once; not waited for, so a zombie
+    ended_start = start_time(ended.pid)
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{ended.pid}/stat").read_text().rpartition(")")[2].split()[0] != "Z":
+        assert time.monotonic() < deadline, "the child did not end"
+        time.sleep(0.01)
+    tags = {
+        "this process": f"{host}:{pid}:{start_time(pid)}",
+        "this process, as old tags name it": f"{host}:{pid}",
+        # a process that had this pid before this one: same pid, an earlier start
+        "a pid used again": f"{host}:{pid}:{int(start_time(pid)) - 1}",
+        "an ended process not yet waited for": f"{host}:{ended.pid}:{ended_start}",
+    }
+    storage = tune.open_storage(tmp_path / "s.log")
+    study = tune.create_study("s", storage, n_seeds=1, max_steps=300)
+    number = {}
+    for name, tag in tags.items():
+        trial = study.ask()
+        trial.set_user_attr("worker", tag)
+        number[name] = trial.number
+    try:
+        failed = tune.recover_dead_trials(study, storage)
+    finally:
+        ended.wait()
+    assert failed == [number["a pid used again"], number["an ended process not yet waited for"]]
+    states = {t.number: t.state for t in study.get_trials()}
+    running = [number["this process"], number["this process, as old tags name it"]]
+    assert [states[n] for n in running] == [optuna.trial.TrialState.RUNNING] * 2
+    retried = study.get_trials(states=(optuna.trial.TrialState.WAITING,))
+    assert sorted(retried_from(t) for t in retried) == failed
+
+
 def test_a_bad_storage_says_so_in_one_line():
     with pytest.raises(tune.TuneError, match="cannot open the storage nosuch://x"):
         tune.open_storage("nosuch://x")
@@ -242,7 +291,7 @@ def _wait_for_running_trial(study_name, journal, timeout=120):
             for trial in load(study_name, journal).get_trials(deepcopy=False):
                 tag = trial.user_attrs.get("worker")
                 if trial.state == optuna.trial.TrialState.RUNNING and tag:
-                    return trial.number, int(tag.rpartition(":")[2])
+                    return trial.number, tag
         time.sleep(0.05)
     raise AssertionError("no trial started")
 
@@ -257,7 +306,10 @@ def test_a_worker_killed_mid_trial_loses_only_its_trial(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    number, pid = _wait_for_running_trial("k", journal)
+    number, tag = _wait_for_running_trial("k", journal)
+    pid = pid_of(tag)
+    if HAS_PROC:  # the tag names the worker process itself: host, pid and start time
+        assert tag == f"{socket.gethostname()}:{pid}:{start_time(pid)}"
     os.kill(pid, signal.SIGKILL)
     out, err = command.communicate(timeout=240)
     assert command.returncode == 1, err
@@ -267,12 +319,12 @@ def test_a_worker_killed_mid_trial_loses_only_its_trial(tmp_path):
     study = load("k", journal)
     killed = study.trials[number]
     assert killed.state == optuna.trial.TrialState.FAIL
-    assert killed.user_attrs["worker"].endswith(f":{pid}")
+    assert killed.user_attrs["worker"] == tag
     retried = [t for t in study.trials if retried_from(t) == number]
     assert len(retried) == 1 and retried[0].params == killed.params
     assert not study.get_trials(states=(optuna.trial.TrialState.RUNNING,))
     # the other worker went on: its three trials finished (the retry may be one of them)
-    victims = [t for t in study.trials if t.user_attrs.get("worker", "").endswith(f":{pid}")]
+    victims = [t for t in study.trials if t.user_attrs.get("worker") == tag]
     others = [t for t in study.trials if t not in victims and t.state.is_finished()]
     assert len(others) == 3 and all(t.state != optuna.trial.TrialState.FAIL for t in others)
 

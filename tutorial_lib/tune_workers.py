@@ -28,6 +28,7 @@ import signal
 import socket
 import time
 import warnings
+from pathlib import Path
 
 __all__ = [
     "MAX_RETRY",
@@ -158,23 +159,58 @@ def lost_workers(processes):
 # ---------------------------------------------------------------------------
 
 
+def _proc_stat(pid):
+    """The fields of ``/proc/<pid>/stat`` from field 3 on, or None if it cannot be read.
+
+    Field 2, the command's name, is in parentheses and may itself hold spaces and ')': the
+    fields after the last ')' are fields 3, 4, ... So field 3 (the state) is ``[0]`` and
+    field 22 (the start time, in clock ticks since the machine booted) is ``[19]``.
+    """
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    except OSError:
+        return None
+
+
 def worker_tag():
-    """This process's tag, ``host:pid``: what a worker writes on the trial it runs."""
-    return f"{socket.gethostname()}:{os.getpid()}"
+    """This process's tag, ``host:pid:start``: what a worker writes on the trial it runs.
+
+    The start time tells this process from a later one given the same pid once this one has
+    ended. Where there is no ``/proc`` to read it from (macOS, Windows), the tag is
+    ``host:pid`` and the pid alone must identify the process.
+    """
+    host, pid = socket.gethostname(), os.getpid()
+    fields = _proc_stat(pid)
+    return f"{host}:{pid}" if fields is None else f"{host}:{pid}:{fields[19]}"
 
 
 def worker_alive(tag):
-    """Whether the worker ``host:pid`` is still running (unknown hosts count as alive)."""
-    host, _, pid = str(tag).rpartition(":")
-    if host != socket.gethostname() or not pid.isdigit():
-        return True  # another machine's worker: the database's heartbeat watches it
+    """Whether the worker a tag names still runs (one on another machine counts as alive).
+
+    Args:
+        tag: ``host:pid:start`` (:func:`worker_tag`), or ``host:pid`` as tags were written
+            before the start time was part of them (and are written where there is no
+            ``/proc``): the pid alone then says.
+    """
+    host, *numbers = str(tag).split(":")
+    if host != socket.gethostname() or len(numbers) not in (1, 2):
+        return True  # another machine's worker: only the database's heartbeat can watch it
+    if not all(number.isdigit() for number in numbers):
+        return True  # not a tag of ours: nothing to judge it by
+    pid = int(numbers[0])
+    start = numbers[1] if len(numbers) == 2 else None  # None: an old tag, the pid alone says
     try:
-        os.kill(int(pid), 0)
+        os.kill(pid, 0)  # signal 0 is no signal: it only asks whether the pid exists
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
-    return True
+        pass  # it exists, but belongs to another user
+    fields = _proc_stat(pid)
+    if fields is None:
+        return True  # no /proc to ask: the pid alone must do
+    if fields[0] == "Z":
+        return False  # a zombie: it has ended, and only its exit status waits for its parent
+    return start is None or fields[19] == start  # another start time: a new process, same pid
 
 
 def recover_dead_trials(study, storage):
