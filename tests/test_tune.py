@@ -11,6 +11,7 @@ import socket
 import subprocess
 import sys
 import time
+from datetime import datetime, timedelta
 from pathlib import Path
 
 import numpy as np
@@ -160,6 +161,30 @@ def test_a_dead_workers_trial_is_failed_and_queued_again(tmp_path):
     assert tune.recover_dead_trials(study, storage) == []  # once only
 
 
+def test_a_trial_no_worker_tagged_is_failed_after_a_grace_period_and_run_again(tmp_path):
+    # Optuna creates a worker's trial before the worker can tag it (after drawing every
+    # hyperparameter): a worker killed in between leaves a running trial no tag leads to.
+    journal = tmp_path / "s.log"
+    study = tune.create_study("s", tune.open_storage(journal), n_seeds=1, max_steps=300)
+    lr = optuna.distributions.FloatDistribution(1e-4, 3e-2, log=True)
+    killed = optuna.trial.create_trial(
+        state=optuna.trial.TrialState.RUNNING, params={"lr": 1e-3}, distributions={"lr": lr}
+    )  # killed after drawing lr, started longer ago than the grace period
+    killed.datetime_start = datetime.now() - timedelta(seconds=tune_workers.LOST_TRIAL_GRACE_S + 5)
+    study.add_trial(killed)
+    drawing = study.ask()  # created just now: its worker may still be drawing
+
+    summary = tune.tune("s", 1, storage=journal, seeds=1, max_steps=300, progress=False)
+    assert summary.recovered == [0]
+    trials = load("s", journal).trials
+    assert trials[0].state == optuna.trial.TrialState.FAIL and "worker" not in trials[0].user_attrs
+    assert trials[drawing.number].state == optuna.trial.TrialState.RUNNING
+    (retry,) = [t for t in trials if retried_from(t) == 0]
+    # run by this run's worker: the drawn lr again, the rest drawn anew
+    assert retry.state == optuna.trial.TrialState.COMPLETE and retry.user_attrs["worker"]
+    assert retry.params["lr"] == 1e-3 and len(retry.params) == 7
+
+
 @pytest.mark.skipif(not HAS_PROC, reason="the start time is read from Linux's /proc")
 def test_a_tag_names_the_process_not_only_its_pid(tmp_path):
     host, pid = socket.gethostname(), os.getpid()
@@ -194,6 +219,24 @@ def test_a_tag_names_the_process_not_only_its_pid(tmp_path):
     assert [states[n] for n in running] == [optuna.trial.TrialState.RUNNING] * 2
     retried = study.get_trials(states=(optuna.trial.TrialState.WAITING,))
     assert sorted(retried_from(t) for t in retried) == failed
+
+
+def test_on_a_database_an_untagged_trial_is_left_to_optunas_heartbeat(tmp_path):
+    storage = tune.open_storage(f"sqlite:///{tmp_path / 's.db'}")
+    study = tune.create_study("s", storage, n_seeds=1, max_steps=300)
+    untagged = optuna.trial.create_trial(state=optuna.trial.TrialState.RUNNING)
+    untagged.datetime_start = datetime.now() - timedelta(hours=1)
+    study.add_trial(untagged)
+    process = multiprocessing.get_context("spawn").Process(target=int)
+    process.start()
+    process.join()
+    dead_tag = {"worker": f"{socket.gethostname()}:{process.pid}"}
+    study.add_trial(
+        optuna.trial.create_trial(state=optuna.trial.TrialState.RUNNING, user_attrs=dead_tag)
+    )
+    # the untagged trial is the heartbeat's to judge; a dead worker on this machine is ours
+    assert tune.recover_dead_trials(study, storage) == [1]
+    assert study.trials[0].state == optuna.trial.TrialState.RUNNING
 
 
 def test_a_bad_storage_says_so_in_one_line():

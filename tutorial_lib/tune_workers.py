@@ -10,7 +10,7 @@ what keeps them honest:
 - :func:`worker_tag` and :func:`worker_alive`: the tag a worker puts on its trial, and whether
   the process it names still runs;
 - :func:`recover_dead_trials`: fail, and queue once more, the running trials whose worker is
-  gone;
+  gone, so that no trial stays "running" for ever;
 - :func:`lost_workers`: a line for each worker that ended badly.
 
 A journal file (the default storage) has no heartbeat: a worker killed with ``kill -9`` cannot
@@ -23,6 +23,7 @@ This module imports without Optuna (the ``tune`` extra): it imports Optuna where
 from __future__ import annotations
 
 import contextlib
+import datetime
 import os
 import signal
 import socket
@@ -31,6 +32,7 @@ import warnings
 from pathlib import Path
 
 __all__ = [
+    "LOST_TRIAL_GRACE_S",
     "MAX_RETRY",
     "interrupt_workers",
     "lost_workers",
@@ -43,6 +45,12 @@ __all__ = [
 
 #: How many times a trial whose worker died is queued again (by us or by Optuna's heartbeat).
 MAX_RETRY = 1
+
+#: Seconds after which a running trial that no worker has tagged counts as lost. A live worker
+#: tags its trial within a second of creating it; this is longer than the 30 s for which a lock
+#: left by a writer killed mid-write holds every writer of the journal up, so that a live worker
+#: held up by such a lock is not taken for a dead one.
+LOST_TRIAL_GRACE_S = 60
 
 
 # ---------------------------------------------------------------------------
@@ -97,7 +105,8 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
     def tagged_objective(trial):
         # Draw every hyperparameter before the trial is tagged as this worker's: a trial
         # queued again after its worker died then repeats the whole point, not part of it.
-        # (objective's own suggest_config gets the same values back.)
+        # (objective's own suggest_config gets the same values back.) A worker killed before
+        # the tag leaves an untagged trial, which recover_dead_trials fails after a grace period.
         tune.suggest_config(trial)
         trial.set_user_attr("worker", tag)
         return tune.objective(trial, seeds, max_steps)
@@ -213,12 +222,39 @@ def worker_alive(tag):
     return start is None or fields[19] == start  # another start time: a new process, same pid
 
 
+def _started_s_ago(trial):
+    # Optuna gives datetime_start in this machine's local time, without a time zone.
+    return (datetime.datetime.now() - trial.datetime_start).total_seconds()
+
+
+def _is_lost(trial, heartbeat):
+    """Whether the running ``trial`` has lost its worker."""
+    tag = trial.user_attrs.get("worker")
+    if tag is not None:
+        return not worker_alive(tag)
+    if heartbeat:
+        # A database's heartbeat watches it. (A database keeps each writer's local time, with
+        # no time zone: there, a trial's age would mean nothing across machines.)
+        return False
+    # Optuna creates the trial before the worker can tag it: a worker killed in between leaves
+    # a trial no tag leads to. Only its age tells. (Machines that share one journal file must
+    # agree on the time to within the grace period.)
+    return _started_s_ago(trial) > LOST_TRIAL_GRACE_S
+
+
 def recover_dead_trials(study, storage):
     """Mark failed, and queue once more, the running trials whose worker on this machine is gone.
 
     A worker killed mid-trial (``kill -9``, a crash) cannot say so itself; its trial would stay
-    "running" for ever. A database storage also has Optuna's heartbeat for workers on other
-    machines; a journal file has only this.
+    "running" for ever. A running trial is lost when
+
+    - the worker process its tag names (``host:pid:start``) no longer runs on this machine, or
+    - no worker has tagged it yet (its worker was killed while drawing its hyperparameters) and
+      it started more than ``LOST_TRIAL_GRACE_S`` (60) seconds ago; on a storage with Optuna's
+      heartbeat, the heartbeat watches such a trial instead.
+
+    A database storage's heartbeat also watches the workers of other machines; a journal file
+    has only this.
 
     Returns:
         list[int]: the numbers of the trials marked failed.
@@ -228,11 +264,11 @@ def recover_dead_trials(study, storage):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         retry = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
+    heartbeat = getattr(storage, "get_heartbeat_interval", lambda: None)() is not None
     study_id = storage.get_study_id_from_name(study.study_name)
     failed = []
     for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        tag = trial.user_attrs.get("worker")
-        if tag is None or worker_alive(tag):
+        if not _is_lost(trial, heartbeat):
             continue
         trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, trial.number)
         with contextlib.suppress(optuna.exceptions.UpdateFinishedTrialError):
