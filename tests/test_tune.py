@@ -160,6 +160,14 @@ def test_a_dead_workers_trial_is_failed_and_queued_again(tmp_path):
     assert retry.params == study.trials[dead.number].params
     assert tune.recover_dead_trials(study, storage) == []  # once only
 
+    # A worker takes the queued trial up. Until it tags the trial as its own, the trial carries
+    # the dead worker's tag (Optuna copies it from the trial it repeats): not a reason to fail it.
+    taken = study.ask()
+    assert taken.number == retry.number
+    assert taken.user_attrs["worker"] == study.trials[dead.number].user_attrs["worker"]
+    assert tune.recover_dead_trials(study, storage) == []
+    assert study.trials[taken.number].state == optuna.trial.TrialState.RUNNING
+
 
 def test_a_trial_no_worker_tagged_is_failed_after_a_grace_period_and_run_again(tmp_path):
     # Optuna creates a worker's trial before the worker can tag it (after drawing every

@@ -227,9 +227,15 @@ def _started_s_ago(trial):
     return (datetime.datetime.now() - trial.datetime_start).total_seconds()
 
 
-def _is_lost(trial, heartbeat):
-    """Whether the running ``trial`` has lost its worker."""
+def _is_lost(trial, trials, heartbeat):
+    """Whether the running ``trial`` has lost its worker (``trials``: the study's, by number)."""
     tag = trial.user_attrs.get("worker")
+    history = trial.system_attrs.get("retry_history", [])
+    repeated = trials.get(history[-1]) if history else None
+    if repeated is not None and tag == repeated.user_attrs.get("worker"):
+        # A queued-again trial carries the tag of the trial it repeats (Optuna copies the user
+        # attributes): until its new worker tags it, that tag names the dead worker.
+        tag = None
     if tag is not None:
         return not worker_alive(tag)
     if heartbeat:
@@ -266,9 +272,10 @@ def recover_dead_trials(study, storage):
         retry = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)
     heartbeat = getattr(storage, "get_heartbeat_interval", lambda: None)() is not None
     study_id = storage.get_study_id_from_name(study.study_name)
+    trials = {trial.number: trial for trial in study.get_trials(deepcopy=False)}
     failed = []
-    for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        if not _is_lost(trial, heartbeat):
+    for trial in trials.values():
+        if trial.state != optuna.trial.TrialState.RUNNING or not _is_lost(trial, trials, heartbeat):
             continue
         trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, trial.number)
         with contextlib.suppress(optuna.exceptions.UpdateFinishedTrialError):
