@@ -247,6 +247,42 @@ def test_on_a_database_an_untagged_trial_is_left_to_optunas_heartbeat(tmp_path):
     assert study.trials[0].state == optuna.trial.TrialState.RUNNING
 
 
+NOT_NAMES = ["../x", "../../etc", "a/b", "/tmp/x", ".hidden", "..", "", " ", "a b", "x" * 101,
+             "ünï", "x\n", None]  # fmt: skip
+NAME_RULE = "study_name may hold only letters"
+
+
+def test_a_study_name_is_a_name_not_a_path(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for name in NOT_NAMES:
+        with pytest.raises(tune.TuneError, match=NAME_RULE):
+            tune.default_storage_path(name)
+        with pytest.raises(tune.TuneError, match=NAME_RULE):
+            tune.tune(name, 1, seeds=1, max_steps=300, progress=False)
+    assert list(tmp_path.iterdir()) == []  # nothing written, not even runs/tune/
+    storage = tune.open_storage(tmp_path / "s.log")
+    for name in NOT_NAMES:
+        with pytest.raises(tune.TuneError, match=NAME_RULE):
+            tune.create_study(name, storage, n_seeds=1, max_steps=300)
+    assert optuna.get_all_study_names(storage) == []
+
+    names = ["demo", "cartpole-dqn", "v1.2_B", "x" * 100]
+    assert [tune.default_storage_path(n) for n in names] == [
+        Path("runs", "tune", f"{n}.log") for n in names
+    ]
+
+
+def test_the_command_refuses_a_study_name_that_is_a_path(tmp_path):
+    here = tmp_path / "here"
+    here.mkdir()
+    # runs/tune/../../../x.log would be a file beside the working folder, not in it
+    result = run_tune("--study", "../../../x", "--trials", "1", *TINY, cwd=here)
+    assert result.returncode == 2, result.stderr
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith(f"tutorial-lib: error: {NAME_RULE}") and "'../../../x'" in line
+    assert list(tmp_path.rglob("*")) == [here]  # nothing created, here or above
+
+
 def test_a_bad_storage_says_so_in_one_line():
     with pytest.raises(tune.TuneError, match="cannot open the storage nosuch://x"):
         tune.open_storage("nosuch://x")

@@ -31,6 +31,7 @@ import contextlib
 import dataclasses
 import math
 import multiprocessing
+import re
 import time
 import warnings
 from pathlib import Path
@@ -225,9 +226,29 @@ def make_pruner():
 # ---------------------------------------------------------------------------
 
 
+# A study's name becomes a file's name (runs/tune/<name>.log): it must not be a path. No '/',
+# no name of '..' or starting with '.' (a hidden file), nothing a file system might refuse.
+_STUDY_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}")
+
+
+def _check_study_name(study_name):
+    """``study_name``, if it is a name and not a path; :class:`TuneError` if not."""
+    if not isinstance(study_name, str) or _STUDY_NAME.fullmatch(study_name) is None:
+        raise TuneError(
+            "study_name may hold only letters (a-z, A-Z), digits, '-', '_' and '.', must not "
+            f"start with '.' and is at most 100 characters long; got {study_name!r}"
+        )
+    return study_name
+
+
 def default_storage_path(study_name):
-    """``runs/tune/<study_name>.log``: the journal file a study lives in unless told otherwise."""
-    return Path("runs") / "tune" / f"{study_name}.log"
+    """``runs/tune/<study_name>.log``: the journal file a study lives in unless told otherwise.
+
+    Raises:
+        TuneError: ``study_name`` is not a name (letters, digits, '-', '_' and '.', not starting
+            with '.', at most 100 characters) but, e.g., a path.
+    """
+    return Path("runs") / "tune" / f"{_check_study_name(study_name)}.log"
 
 
 def _shown(url):
@@ -300,7 +321,8 @@ def create_study(study_name, storage, n_seeds=3, max_steps=DEFAULT_MAX_STEPS):
     values that cannot be compared, so that is refused.
 
     Args:
-        study_name: the study's name.
+        study_name: the study's name: letters, digits, '-', '_' and '.', not starting with
+            '.', at most 100 characters.
         storage: a storage from :func:`open_storage`.
         n_seeds: seeds per trial.
         max_steps: step budget of each seed.
@@ -309,10 +331,10 @@ def create_study(study_name, storage, n_seeds=3, max_steps=DEFAULT_MAX_STEPS):
         optuna.Study: the study, minimising the median steps to solve.
 
     Raises:
-        TuneError: the study exists with another search space, seeds or budget.
+        TuneError: the name is not a name (e.g. a path), or the study exists with another search
+            space, seeds or budget.
     """
-    if not isinstance(study_name, str) or not study_name.strip():
-        raise ValueError(f"study_name must be a non-empty string, got {study_name!r}")
+    _check_study_name(study_name)
     protocol = _protocol(tuning_seeds(n_seeds), check_positive_int("max_steps", max_steps))
     study = optuna.create_study(
         study_name=study_name,
@@ -392,7 +414,8 @@ def tune(
     stays.
 
     Args:
-        study_name: the study's name.
+        study_name: the study's name, as :func:`create_study` takes it (checked before anything
+            is written).
         trials: trials to add (split among the workers).
         workers: worker processes (each trains on one core).
         seeds: seeds per trial (:func:`tuning_seeds`).
@@ -407,6 +430,7 @@ def tune(
         TuneSummary: the study and what this run did.
     """
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # the bar and the summary say it all
+    _check_study_name(study_name)  # before anything is written
     trials = check_positive_int("trials", trials)
     workers = check_positive_int("workers", workers)
     if workers > trials:
