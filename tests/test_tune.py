@@ -300,9 +300,11 @@ def test_tune_checks_its_arguments(tmp_path):
 
 
 def test_the_library_imports_without_optuna():
+    # tune_workers too: every module but tune must (tests/test_packaging.py imports them all)
     code = (
         "import sys; sys.modules['optuna'] = None\n"
         "import tutorial_lib, tutorial_lib.dqn, tutorial_lib.cli, tutorial_lib.experiments\n"
+        "import tutorial_lib.tune_workers\n"
         "try:\n    import tutorial_lib.tune\nexcept ImportError as e:\n    print(e)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
