@@ -11,6 +11,7 @@ import socket
 import subprocess
 import sys
 import time
+from datetime import datetime, timedelta
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ import optuna
 import pytest
 from postgres import postgres_server
 
-from tutorial_lib import tune
+from tutorial_lib import tune, tune_workers
 from tutorial_lib.dqn import TUNED
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,6 +44,19 @@ def retried_from(trial):
 
 def workers_of(trials):
     return {t.user_attrs.get("worker") for t in trials}
+
+
+def pid_of(tag):
+    """The pid in a worker's tag, ``host:pid:start`` (or ``host:pid``)."""
+    return int(tag.split(":")[1])
+
+
+def start_time(pid):
+    """When the process ``pid`` started: field 22 of ``/proc/<pid>/stat``."""
+    return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[19]
+
+
+HAS_PROC = Path("/proc/self/stat").exists()
 
 
 # ---------------------------------------------------------------- the search itself
@@ -146,6 +160,128 @@ def test_a_dead_workers_trial_is_failed_and_queued_again(tmp_path):
     assert retry.params == study.trials[dead.number].params
     assert tune.recover_dead_trials(study, storage) == []  # once only
 
+    # A worker takes the queued trial up. Until it tags the trial as its own, the trial carries
+    # the dead worker's tag (Optuna copies it from the trial it repeats): not a reason to fail it.
+    taken = study.ask()
+    assert taken.number == retry.number
+    assert taken.user_attrs["worker"] == study.trials[dead.number].user_attrs["worker"]
+    assert tune.recover_dead_trials(study, storage) == []
+    assert study.trials[taken.number].state == optuna.trial.TrialState.RUNNING
+
+
+def test_a_trial_no_worker_tagged_is_failed_after_a_grace_period_and_run_again(tmp_path):
+    # Optuna creates a worker's trial before the worker can tag it (after drawing every
+    # hyperparameter): a worker killed in between leaves a running trial no tag leads to.
+    journal = tmp_path / "s.log"
+    study = tune.create_study("s", tune.open_storage(journal), n_seeds=1, max_steps=300)
+    lr = optuna.distributions.FloatDistribution(1e-4, 3e-2, log=True)
+    killed = optuna.trial.create_trial(
+        state=optuna.trial.TrialState.RUNNING, params={"lr": 1e-3}, distributions={"lr": lr}
+    )  # killed after drawing lr, started longer ago than the grace period
+    killed.datetime_start = datetime.now() - timedelta(seconds=tune_workers.LOST_TRIAL_GRACE_S + 5)
+    study.add_trial(killed)
+    drawing = study.ask()  # created just now: its worker may still be drawing
+
+    summary = tune.tune("s", 1, storage=journal, seeds=1, max_steps=300, progress=False)
+    assert summary.recovered == [0]
+    trials = load("s", journal).trials
+    assert trials[0].state == optuna.trial.TrialState.FAIL and "worker" not in trials[0].user_attrs
+    assert trials[drawing.number].state == optuna.trial.TrialState.RUNNING
+    (retry,) = [t for t in trials if retried_from(t) == 0]
+    # run by this run's worker: the drawn lr again, the rest drawn anew
+    assert retry.state == optuna.trial.TrialState.COMPLETE and retry.user_attrs["worker"]
+    assert retry.params["lr"] == 1e-3 and len(retry.params) == 7
+
+
+@pytest.mark.skipif(not HAS_PROC, reason="the start time is read from Linux's /proc")
+def test_a_tag_names_the_process_not_only_its_pid(tmp_path):
+    host, pid = socket.gethostname(), os.getpid()
+    assert tune_workers.worker_tag() == f"{host}:{pid}:{start_time(pid)}"
+    ended = subprocess.Popen(["true"])  # ends at once; not waited for, so a zombie
+    ended_start = start_time(ended.pid)
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{ended.pid}/stat").read_text().rpartition(")")[2].split()[0] != "Z":
+        assert time.monotonic() < deadline, "the child did not end"
+        time.sleep(0.01)
+    tags = {
+        "this process": f"{host}:{pid}:{start_time(pid)}",
+        "this process, as old tags name it": f"{host}:{pid}",
+        # a process that had this pid before this one: same pid, an earlier start
+        "a pid used again": f"{host}:{pid}:{int(start_time(pid)) - 1}",
+        "an ended process not yet waited for": f"{host}:{ended.pid}:{ended_start}",
+    }
+    storage = tune.open_storage(tmp_path / "s.log")
+    study = tune.create_study("s", storage, n_seeds=1, max_steps=300)
+    number = {}
+    for name, tag in tags.items():
+        trial = study.ask()
+        trial.set_user_attr("worker", tag)
+        number[name] = trial.number
+    try:
+        failed = tune.recover_dead_trials(study, storage)
+    finally:
+        ended.wait()
+    assert failed == [number["a pid used again"], number["an ended process not yet waited for"]]
+    states = {t.number: t.state for t in study.get_trials()}
+    running = [number["this process"], number["this process, as old tags name it"]]
+    assert [states[n] for n in running] == [optuna.trial.TrialState.RUNNING] * 2
+    retried = study.get_trials(states=(optuna.trial.TrialState.WAITING,))
+    assert sorted(retried_from(t) for t in retried) == failed
+
+
+def test_on_a_database_an_untagged_trial_is_left_to_optunas_heartbeat(tmp_path):
+    storage = tune.open_storage(f"sqlite:///{tmp_path / 's.db'}")
+    study = tune.create_study("s", storage, n_seeds=1, max_steps=300)
+    untagged = optuna.trial.create_trial(state=optuna.trial.TrialState.RUNNING)
+    untagged.datetime_start = datetime.now() - timedelta(hours=1)
+    study.add_trial(untagged)
+    process = multiprocessing.get_context("spawn").Process(target=int)
+    process.start()
+    process.join()
+    dead_tag = {"worker": f"{socket.gethostname()}:{process.pid}"}
+    study.add_trial(
+        optuna.trial.create_trial(state=optuna.trial.TrialState.RUNNING, user_attrs=dead_tag)
+    )
+    # the untagged trial is the heartbeat's to judge; a dead worker on this machine is ours
+    assert tune.recover_dead_trials(study, storage) == [1]
+    assert study.trials[0].state == optuna.trial.TrialState.RUNNING
+
+
+NOT_NAMES = ["../x", "../../etc", "a/b", "/tmp/x", ".hidden", "..", "", " ", "a b", "x" * 101,
+             "ünï", "x\n", None]  # fmt: skip
+NAME_RULE = "study_name may hold only letters"
+
+
+def test_a_study_name_is_a_name_not_a_path(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for name in NOT_NAMES:
+        with pytest.raises(tune.TuneError, match=NAME_RULE):
+            tune.default_storage_path(name)
+        with pytest.raises(tune.TuneError, match=NAME_RULE):
+            tune.tune(name, 1, seeds=1, max_steps=300, progress=False)
+    assert list(tmp_path.iterdir()) == []  # nothing written, not even runs/tune/
+    storage = tune.open_storage(tmp_path / "s.log")
+    for name in NOT_NAMES:
+        with pytest.raises(tune.TuneError, match=NAME_RULE):
+            tune.create_study(name, storage, n_seeds=1, max_steps=300)
+    assert optuna.get_all_study_names(storage) == []
+
+    names = ["demo", "cartpole-dqn", "v1.2_B", "x" * 100]
+    assert [tune.default_storage_path(n) for n in names] == [
+        Path("runs", "tune", f"{n}.log") for n in names
+    ]
+
+
+def test_the_command_refuses_a_study_name_that_is_a_path(tmp_path):
+    here = tmp_path / "here"
+    here.mkdir()
+    # runs/tune/../../../x.log would be a file beside the working folder, not in it
+    result = run_tune("--study", "../../../x", "--trials", "1", *TINY, cwd=here)
+    assert result.returncode == 2, result.stderr
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith(f"tutorial-lib: error: {NAME_RULE}") and "'../../../x'" in line
+    assert list(tmp_path.rglob("*")) == [here]  # nothing created, here or above
+
 
 def test_a_bad_storage_says_so_in_one_line():
     with pytest.raises(tune.TuneError, match="cannot open the storage nosuch://x"):
@@ -164,9 +300,11 @@ def test_tune_checks_its_arguments(tmp_path):
 
 
 def test_the_library_imports_without_optuna():
+    # tune_workers too: every module but tune must (tests/test_packaging.py imports them all)
     code = (
         "import sys; sys.modules['optuna'] = None\n"
         "import tutorial_lib, tutorial_lib.dqn, tutorial_lib.cli, tutorial_lib.experiments\n"
+        "import tutorial_lib.tune_workers\n"
         "try:\n    import tutorial_lib.tune\nexcept ImportError as e:\n    print(e)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -242,7 +380,7 @@ def _wait_for_running_trial(study_name, journal, timeout=120):
             for trial in load(study_name, journal).get_trials(deepcopy=False):
                 tag = trial.user_attrs.get("worker")
                 if trial.state == optuna.trial.TrialState.RUNNING and tag:
-                    return trial.number, int(tag.rpartition(":")[2])
+                    return trial.number, tag
         time.sleep(0.05)
     raise AssertionError("no trial started")
 
@@ -257,7 +395,10 @@ def test_a_worker_killed_mid_trial_loses_only_its_trial(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    number, pid = _wait_for_running_trial("k", journal)
+    number, tag = _wait_for_running_trial("k", journal)
+    pid = pid_of(tag)
+    if HAS_PROC:  # the tag names the worker process itself: host, pid and start time
+        assert tag == f"{socket.gethostname()}:{pid}:{start_time(pid)}"
     os.kill(pid, signal.SIGKILL)
     out, err = command.communicate(timeout=240)
     assert command.returncode == 1, err
@@ -267,20 +408,34 @@ def test_a_worker_killed_mid_trial_loses_only_its_trial(tmp_path):
     study = load("k", journal)
     killed = study.trials[number]
     assert killed.state == optuna.trial.TrialState.FAIL
-    assert killed.user_attrs["worker"].endswith(f":{pid}")
+    assert killed.user_attrs["worker"] == tag
     retried = [t for t in study.trials if retried_from(t) == number]
     assert len(retried) == 1 and retried[0].params == killed.params
     assert not study.get_trials(states=(optuna.trial.TrialState.RUNNING,))
     # the other worker went on: its three trials finished (the retry may be one of them)
-    victims = [t for t in study.trials if t.user_attrs.get("worker", "").endswith(f":{pid}")]
+    victims = [t for t in study.trials if t.user_attrs.get("worker") == tag]
     others = [t for t in study.trials if t not in victims and t.state.is_finished()]
     assert len(others) == 3 and all(t.state != optuna.trial.TrialState.FAIL for t in others)
+
+
+# The command as a terminal starts it, with Ctrl-C's default handler. A test run started in the
+# background by a shell without job control (``pytest ... &``) inherits SIGINT ignored, and so
+# would the command: the Unix convention for background jobs, which the command keeps.
+WITH_CTRL_C = [
+    sys.executable,
+    "-c",
+    "import signal, sys\n"
+    "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+    "from tutorial_lib.cli import main\n"
+    "sys.exit(main())",
+    "tune",
+]
 
 
 def test_ctrl_c_stops_every_worker_and_keeps_the_study(tmp_path):
     journal = tmp_path / "runs" / "tune" / "c.log"
     command = subprocess.Popen(
-        [*COMMAND, "--study", "c", "--trials", "4", "--workers", "2", "--seeds", "1",
+        [*WITH_CTRL_C, "--study", "c", "--trials", "4", "--workers", "2", "--seeds", "1",
          "--max-steps", "20000"],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
