@@ -10,7 +10,7 @@ import pytest  # noqa: E402
 from matplotlib.patches import FancyArrowPatch, Polygon  # noqa: E402
 
 from tutorial_lib.experiments import diagrams  # noqa: E402
-from tutorial_lib.experiments.common import figure_frame  # noqa: E402
+from tutorial_lib.experiments.plots import figure_frame  # noqa: E402
 from tutorial_lib.swing import make_swing  # noqa: E402
 
 

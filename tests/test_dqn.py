@@ -1,6 +1,9 @@
-"""Tests of tutorial_lib.dqn (Chapter 4): network, memory, targets, training, checkpoints."""
+"""Tests of tutorial_lib.dqn (Chapters 4 and 5): network, targets, training, checkpoints.
 
-import dataclasses
+The configs are tested in tests/test_dqn_config.py, the memory in tests/test_replay.py and
+the greedy evaluation in tests/test_dqn_run.py.
+"""
+
 import math
 import pickle
 
@@ -10,6 +13,7 @@ import pytest
 import torch
 
 import tutorial_lib.dqn as dqn
+from tutorial_lib import dqn_run, qtable
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn import (
     GUIDE,
@@ -18,13 +22,15 @@ from tutorial_lib.dqn import (
     TUNED_RUN,
     Batch,
     DQNConfig,
-    NStepQueue,
+    Episodes,
+    GuideEpsilon,
+    LinearEpsilon,
     QNetwork,
-    ReplayBuffer,
     RunConfig,
+    Steps,
+    check_fits,
     dqn_targets,
     epsilon_at,
-    evaluate,
     greedy_action,
     greedy_policy,
     guide_epsilon,
@@ -36,6 +42,8 @@ from tutorial_lib.dqn import (
     save_checkpoint,
     train_dqn,
 )
+from tutorial_lib.dqn_config import config_to_dict
+from tutorial_lib.errors import ArgumentError, CheckpointError
 
 # The guide's CartPole-v0 is deprecated in Gymnasium; the warning is expected here.
 pytestmark = pytest.mark.filterwarnings("ignore:.*CartPole-v0 is out of date")
@@ -139,7 +147,7 @@ def test_make_network_is_seeded_and_leaves_global_rng_alone():
 )
 def test_qnetwork_bad_arguments_name_the_argument(kwargs, name):
     args = {"obs_dim": 4, "n_actions": 2, **kwargs}
-    with pytest.raises(ValueError, match=name):
+    with pytest.raises(ArgumentError, match=name):
         QNetwork(**args)
 
 
@@ -220,48 +228,13 @@ def test_network_pickles_and_acts_the_same():
     assert not torch.equal(twin.layers[-2].bias, net.layers[-2].bias)
 
 
-# --- the replay buffer ---------------------------------------------------------
-
-
-def test_replay_buffer_wraps_around_keeping_the_newest():
-    buf = ReplayBuffer(capacity=5, obs_dim=2)
-    for i in range(8):
-        buf.add([i, -i], i % 2, float(i), [i + 1, -i - 1], i == 7)
-    assert len(buf) == 5
-    # slots 0..4 now hold transitions 5, 6, 7, 3, 4
-    assert buf.rewards.tolist() == [5.0, 6.0, 7.0, 3.0, 4.0]
-    assert buf.obs[:, 0].tolist() == [5, 6, 7, 3, 4]
-    assert buf.next_obs[2].tolist() == [8, -8] and bool(buf.terminated[2])
-    batch = buf.sample(200, np.random.default_rng(0))
-    assert set(batch.rewards.tolist()) == {3.0, 4.0, 5.0, 6.0, 7.0}
-    # every sampled transition is internally consistent
-    assert torch.equal(batch.obs[:, 0], batch.rewards)
-    assert torch.equal(batch.next_obs[:, 0], batch.rewards + 1)
-
-
-def test_replay_buffer_sample_is_seeded_and_typed():
-    buf = ReplayBuffer(100, 4)
-    rng = np.random.default_rng(3)
-    for _ in range(100):
-        buf.add(rng.random(4), int(rng.integers(2)), 1.0, rng.random(4), False)
-    a = buf.sample(32, np.random.default_rng(9))
-    b = buf.sample(32, np.random.default_rng(9))
-    assert torch.equal(a.obs, b.obs) and torch.equal(a.actions, b.actions)
-    assert a.obs.shape == (32, 4) and a.obs.dtype == torch.float32
-    assert a.actions.dtype == torch.int64 and a.terminated.dtype == torch.bool
-
-
-def test_replay_buffer_bad_input():
-    buf = ReplayBuffer(10, 4)
-    with pytest.raises(ValueError, match="obs and next_obs must have shape"):
-        buf.add(np.zeros(3), 0, 1.0, np.zeros(4), False)
-    with pytest.raises(ValueError, match="empty ReplayBuffer"):
-        buf.sample(2, np.random.default_rng(0))
-    buf.add(np.zeros(4), 0, 1.0, np.zeros(4), False)
-    with pytest.raises(ValueError, match="batch_size"):
-        buf.sample(0, np.random.default_rng(0))
-    with pytest.raises(ValueError, match="capacity"):
-        ReplayBuffer(0, 4)
+def test_check_fits_wants_both_the_observation_size_and_the_number_of_actions():
+    acrobot = gym.make("Acrobot-v1")  # observations of size 6, 3 actions
+    assert check_fits(QNetwork(6, 3), acrobot) is None
+    with pytest.raises(ArgumentError, match=r"among 2 actions, but env \(Acrobot-v1\) has obs"):
+        check_fits(QNetwork(6, 2), acrobot)
+    with pytest.raises(ArgumentError, match=r"of size 4 and .* but the lab's env \(Acrobot-v1\)"):
+        check_fits(QNetwork(4, 3), acrobot, name="the lab's env")
 
 
 # --- schedules -----------------------------------------------------------------
@@ -284,7 +257,7 @@ def test_epsilon_at_follows_the_configs_schedule():
     # the guide's: per episode, whatever the step; both schedules start at 1
     for episode, step in ((0, 0), (3, 70), (3, 5000), (50, 10)):
         assert epsilon_at(GUIDE, episode, step) == guide_epsilon(episode, 1.0, 0.01, 0.995)
-    assert epsilon_at(GUIDE.replace(epsilon_end=0.2), 40, 0) == 0.2
+    assert epsilon_at(GUIDE.replace(epsilon=GuideEpsilon(end=0.2)), 40, 0) == 0.2
     # the tuned one: per step, whatever the episode
     for episode, step in ((0, 0), (0, 1500), (9, 1500), (9, 10**6)):
         assert epsilon_at(TUNED, episode, step) == linear_epsilon(step, 1.0, 0.02, 3000)
@@ -413,177 +386,39 @@ def test_clipping_changes_the_step_only_when_the_norm_is_above_the_limit():
     assert not _same(results[None], results[0.01])
 
 
-# --- the config ----------------------------------------------------------------
-
-
-def test_presets_hold_the_guides_and_the_tuned_recipes():
-    assert (GUIDE.hidden, GUIDE.activation, GUIDE.output_activation, GUIDE.loss) == (
-        (24, 48),
-        "tanh",
-        None,
-        "mse",
-    )
-    assert (GUIDE.lr, GUIDE.lr_decay, GUIDE.gamma, GUIDE.batch_size) == (0.01, 0.01, 1.0, 64)
-    assert GUIDE.buffer_capacity == 100_000 and GUIDE.learning_starts == 1
-    assert (GUIDE.train_unit, GUIDE.train_every) == ("episode", 1)
-    assert GUIDE.target_update_every == 0 and not GUIDE.double_dqn
-    assert GUIDE.n_step == 1 and GUIDE.max_grad_norm is None
-    assert (GUIDE.epsilon_schedule, GUIDE.epsilon_end, GUIDE.epsilon_decay) == (
-        "guide",
-        0.01,
-        0.995,
-    )
-    assert GUIDE.truncation_is_terminal
-
-    assert (GUIDE_RUN.env_id, GUIDE_RUN.max_episodes, GUIDE_RUN.max_steps) == (
-        "CartPole-v0",
-        2000,
-        None,
-    )
-    assert (GUIDE_RUN.solved_by, GUIDE_RUN.solved_window) == ("train_mean", 100)
-    assert GUIDE_RUN.solved_threshold is None and not GUIDE_RUN.stop_when_solved  # env's 195
-
-    assert (TUNED.hidden, TUNED.activation, TUNED.loss, TUNED.lr) == (
-        (128, 128),
-        "relu",
-        "huber",
-        5e-3,
-    )
-    assert TUNED.output_activation is None and TUNED.lr_decay == 0.0 and TUNED.gamma == 0.99
-    assert (TUNED.batch_size, TUNED.buffer_capacity, TUNED.learning_starts) == (64, 50_000, 500)
-    assert (TUNED.train_unit, TUNED.train_every, TUNED.target_update_every) == ("step", 4, 25)
-    assert not TUNED.double_dqn and TUNED.n_step == 3 and TUNED.max_grad_norm == 10.0
-    assert (TUNED.epsilon_schedule, TUNED.epsilon_end, TUNED.exploration_steps) == (
-        "linear",
-        0.02,
-        3000,
-    )
-    assert not TUNED.truncation_is_terminal
-
-    assert (TUNED_RUN.env_id, TUNED_RUN.max_episodes, TUNED_RUN.max_steps) == (
-        "CartPole-v1",
-        None,
-        60_000,
-    )
-    assert (TUNED_RUN.solved_by, TUNED_RUN.eval_episodes) == ("greedy_eval", 100)
-    assert TUNED_RUN.stop_when_solved and TUNED_RUN.solved_threshold is None  # env's 475
-    assert TUNED_RUN.eval_trigger is None
-
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        GUIDE.lr = 1.0
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        TUNED_RUN.max_steps = 1
-
-
-def test_the_configs_are_small_and_split_algorithm_from_protocol():
-    algo = {f.name for f in dataclasses.fields(DQNConfig)}
-    protocol = {f.name for f in dataclasses.fields(RunConfig)}
-    assert len(algo) <= 21 and len(protocol) <= 10
-    assert not algo & protocol
-    assert not algo & {"env_id", "adam_eps", "gradient_steps", "tau", "epsilon_start"}
-    assert protocol == {
-        "env_id", "max_episodes", "max_steps", "solved_threshold", "solved_by",
-        "solved_window", "eval_episodes", "eval_trigger", "stop_when_solved",
-    }  # fmt: skip
-
-
-@pytest.mark.parametrize(
-    "change, name",
-    [
-        ({"batch_size": 200, "buffer_capacity": 100}, "batch_size"),
-        ({"learning_starts": 200, "buffer_capacity": 100}, "learning_starts"),
-        ({"learning_starts": 0}, "learning_starts"),
-        ({"gamma": 1.5}, "gamma"),
-        ({"gamma": -0.1}, "gamma"),
-        ({"lr": 0.0}, "lr"),
-        ({"lr_decay": -0.1}, "lr_decay"),
-        ({"epsilon_end": 2.0}, "epsilon_end"),
-        ({"epsilon_decay": 0.0}, "epsilon_decay"),
-        ({"epsilon_schedule": "cosine"}, "epsilon_schedule"),
-        ({"exploration_steps": 0}, "exploration_steps"),
-        ({"loss": "l1"}, "loss"),
-        ({"activation": "swish"}, "activation"),
-        ({"output_activation": "softmax"}, "output_activation"),
-        ({"hidden": (24, 0)}, "hidden"),
-        ({"train_unit": "minute"}, "train_unit"),
-        ({"train_every": 0}, "train_every"),
-        ({"target_update_every": -1}, "target_update_every"),
-        ({"n_step": 0}, "n_step"),
-        ({"max_grad_norm": 0.0}, "max_grad_norm"),
-        ({"batch_size": 2.5}, "batch_size"),
-    ],
-)
-def test_bad_dqn_config_values_name_the_field(change, name):
-    with pytest.raises(ValueError, match=name):
-        DQNConfig(**change)
-    with pytest.raises(ValueError, match=name):  # replace checks again
-        GUIDE.replace(**change)
-
-
-@pytest.mark.parametrize(
-    "change, name",
-    [
-        ({"max_episodes": None, "max_steps": None}, "max_episodes"),
-        ({"max_steps": 0}, "max_steps"),
-        ({"max_episodes": 0}, "max_episodes"),
-        ({"max_episodes": True}, "max_episodes"),
-        ({"solved_by": "luck"}, "solved_by"),
-        ({"solved_window": 0}, "solved_window"),
-        ({"eval_episodes": 0}, "eval_episodes"),
-        ({"eval_trigger": float("nan")}, "eval_trigger"),
-        ({"solved_threshold": float("nan")}, "solved_threshold"),
-    ],
-)
-def test_bad_run_config_values_name_the_field(change, name):
-    with pytest.raises(ValueError, match=name):
-        RunConfig(**change)
-    with pytest.raises(ValueError, match=name):
-        TUNED_RUN.replace(**change)
-
-
-def test_replace_with_a_field_of_the_other_config_says_where_it_belongs():
-    with pytest.raises(ValueError, match=r"max_steps belongs to RunConfig"):
-        TUNED.replace(max_steps=5)
-    with pytest.raises(ValueError, match=r"DQNConfig has no field env_id.*RunConfig"):
-        GUIDE.replace(env_id="CartPole-v1")
-    with pytest.raises(ValueError, match=r"RunConfig has no field lr \(lr belongs to DQNConfig\)"):
-        TUNED_RUN.replace(lr=0.1)
-    # a removed field: no such field anywhere
-    with pytest.raises(ValueError, match="DQNConfig has no field tau") as info:
-        GUIDE.replace(tau=0.5)
-    assert "belongs" not in str(info.value)
-    # a good change is checked and copied, the preset stays as it was
-    changed = TUNED_RUN.replace(max_steps=100)
-    assert changed.max_steps == 100 and TUNED_RUN.max_steps == 60_000
-    assert changed.replace(max_steps=60_000) == TUNED_RUN
-
-
 # --- environments --------------------------------------------------------------
 
 
 def test_train_rejects_non_discrete_actions_and_non_flat_observations():
     one = RunConfig(env_id=None, max_episodes=1)
-    with pytest.raises(ValueError, match="Discrete action space"):
+    with pytest.raises(ArgumentError, match="env_id_or_env: a DQN needs a Discrete action space"):
         train_dqn("Pendulum-v1", GUIDE, seed=0, run=one, progress=False)
 
     class ImageEnv(gym.Env):
         observation_space = gym.spaces.Box(0, 1, shape=(8, 8), dtype=np.float32)
         action_space = gym.spaces.Discrete(2)
 
-    with pytest.raises(ValueError, match="flat Box"):
+    with pytest.raises(ArgumentError, match=r"a DQN needs a flat Box observation space of shape"):
         train_dqn(ImageEnv(), GUIDE, seed=0, run=one, progress=False)
-    with pytest.raises(ValueError, match="env_id_or_env"):
+    with pytest.raises(ArgumentError, match="env_id_or_env must be a Gymnasium id or gymnasium"):
         train_dqn(42, GUIDE, seed=0, run=one, progress=False)
-    with pytest.raises(ValueError, match="config must be a DQNConfig"):
+    with pytest.raises(ArgumentError, match="config must be a DQNConfig, got dict"):
         train_dqn("CartPole-v1", {"lr": 0.1}, seed=0, run=one, progress=False)
-    with pytest.raises(ValueError, match="config must be a DQNConfig, got RunConfig"):
+    with pytest.raises(ArgumentError, match="config must be a DQNConfig, got RunConfig"):
         train_dqn("CartPole-v1", GUIDE_RUN, seed=0, progress=False)
-    with pytest.raises(ValueError, match="run must be a RunConfig"):
+    with pytest.raises(ArgumentError, match="run must be a RunConfig or None, got dict"):
         train_dqn("CartPole-v1", GUIDE, seed=0, run={"max_episodes": 1}, progress=False)
-    with pytest.raises(ValueError, match="run must be a RunConfig or None, got DQNConfig"):
+    with pytest.raises(ArgumentError, match="run must be a RunConfig or None, got DQNConfig"):
         train_dqn("CartPole-v1", GUIDE, seed=0, run=TUNED, progress=False)
-    with pytest.raises(ValueError, match="seed"):
+    with pytest.raises(ArgumentError, match="seed must be an integer >= 0, got -1"):
         train_dqn("CartPole-v1", GUIDE, seed=-1, run=one, progress=False)
+    # a run made for another env says which, and how to train on this one
+    with pytest.raises(
+        ArgumentError,
+        match=r"run.env_id is 'CartPole-v0' but the environment is 'CartPole-v1'.*"
+        r"run.replace\(env_id='CartPole-v1'\)",
+    ):
+        train_dqn("CartPole-v1", GUIDE, seed=0, run=GUIDE_RUN, progress=False)
 
 
 class _Corridor(gym.Env):
@@ -649,50 +484,6 @@ def test_truncation_bootstraps_unless_told_otherwise(monkeypatch):
     assert stored == ([False] * 5 + [True]) * 3
 
 
-def test_n_step_queue_sums_n_discounted_rewards():
-    queue = NStepQueue(3, gamma=0.5)
-    out = [queue.push(t, t % 2, float(t + 1), t + 1, False) for t in range(4)]
-    # nothing for two steps, then the transition of step t with rewards t+1, t+2, t+3
-    assert out[0] == [] and out[1] == []
-    assert out[2] == [(0, 0, 1 + 0.5 * 2 + 0.25 * 3, 3, False)]
-    assert out[3] == [(1, 1, 2 + 0.5 * 3 + 0.25 * 4, 4, False)]
-    assert [t for t, _, _ in queue.waiting] == [2, 3]
-
-
-def test_n_step_queue_at_an_ending_and_at_a_time_limit():
-    queue = NStepQueue(3, gamma=0.5)
-    assert queue.push("a", 0, 1.0, "b", terminated=False) == []
-    assert queue.push("b", 1, 2.0, "c", terminated=False) == []
-    # terminated after 3 steps: the full one, then two shorter ones, all cut
-    assert queue.push("c", 0, 4.0, "end", terminated=True) == [
-        ("a", 0, 1 + 0.5 * 2 + 0.25 * 4, "end", True),
-        ("b", 1, 2 + 0.5 * 4, "end", True),
-        ("c", 0, 4.0, "end", True),
-    ]
-    # truncated: the complete transition comes out, the waiting ones are dropped
-    for t in range(2):
-        queue.push(t, 0, 1.0, t + 1, False)
-    assert queue.push(2, 0, 1.0, 3, False, truncated=True) == [(0, 0, 1.75, 3, False)]
-    assert len(queue.waiting) == 0
-    assert queue.push(9, 1, 1.0, 10, False) == []  # a fresh episode starts empty
-    # a truncation before n steps: nothing comes out, nothing is left waiting
-    assert queue.push(10, 1, 1.0, 11, False, truncated=True) == [] and not queue.waiting
-    # terminated and truncated on the same step: the ending wins, everything comes out
-    queue.push("x", 0, 1.0, "y", False)
-    assert queue.push("y", 1, 1.0, "z", True, truncated=True) == [
-        ("x", 0, 1.5, "z", True),
-        ("y", 1, 1.0, "z", True),
-    ]
-    # n = 1: each step comes out as it went in
-    one = NStepQueue(1, gamma=0.9)
-    assert one.push("s", 1, 2.5, "t", False) == [("s", 1, 2.5, "t", False)]
-    assert one.push("t", 0, 1.0, "u", True) == [("t", 0, 1.0, "u", True)]
-    with pytest.raises(ValueError, match="n "):
-        NStepQueue(0, gamma=0.9)
-    with pytest.raises(ValueError, match="gamma"):
-        NStepQueue(2, gamma=1.5)
-
-
 def test_n_step_training_stores_n_step_returns_and_bootstraps_with_gamma_n(monkeypatch):
     stored, gammas = [], []
     original_add, original_targets = dqn.ReplayBuffer.add, dqn.dqn_targets
@@ -744,13 +535,15 @@ def test_epsilon_greedy_draws_the_coin_then_the_random_action():
     """Each step: explore_rng.random() < epsilon, then explore_rng.integers(n_actions)."""
     # no gradient step in this run (memory never reaches learning_starts): the
     # greedy action is the one of the initial network throughout
-    cfg = DQNConfig(hidden=(8,), buffer_capacity=100, learning_starts=100, exploration_steps=30)
+    cfg = DQNConfig(
+        hidden=(8,), buffer_capacity=100, learning_starts=100, epsilon=LinearEpsilon(1.0, 0.05, 30)
+    )
     env = _Recorded()
     result = train_dqn(env, cfg, seed=7, run=_ANY_ENV.replace(max_episodes=10), progress=False)
     assert len(result.losses) == 0 and len(env.actions) == 60
     initial = make_network(3, 2, cfg, seed=7)
     assert _same(_params(result.network), _params(initial))
-    explore_rng, _ = dqn._random_streams(7)
+    explore_rng, _ = dqn_run.random_streams(7)
     expected, explored, exploited = [], 0, 0
     for step, obs in enumerate(env.seen):
         if explore_rng.random() < linear_epsilon(step, 1.0, 0.05, 30):
@@ -805,7 +598,7 @@ class _CountingCartPole(gym.Wrapper):
         return self.env.step(action)
 
 
-def test_episode_unit_is_one_gradient_step_per_train_every_episodes(monkeypatch):
+def test_train_every_episodes_is_one_gradient_step_per_n_episodes(monkeypatch):
     env = _CountingCartPole("CartPole-v0")
     calls = _spy_replays(monkeypatch, env)
     run = GUIDE_RUN.replace(max_episodes=12)
@@ -824,15 +617,15 @@ def test_episode_unit_is_one_gradient_step_per_train_every_episodes(monkeypatch)
     assert all(c["target_is_online"] for c in calls)  # the guide has no target network
     calls.clear()
     env.actions.clear()
-    every3 = train_dqn(env, GUIDE.replace(train_every=3), seed=0, run=run, progress=False)
+    every3 = train_dqn(env, GUIDE.replace(train_every=Episodes(3)), seed=0, run=run, progress=False)
     assert [c["step"] for c in calls] == np.cumsum(every3.lengths).tolist()[2::3]
     assert len(every3.losses) == 4
 
 
-def test_step_unit_is_one_gradient_step_per_train_every_steps(monkeypatch):
+def test_train_every_steps_is_one_gradient_step_per_n_environment_steps(monkeypatch):
     env = _CountingCartPole("CartPole-v1")
     calls = _spy_replays(monkeypatch, env)
-    cfg = TUNED.replace(hidden=(16,), n_step=1, learning_starts=50, train_every=4)
+    cfg = TUNED.replace(hidden=(16,), n_step=1, learning_starts=50, train_every=Steps(4))
     run = TUNED_RUN.replace(max_steps=300)
     result = train_dqn(env, cfg, seed=0, run=run, progress=False)
     assert result.steps == 300
@@ -845,22 +638,56 @@ def test_step_unit_is_one_gradient_step_per_train_every_steps(monkeypatch):
     assert all(c["lr"] == 5e-3 for c in calls)  # no decay
 
 
-def test_target_network_is_a_copy_synced_every_target_update_every_steps(monkeypatch):
-    calls = _spy_replays(monkeypatch)
-    cfg = TUNED.replace(hidden=(16,), learning_starts=32, train_every=1, target_update_every=5)
-    result = train_dqn(
-        "CartPole-v1", cfg, seed=0, run=TUNED_RUN.replace(max_steps=120), progress=False
-    )
-    assert len(calls) >= 60 and not any(c["target_is_online"] for c in calls)
+def test_target_network_is_copied_after_every_multiple_of_target_update_every_steps(monkeypatch):
+    """Steps(5): a copy after environment steps 5, 10, 15, ..., wherever the updates fall.
+
+    Gradient steps come every 2 environment steps, so a period counted in gradient steps
+    (every 10 environment steps) would give other targets.
+    """
+    env = _CountingCartPole("CartPole-v1")
+    calls = _spy_replays(monkeypatch, env)
+    cfg = TUNED.replace(
+        hidden=(16,), n_step=1, learning_starts=32, train_every=Steps(2),
+        target_update_every=Steps(5),
+    )  # fmt: skip
+    result = train_dqn(env, cfg, seed=0, run=TUNED_RUN.replace(max_steps=120), progress=False)
+    assert [c["step"] for c in calls] == list(range(32, 121, 2))
+    assert not any(c["target_is_online"] for c in calls)  # a network of its own
     fresh = make_network(4, 2, cfg, seed=0)
     assert _same(calls[0]["online"], _params(fresh)) and _same(calls[0]["target"], _params(fresh))
-    for k, call in enumerate(calls):
-        # the target holds the online weights as they were after the last multiple of 5 steps
-        synced = calls[(k // 5) * 5]["online"]
-        assert _same(call["target"], synced), k
-        if k % 5:
+    moved_on = 0
+    for call in calls:
+        synced = 5 * ((call["step"] - 1) // 5)  # the last copy before this step's update
+        # the online weights of that copy: those the first update after it started from
+        first_after = next(c for c in calls if c["step"] > synced)
+        assert _same(call["target"], first_after["online"]), call["step"]
+        if first_after is not call:
             assert not _same(call["target"], call["online"])  # the online network moved on
+            moved_on += 1
+    assert 0 < moved_on < len(calls)
     assert not _same(_params(result.network), _params(fresh))  # training changed the network
+
+
+def test_a_target_copied_before_every_update_is_no_target_network():
+    """With a copy after every update and none in between, the targets are the online
+    network's own: the run is the one without a target network, step for step."""
+    run = TUNED_RUN.replace(max_steps=200)
+    cfg = TUNED.replace(hidden=(16,), n_step=1, learning_starts=32, train_every=Steps(4))
+
+    def train(target_update_every):
+        config = cfg.replace(target_update_every=target_update_every)
+        return train_dqn("CartPole-v1", config, seed=0, run=run, progress=False)
+
+    plain = train(None)
+    assert len(plain.losses) == 43  # steps 32, 36, ..., 200
+    for period in (Steps(1), Steps(2), Steps(4)):  # a copy at each multiple of 4, at least
+        same = train(period)
+        assert np.array_equal(same.losses, plain.losses), period
+        assert _same(_params(same.network), _params(plain.network)), period
+    # a copy every 8 steps: every other update bootstraps from the network of 4 steps before
+    lagging = train(Steps(8))
+    assert np.array_equal(lagging.losses[:2], plain.losses[:2])  # steps 32 and 36: the same
+    assert not np.array_equal(lagging.losses, plain.losses)
 
 
 # --- training ------------------------------------------------------------------
@@ -937,7 +764,7 @@ def test_greedy_eval_solve_check():
 
 def test_greedy_eval_is_tried_from_eval_trigger(monkeypatch):
     tried = []
-    real = dqn.evaluate
+    real = dqn_run.evaluate
 
     def spy(network, env, episodes, seed, stop_below=None):
         tried.append(seed - 10_000)  # the check of episode e runs from seed 10 000 + e
@@ -945,7 +772,7 @@ def test_greedy_eval_is_tried_from_eval_trigger(monkeypatch):
         assert episodes == 5 and stop_below == 475.0  # the env's threshold, stopping early
         return real(network, env, episodes, seed, stop_below)
 
-    monkeypatch.setattr(dqn, "evaluate", spy)
+    monkeypatch.setattr(dqn_run, "evaluate", spy)  # what the solved check calls
     base = TUNED_RUN.replace(max_steps=600, eval_episodes=5)
     # an agent this new never reaches 475 in training: with the default trigger
     # (the threshold) no evaluation runs
@@ -993,79 +820,14 @@ def test_callback_can_stop_and_ctrl_c_returns_what_was_learnt():
     assert torch.get_num_threads() == 2
 
 
-def test_evaluate_greedy_returns():
-    net = make_network(4, 2, GUIDE, seed=0)
-    env = gym.make("CartPole-v1")
-    a = evaluate(net, env, episodes=3, seed=7)
-    b = evaluate(net, env, episodes=3, seed=7)
-    assert a.shape == (3,) and np.array_equal(a, b) and (a >= 1).all() and (a <= 500).all()
-    # by hand for episode 0
-    obs, _ = env.reset(seed=7)
-    total, done = 0.0, False
-    while not done:
-        with torch.no_grad():
-            action = int(net(torch.as_tensor(obs)[None]).argmax())
-        obs, r, term, trunc, _ = env.step(action)
-        total, done = total + r, term or trunc
-    assert a[0] == total
-    fast = evaluate(net, "CartPole-v1", episodes=20, seed=0)  # the vectorised path
-    assert fast.shape == (20,) and (fast >= 1).all() and (fast <= 500).all()
-    with pytest.raises(ValueError, match="episodes"):
-        evaluate(net, env, episodes=0, seed=0)
-
-
-def test_evaluate_stops_a_check_that_cannot_pass():
-    net = make_network(4, 2, GUIDE, seed=0)  # untrained: short episodes
-    full = evaluate(net, "CartPole-v1", episodes=50, seed=3)
-    cut = evaluate(net, "CartPole-v1", episodes=50, seed=3, stop_below=475.0)
-    # the same episodes, stopped once the mean could no longer reach 475
-    assert full.mean() < 475 and cut.mean() < 475
-    assert (cut <= full).all() and cut.sum() < full.sum()
-    assert ((cut == full) | (cut < 500)).all()
-    # a bar it can pass: nothing is cut
-    assert np.array_equal(evaluate(net, "CartPole-v1", 50, seed=3, stop_below=5.0), full)
-    # the bound is exact: with the mean itself as the bar, it never stops early
-    assert np.array_equal(evaluate(net, "CartPole-v1", 50, seed=3, stop_below=full.mean()), full)
-
-
-def _gymnasium_vector_returns(net, env_id, episodes, seed):
-    """The greedy returns, the plain way: Gymnasium's CartPoleVectorEnv and torch."""
-    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
-
-    venv = CartPoleVectorEnv(episodes, max_episode_steps=gym.spec(env_id).max_episode_steps)
-    obs, _ = venv.reset(seed=seed)
-    returns, running = np.zeros(episodes), np.ones(episodes, dtype=bool)
-    while running.any():
-        with torch.no_grad():
-            actions = net(torch.from_numpy(obs)).argmax(dim=1).numpy()
-        obs, reward, terminated, truncated, _ = venv.step(actions)
-        returns += reward * running
-        running &= ~(terminated | truncated)
-    return returns
-
-
-def test_evaluate_on_a_cartpole_id_is_gymnasiums_vector_env():
-    # a linear policy that balances for a while: push towards where the pole
-    # falls, against the cart's drift; some episodes fail, some reach the limit
-    net = QNetwork(4, 2, hidden=())
-    w = torch.tensor([-0.1, -0.1, 1.0, 0.3])
-    with torch.no_grad():
-        net.layers[0].weight.copy_(torch.stack([-w, w]))
-        net.layers[0].bias.zero_()
-    expected = _gymnasium_vector_returns(net, "CartPole-v1", 30, seed=5)
-    assert 0 < (expected == 500).sum() < 30 and expected.min() < 200
-    assert np.array_equal(evaluate(net, "CartPole-v1", 30, seed=5), expected)
-    # CartPole-v0: the same start states, cut at 200 steps
-    assert np.array_equal(evaluate(net, "CartPole-v0", 30, seed=5), np.minimum(expected, 200))
-    # any module from observations to Q-values
-    assert np.array_equal(evaluate(net.layers, "CartPole-v1", 30, seed=5), expected)
-
-
 # --- checkpoints ---------------------------------------------------------------
 
 
 def test_checkpoint_round_trip(tmp_path):
-    cfg = TUNED.replace(hidden=(16, 8), activation="elu", output_activation="tanh")
+    cfg = TUNED.replace(
+        hidden=(16, 8), activation="elu", output_activation="tanh", train_every=Episodes(2),
+        target_update_every=Steps(7), epsilon=GuideEpsilon(0.9, 0.05, 0.5),
+    )  # fmt: skip
     run = TUNED_RUN.replace(max_steps=1234, eval_trigger=300.0)
     net = make_network(4, 2, cfg, seed=0)
     path = tmp_path / "agent.pt"
@@ -1073,12 +835,15 @@ def test_checkpoint_round_trip(tmp_path):
     loaded, loaded_cfg, loaded_run = load_checkpoint(path)
     assert loaded_cfg == cfg and loaded_run == run
     assert isinstance(loaded_cfg.hidden, tuple) and type(loaded) is QNetwork
+    assert loaded_cfg.train_every == Episodes(2) and loaded_cfg.epsilon == cfg.epsilon
     assert loaded.architecture() == net.architecture()
     x = torch.randn(5, 4, generator=torch.Generator().manual_seed(0))
     assert torch.equal(loaded(x), net(x))
-    # only tensors, strings and numbers: torch's safe loader reads it
+    # only tensors, strings, numbers, lists and dicts: torch's safe loader reads it
     data = torch.load(path, weights_only=True)
-    assert data["format"] == "tutorial_lib.dqn/2"
+    assert data["format"] == "tutorial_lib.dqn/3"
+    assert data["config"] == config_to_dict(cfg) and data["run"] == config_to_dict(run)
+    assert data["config"]["train_every"] == {"kind": "Episodes", "n": 2}
     # without a run: the default RunConfig
     save_checkpoint(path, net, GUIDE)
     _, guide, default_run = load_checkpoint(path)
@@ -1095,47 +860,120 @@ def test_checkpoint_of_a_trained_network(tmp_path):
     assert _same(_params(loaded), _params(result.network))
 
 
-def test_checkpoint_errors(tmp_path):
+def _saved(tmp_path):
+    """A good checkpoint's path and what torch reads from it."""
+    path = tmp_path / "agent.pt"
+    save_checkpoint(path, make_network(4, 2, GUIDE, seed=0), GUIDE)
+    return path, torch.load(path, weights_only=True)
+
+
+def test_checkpoint_of_an_older_format_says_to_train_again(tmp_path):
+    """A file of format /2 (the configs had train_unit, epsilon_end, ...) is refused by its tag."""
     net = make_network(4, 2, GUIDE, seed=0)
-    bad = tmp_path / "corrupt.pt"
-    bad.write_bytes(b"this is not a checkpoint")
-    with pytest.raises(ValueError, match="not a readable DQN checkpoint"):
-        load_checkpoint(bad)
+    path = tmp_path / "old.pt"
+    old_config = {
+        "hidden": [24, 48], "activation": "tanh", "output_activation": None, "loss": "mse",
+        "lr": 0.01, "lr_decay": 0.01, "gamma": 1.0, "batch_size": 64,
+        "buffer_capacity": 100_000, "learning_starts": 1, "train_unit": "episode",
+        "train_every": 1, "target_update_every": 0, "double_dqn": False, "n_step": 1,
+        "max_grad_norm": None, "epsilon_schedule": "guide", "epsilon_end": 0.01,
+        "epsilon_decay": 0.995, "exploration_steps": 10_000, "truncation_is_terminal": True,
+    }  # fmt: skip
+    for old in ("tutorial_lib.dqn/2", "tutorial_lib.dqn/1"):
+        torch.save(
+            {
+                "format": old,
+                "architecture": net.architecture(),
+                "config": old_config,
+                "run": config_to_dict(RunConfig()),
+                "state_dict": net.state_dict(),
+            },
+            path,
+        )
+        message = rf"format 'tutorial_lib.dqn/3' \(found '{old}'\); train it again"
+        with pytest.raises(CheckpointError, match=message):
+            load_checkpoint(path)
+
+
+def test_checkpoint_errors(tmp_path):
     with pytest.raises(FileNotFoundError):
         load_checkpoint(tmp_path / "missing.pt")
-    # a file whose weights belong to another architecture
-    path = tmp_path / "agent.pt"
-    save_checkpoint(path, net, GUIDE)
-    data = torch.load(path, weights_only=True)
-    data["architecture"]["hidden"] = [32, 48]
-    torch.save(data, path)
-    with pytest.raises(ValueError, match="do not fit the recorded architecture"):
-        load_checkpoint(path)
-    # a checkpoint of the previous format: says which format it found and what to do
-    save_checkpoint(path, net, GUIDE)
-    data = torch.load(path, weights_only=True)
-    data["format"] = "tutorial_lib.dqn/1"
-    torch.save(data, path)
-    with pytest.raises(
-        ValueError, match=r"format 'tutorial_lib.dqn/2' \(found 'tutorial_lib.dqn/1'\)"
-    ) as info:
-        load_checkpoint(path)
-    assert "train it again" in str(info.value)
+    # a damaged file: bytes that are not a checkpoint, or a good one cut in half
+    bad = tmp_path / "corrupt.pt"
+    bad.write_bytes(b"this is not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable DQN checkpoint.*or it is damaged"):
+        load_checkpoint(bad)
+    path, _ = _saved(tmp_path)
+    whole = path.read_bytes()
+    bad.write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(CheckpointError, match="not a readable DQN checkpoint.*or it is damaged"):
+        load_checkpoint(bad)
+    # a Q-table checkpoint is no DQN checkpoint
+    table = tmp_path / "table.npz"
+    discretizer = qtable.Discretizer(low=[-1.0], high=[1.0], bins=[4])
+    qtable.save_checkpoint(table, np.zeros((4, 2)), discretizer, "CartPole-v1")
+    with pytest.raises(CheckpointError, match="not a readable DQN checkpoint"):
+        load_checkpoint(table)
     # something torch can read but that is not ours
     other = tmp_path / "other.pt"
     torch.save({"weights": torch.zeros(3)}, other)
-    with pytest.raises(ValueError, match=r"not a tutorial_lib DQN checkpoint.*found None"):
+    with pytest.raises(CheckpointError, match=r"not a tutorial_lib DQN checkpoint.*found None"):
         load_checkpoint(other)
     torch.save([1, 2, 3], other)
-    with pytest.raises(ValueError, match="not a tutorial_lib DQN checkpoint"):
+    with pytest.raises(CheckpointError, match="not a tutorial_lib DQN checkpoint"):
         load_checkpoint(other)
-    # what save_checkpoint refuses
-    with pytest.raises(ValueError, match="network"):
+    # both are ValueErrors too, for code that catches those
+    assert issubclass(CheckpointError, ValueError) and issubclass(ArgumentError, ValueError)
+
+
+def test_checkpoint_of_another_architecture_or_with_damaged_configs(tmp_path):
+    path, data = _saved(tmp_path)
+    # weights of another architecture than the one recorded
+    for architecture in ({**data["architecture"], "hidden": [32, 48]},
+                         {**data["architecture"], "obs_dim": 6}):  # fmt: skip
+        torch.save({**data, "architecture": architecture}, path)
+        with pytest.raises(CheckpointError, match="do not fit the recorded architecture"):
+            load_checkpoint(path)
+    tuned = make_network(4, 2, TUNED, seed=0).state_dict()  # 128-128 relu
+    torch.save({**data, "state_dict": tuned}, path)
+    with pytest.raises(CheckpointError, match="do not fit the recorded architecture"):
+        load_checkpoint(path)
+    no_weights = {k: v for k, v in data.items() if k != "state_dict"}
+    torch.save(no_weights, path)
+    with pytest.raises(CheckpointError, match="do not fit the recorded architecture"):
+        load_checkpoint(path)
+    # configs that no longer make a config: each message says the configs are damaged, and why
+    for config, why in [
+        ({**data["config"], "train_every": 1}, "train_every must be Steps or Episodes"),
+        ({**data["config"], "epsilon": {"kind": "CosineEpsilon"}}, "CosineEpsilon"),
+        ({**data["config"], "train_unit": "episode"}, "train_unit"),
+        ({k: v for k, v in data["config"].items() if k != "hidden"}, "hidden"),
+    ]:
+        torch.save({**data, "config": config}, path)
+        with pytest.raises(CheckpointError, match=f"its configs are damaged: .*{why}"):
+            load_checkpoint(path)
+    torch.save({k: v for k, v in data.items() if k != "run"}, path)
+    with pytest.raises(CheckpointError, match="its configs are damaged"):
+        load_checkpoint(path)
+
+
+def test_checkpoint_whose_weights_are_no_dict_is_a_checkpoint_error(tmp_path):
+    path, data = _saved(tmp_path)
+    torch.save({**data, "state_dict": [1, 2, 3]}, path)
+    with pytest.raises(CheckpointError, match="do not fit the recorded architecture"):
+        load_checkpoint(path)
+
+
+def test_save_checkpoint_refuses_what_it_cannot_store(tmp_path):
+    path = tmp_path / "agent.pt"
+    net = make_network(4, 2, GUIDE, seed=0)
+    with pytest.raises(ArgumentError, match="network must be a QNetwork, got Linear"):
         save_checkpoint(path, torch.nn.Linear(2, 2), GUIDE)
-    with pytest.raises(ValueError, match="config"):
+    with pytest.raises(ArgumentError, match="config must be a DQNConfig, got RunConfig"):
         save_checkpoint(path, net, GUIDE_RUN)
-    with pytest.raises(ValueError, match="run"):
+    with pytest.raises(ArgumentError, match="run must be a RunConfig or None, got DQNConfig"):
         save_checkpoint(path, net, GUIDE, TUNED)
+    assert not path.exists()
 
 
 def test_bellman_target_is_what_the_replay_uses():
@@ -1146,3 +984,15 @@ def test_bellman_target_is_what_the_replay_uses():
         expected = bellman_target(batch.rewards, net(batch.next_obs), batch.terminated, 0.95)
     assert torch.equal(dqn_targets(batch, net, 0.95), expected)
     assert math.isclose(float(expected[0]), float(dqn_targets(batch, net, 0.95)[0]))
+
+
+def test_every_public_name_is_importable_from_dqn():
+    """The modules beside dqn are its parts: a reader imports everything from one place."""
+    from tutorial_lib import dqn_config, dqn_network, replay
+
+    for name in dqn.__all__:
+        assert hasattr(dqn, name), name
+    for module in (dqn_config, dqn_network, replay):
+        for name in set(module.__all__) & set(dqn.__all__):
+            assert getattr(dqn, name) is getattr(module, name), name
+    assert dqn.evaluate is dqn_run.evaluate and dqn.TrainResult is dqn_run.TrainResult

@@ -7,9 +7,22 @@ import torch
 from torch import nn
 
 from tutorial_lib.bellman import bellman_target
-from tutorial_lib.dqn import GUIDE, GUIDE_RUN, QNetwork, RunConfig, dqn_targets, train_dqn
+from tutorial_lib.dqn import (
+    GUIDE,
+    GUIDE_RUN,
+    TUNED,
+    Episodes,
+    GuideEpsilon,
+    QNetwork,
+    RunConfig,
+    Steps,
+    dqn_targets,
+    train_dqn,
+)
+from tutorial_lib.errors import ArgumentError
 from tutorial_lib.exercises import ExerciseFailed, NotAnswered
 from tutorial_lib.exercises.dqn import (
+    TARGET_EVERY,
     TrainingWidget,
     check_double_dqn_targets,
     check_dqn_loss,
@@ -84,8 +97,20 @@ def test_check_one_change():
     # The budget is no hyperparameter: it is the run's, and the message says where it goes.
     with pytest.raises(ExerciseFailed, match=r"got a RunConfig: the budget goes in the RunConfig"):
         check_one_change(GUIDE_RUN.replace(max_episodes=50))
-    with pytest.raises(ValueError, match="max_episodes belongs to RunConfig"):
+    with pytest.raises(ArgumentError, match="max_episodes belongs to RunConfig"):
         GUIDE.replace(max_episodes=50)
+
+
+def test_check_one_change_counts_a_period_or_a_schedule_as_one_change():
+    """A unit is part of its value: a new period, or a new schedule, is one hyperparameter."""
+    message = check_one_change(GUIDE.replace(train_every=Steps(4)))
+    assert "train_every: Episodes(n=1) -> Steps(n=4)" in message
+    message = check_one_change(GUIDE.replace(target_update_every=Steps(100)))
+    assert "target_update_every: None -> Steps(n=100)" in message
+    message = check_one_change(GUIDE.replace(epsilon=GuideEpsilon(end=0.05)))
+    assert "epsilon: GuideEpsilon(start=1.0, end=0.01, decay=0.995) -> GuideEpsilon(" in message
+    with pytest.raises(ExerciseFailed, match=r"got 2: \['train_every', 'target_update_every'\]"):
+        check_one_change(GUIDE.replace(train_every=Episodes(2), target_update_every=Steps(10)))
 
 
 def test_check_seed_study():
@@ -114,7 +139,10 @@ def test_training_widget_trains_with_its_controls_and_draws_the_curve():
     widget.episodes.value = 20
     widget.seed.value = 3
     cfg = widget.config()
-    assert cfg == GUIDE.replace(lr=0.001, gamma=0.95, activation="relu", target_update_every=10)
+    assert cfg == GUIDE.replace(
+        lr=0.001, gamma=0.95, activation="relu", target_update_every=TARGET_EVERY
+    )
+    assert isinstance(TARGET_EVERY, Steps)  # a period in environment steps
     # the budget and the environment are the run's
     run = widget.run_config()
     assert run == RunConfig(env_id="CartPole-v0", max_episodes=20)
@@ -134,6 +162,13 @@ def test_training_widget_trains_with_its_controls_and_draws_the_curve():
 
 def test_training_widget_wants_hyperparameters_as_its_base():
     assert TrainingWidget(base=GUIDE.replace(lr=0.001)).config().lr == 0.001
+    # the box shows whether the base has a target network, and unticked there is none
+    assert not TrainingWidget().target_network.value
+    assert TrainingWidget().config().target_update_every is None
+    tuned = TrainingWidget(base=TUNED)
+    assert tuned.target_network.value
+    tuned.target_network.value = False
+    assert tuned.config().target_update_every is None
     with pytest.raises(ValueError, match="base must be a DQNConfig.*got RunConfig"):
         TrainingWidget(base=GUIDE_RUN)
 

@@ -1,17 +1,25 @@
-"""Tests of the Chapter 5 lab's check functions (tutorial_lib.exercises.swing) and its widget."""
+"""Tests of the swing lab's check functions (tutorial_lib.exercises.swing) and its widget."""
 
 import math
 
+import numpy as np
 import pytest
 
 from tutorial_lib.exercises import ExerciseFailed, NotAnswered
 from tutorial_lib.exercises.swing import (
+    CHECK_SEEDS,
     ControllerExplorer,
     check_pumping_controller,
     check_reward_design,
     score_reward,
 )
-from tutorial_lib.swing import SWING, PumpingController, make_swing, run_swing_episode
+from tutorial_lib.swing import (
+    SWING,
+    PumpingController,
+    evaluate_swing,
+    make_swing,
+    run_swing_episode,
+)
 
 
 def apex_theta2(obs, action, next_obs):
@@ -35,9 +43,13 @@ class ApexGain:
         return gain
 
 
-def test_the_book_controller_passes_the_pumping_check():
+def test_the_book_controller_passes_the_pumping_check_with_the_books_peak_angles():
+    """The check plays the episodes evaluate_swing plays from its first seed."""
     message = check_pumping_controller(PumpingController(), target_deg=35.0)
     assert message.startswith("Correct")
+    assert CHECK_SEEDS == (11, 12, 13)
+    peaks = evaluate_swing(PumpingController(), len(CHECK_SEEDS), CHECK_SEEDS[0])["peak_rope_deg"]
+    assert f"({np.round(peaks, 1).tolist()} deg)" in message
 
 
 def test_sitting_still_fails_with_the_amplitudes_and_a_hint():

@@ -31,30 +31,32 @@ import importlib.util, json, pkgutil, sys
 import gymnasium
 import tutorial_lib
 names = sorted(m.name for m in pkgutil.walk_packages(tutorial_lib.__path__, "tutorial_lib."))
-tune_error = None
+tune_errors = {}
 for name in names:
-    if name == "tutorial_lib.tune":  # needs the `tune` extra, not installed here
+    if name.startswith("tutorial_lib.tune"):  # needs the `tune` extra, not installed here
         try:
             importlib.import_module(name)
         except ImportError as error:
-            tune_error = str(error)
+            tune_errors[name] = str(error)
     elif not name.endswith(".__main__"):  # importing it would run the command
         importlib.import_module(name)
 # The shipped results come with the library: the loaders work from the installed copy.
-from tutorial_lib.experiments import ch4, ch5
-study, ladder, runs = ch4.load_study(), ch4.load_ladder(), ch5.load_runs()
-agent = ch5.load_agent()
+from tutorial_lib.experiments import dqn, reliable, swing
+study, ladder, runs = dqn.load_study(), reliable.load_ladder(), swing.load_runs()
+agent = swing.load_agent()
 shipped = {
     "study_runs": sum(len(r) for r in study["runs"].values()),
     "ladder_stages": len(ladder["stages"]),
     "swing_seeds": len(runs["seeds"]),
     "agent_action": int(agent([0.0] * 6)),
-    "dir": str(ch4.STUDY_FILE.parent),
+    "dir": str(dqn.STUDY_FILE.parent),
 }
-from tutorial_lib.experiments import ch7
-shipped["tune_files"] = [p.is_file() for p in (ch7.STUDY_FILE, ch7.HELDOUT_FILE, ch7.SCALING_FILE)]
-shipped["tune_report_seeds"] = len(ch7.load_heldout()["seeds"])
-shipped["tune_error"] = tune_error
+from tutorial_lib.experiments import tuning
+shipped["tune_files"] = [
+    p.is_file() for p in (tuning.STUDY_FILE, tuning.HELDOUT_FILE, tuning.SCALING_FILE)
+]
+shipped["tune_report_seeds"] = len(tuning.load_heldout()["seeds"])
+shipped["tune_errors"] = tune_errors
 print(json.dumps({
     "shipped": shipped,
     "file": tutorial_lib.__file__,
@@ -112,7 +114,11 @@ def test_pip_install_gives_the_library_alone(tmp_path):
     assert shipped["study_runs"] == 30 and shipped["ladder_stages"] == 7
     assert shipped["swing_seeds"] >= 3 and 0 <= shipped["agent_action"] <= 4
     assert shipped["tune_files"] == [True, True, True] and shipped["tune_report_seeds"] == 20
-    assert "pip install 'tutorial_lib[tune]'" in shipped["tune_error"]
+    tune_modules = [m for m in found["modules"] if m.startswith("tutorial_lib.tune")]
+    assert sorted(shipped["tune_errors"]) == tune_modules == [
+        "tutorial_lib.tune", "tutorial_lib.tune_search", "tutorial_lib.tune_workers"
+    ]  # fmt: skip
+    assert all("pip install 'tutorial_lib[tune]'" in e for e in shipped["tune_errors"].values())
     assert found["absent"] == BOOK_TOOLS, "book tools installed with the library"
 
     # The console script of [project.scripts] is installed and runs.

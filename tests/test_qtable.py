@@ -224,3 +224,68 @@ def test_training_loop_matches_the_pure_functions():
         returns.append(total)
     np.testing.assert_array_equal(fast.returns, returns)
     np.testing.assert_allclose(fast.q_table, q, rtol=1e-12, atol=1e-12)
+
+
+def test_checkpoint_round_trip_and_the_files_it_refuses(tmp_path):
+    """save_checkpoint / load_checkpoint keep the table, its discretiser and its env; every
+    file that is not such a checkpoint is a CheckpointError saying why, and check_fits names
+    both shapes when the agent does not fit an env."""
+    from tutorial_lib.errors import ArgumentError, CheckpointError
+    from tutorial_lib.qtable import CHECKPOINT_FORMAT, check_fits, load_checkpoint, save_checkpoint
+
+    disc = cartpole_discretizer(TabularConfig().bins)
+    q = np.random.default_rng(0).normal(size=(disc.n_states, 2))
+    path = tmp_path / "q.npz"
+    save_checkpoint(path, q, disc, "CartPole-v1")
+    loaded, loaded_disc, env_id = load_checkpoint(path)
+    np.testing.assert_array_equal(loaded, q)
+    assert loaded_disc.bins == disc.bins and env_id == "CartPole-v1"
+    np.testing.assert_array_equal(loaded_disc.low, disc.low)
+    np.testing.assert_array_equal(loaded_disc.high, disc.high)
+    with pytest.raises(ArgumentError, match=rf"q_table must have shape \({disc.n_states}, "):
+        save_checkpoint(tmp_path / "bad.npz", q[:-1], disc, "CartPole-v1")
+    with pytest.raises(FileNotFoundError):
+        load_checkpoint(tmp_path / "missing.npz")
+
+    def refused(name, data=None, raw=None):
+        """The message of the CheckpointError that loading such a file raises."""
+        bad = tmp_path / name
+        if raw is not None:
+            bad.write_bytes(raw)
+        else:
+            np.savez(bad, **data)
+        with pytest.raises(CheckpointError) as caught:
+            load_checkpoint(bad)
+        assert isinstance(caught.value, ValueError)  # `except ValueError` still catches it
+        assert str(caught.value).startswith(str(bad))
+        return str(caught.value)
+
+    parts = dict(np.load(path))
+    # damaged: a copy cut in half, or not an .npz at all
+    assert "is not a readable Q-table checkpoint" in refused("cut.npz", raw=path.read_bytes()[:500])
+    assert "is not a readable Q-table checkpoint" in refused("text.npz", raw=b"a Q-table?")
+    # another format, or no format at all
+    message = refused("other.npz", {**parts, "format": "tutorial_lib.qtable/0"})
+    assert f"not a Q-table checkpoint of format {CHECKPOINT_FORMAT!r}" in message
+    assert "(found " in message and "tutorial_lib.qtable/0" in message
+    assert "found None" in refused("no_format.npz", {"q_table": q})
+    # a part missing
+    for key in ("env_id", "q_table", "low", "high", "bins"):
+        others = {k: v for k, v in parts.items() if k != key}
+        assert refused(f"no_{key}.npz", others).endswith(f"is a Q-table checkpoint without {key}")
+    # a table that does not fit its discretiser, a discretiser that cannot be
+    assert refused("misfit.npz", {**parts, "q_table": q[:7]}).endswith(
+        f"its Q-table has shape (7, 2), but its discretizer has {disc.n_states} states"
+    )
+    assert "holds a bad discretiser: bins[0]" in refused(
+        "bad_bins.npz", {**parts, "bins": np.array([0, 1, 6, 12])}
+    )
+
+    # check_fits: the table fits CartPole, not Acrobot (6 observations, 3 actions)
+    check_fits(gym.make("CartPole-v1"), q, disc)
+    with pytest.raises(ArgumentError) as caught:
+        check_fits(gym.make("Acrobot-v1"), q, disc)
+    assert str(caught.value) == (
+        "the Q-table takes observations of shape (4,) and has 2 actions, but Acrobot-v1 has "
+        "observations of shape (6,) and action space Discrete(3)"
+    )

@@ -20,7 +20,7 @@ import pytest
 from postgres import postgres_server
 
 from tutorial_lib import tune, tune_workers
-from tutorial_lib.dqn import TUNED
+from tutorial_lib.dqn import TUNED, LinearEpsilon, Steps
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMAND = [sys.executable, "-m", "tutorial_lib", "tune"]
@@ -74,11 +74,18 @@ def test_suggest_config_maps_params_onto_the_tuned_preset():
     }
     config = tune.config_from_params(params)
     assert config.hidden == (64, 64)
-    assert (config.lr, config.batch_size, config.target_update_every) == (1e-3, 128, 100)
-    assert (config.exploration_steps, config.n_step, config.train_every) == (2_000, 1, 2)
+    assert (config.lr, config.batch_size, config.target_update_every) == (1e-3, 128, Steps(100))
+    assert config.epsilon == LinearEpsilon(start=1.0, end=TUNED.epsilon.end, steps=2_000)
+    assert (config.n_step, config.train_every) == (1, Steps(2))
     # everything not searched is the tuned preset's
+    searched = TUNED.replace(
+        target_update_every=Steps(100),
+        epsilon=LinearEpsilon(start=1.0, end=TUNED.epsilon.end, steps=2_000),
+        n_step=1,
+        train_every=Steps(2),
+    )
     assert config.replace(**{f: getattr(TUNED, f) for f in ("hidden", "lr", "batch_size")}) == (
-        TUNED.replace(target_update_every=100, exploration_steps=2_000, n_step=1, train_every=2)
+        searched
     )
     with pytest.raises(ValueError, match="search space"):
         tune.config_from_params({**params, "width": 33})

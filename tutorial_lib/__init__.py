@@ -1,20 +1,26 @@
 """Companion library of the book *Deep Q-Learning from CartPole to the Swing*.
 
-One module per chapter, each naming the chapter that teaches it:
+A module (or a few small ones) per chapter, named after its topic; each module's docstring
+names its chapter:
 
-- :mod:`tutorial_lib.gym_setup` -- Chapter 1, Gymnasium setup
-- :mod:`tutorial_lib.qtable` -- Chapter 2, Q-tables
-- :mod:`tutorial_lib.bellman` -- Chapter 3, the Bellman update
-- :mod:`tutorial_lib.dqn` -- Chapters 4 and 5, the Deep Q-Network and making it reliable
-- :mod:`tutorial_lib.swing_env` and :mod:`tutorial_lib.swing` -- Chapter 6, the
-  pymunk swing (the environment, and what is built on it)
-- :mod:`tutorial_lib.tune` -- Chapter 7, tuning the DQN with Optuna (the ``tune``
-  extra; nothing else imports it)
+- :mod:`tutorial_lib.gym_setup` -- Gymnasium setup, with the book's one evaluator and solved rule
+- :mod:`tutorial_lib.qtable`, :mod:`~tutorial_lib.discretize`, :mod:`~tutorial_lib.schedules`
+  -- Q-tables
+- :mod:`tutorial_lib.bellman` -- the Bellman update
+- :mod:`tutorial_lib.dqn` (with :mod:`~tutorial_lib.dqn_config`,
+  :mod:`~tutorial_lib.dqn_network`, :mod:`~tutorial_lib.replay`, :mod:`~tutorial_lib.dqn_run`)
+  -- the Deep Q-Network, and making it reliable
+- :mod:`tutorial_lib.swing` (with :mod:`~tutorial_lib.swing_env`,
+  :mod:`~tutorial_lib.swing_physics`, :mod:`~tutorial_lib.swing_control`) -- the pymunk swing
+- :mod:`tutorial_lib.tune` (with :mod:`~tutorial_lib.tune_search`,
+  :mod:`~tutorial_lib.tune_workers`) -- tuning the DQN with Optuna (the ``tune`` extra;
+  nothing else imports it)
 
-Beside them: :mod:`tutorial_lib.exercises` (the labs' checks and widgets),
-:mod:`tutorial_lib.experiments` (each chapter's runs over seeds, shipped
-results, figures and glued numbers), :mod:`tutorial_lib.cli` (the
-``tutorial-lib`` command) and :mod:`tutorial_lib.links` (the repository's address).
+Beside them: :mod:`tutorial_lib.errors` (the errors a user can cause),
+:mod:`tutorial_lib.exercises` (the labs' checks and widgets), :mod:`tutorial_lib.experiments`
+(each page's runs over seeds, shipped results, figures and glued numbers),
+:mod:`tutorial_lib.cli` (the ``tutorial-lib`` command) and :mod:`tutorial_lib.links` (the
+repository's address). ``CONTRIBUTING.md`` says which may import which.
 
 Importing the package is cheap (torch and pymunk load only with the modules
 that need them) and registers the swing environment with Gymnasium as

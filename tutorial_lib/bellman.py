@@ -1,7 +1,7 @@
-"""The Bellman update (Chapter 3 of the book).
+"""The Bellman update (the chapter "The Bellman update").
 
 Pure functions for the maths of Q-learning, shared by the tabular agent of
-Chapter 2 and the Deep Q-Network of Chapter 4:
+"Q-tables" and the Deep Q-Network:
 
 - :func:`bellman_target` -- ``r + gamma * max_a Q(s', a)``, cut at termination;
 - :func:`q_update` -- the guide's Figure 7 form ``(1 - alpha) Q + alpha * target``;

@@ -1,4 +1,4 @@
-"""Discretising an observation (Chapter 2 of the book).
+"""Discretising an observation (the chapter "Q-tables").
 
 A Q-table has one row per state, but CartPole's state is four real numbers. A
 :class:`Discretizer` cuts each number into equal-width bins and numbers the
@@ -49,8 +49,7 @@ class Discretizer:
                 f"{len(low)}, {len(high)} and {len(bins_list)}"
             )
         self.bins = tuple(
-            check_positive_int(f"bins[{i}]", int(b) if float(b) == int(b) else b)
-            for i, b in enumerate(bins_list)
+            check_positive_int(f"bins[{i}]", _whole(b)) for i, b in enumerate(bins_list)
         )
         for i, (lo, hi) in enumerate(zip(low, high, strict=True)):
             if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
@@ -173,3 +172,11 @@ def cartpole_discretizer(bins=(1, 1, 6, 12)):
     low = [-2.4, -0.5, -12 * _DEG, -50 * _DEG]
     high = [2.4, 0.5, 12 * _DEG, 50 * _DEG]
     return Discretizer(low, high, bins)
+
+
+def _whole(value):
+    """``value`` as an int if it is a whole number (``6.0`` from a saved array), else as it is."""
+    try:
+        return int(value) if float(value) == int(value) else value
+    except (TypeError, ValueError, OverflowError):  # not a number, NaN, infinity
+        return value

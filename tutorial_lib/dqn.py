@@ -1,4 +1,4 @@
-"""The Deep Q-Network (Chapters 4 and 5 of the book).
+"""The Deep Q-Network (the chapters "The Deep Q-Network" and "Making DQN reliable").
 
 This module is the algorithm, read top to bottom in the spirit of CleanRL's ``dqn.py``:
 the maths of one replay (:func:`dqn_targets`, :func:`replay_step`) and the training loop
@@ -98,7 +98,7 @@ __all__ = [
 def guide_epsilon(episode, start=1.0, end=0.01, decay=0.995):
     """The guide's epsilon for episode ``episode`` (0-based): 1.0, 0.70, 0.53, ...
 
-    It is Chapter 2's :func:`~tutorial_lib.schedules.log10_schedule`,
+    It is the tabular agent's :func:`~tutorial_lib.schedules.log10_schedule`,
     ``max(end, min(start, 1 - log10((episode + 1) * decay)))``, with the guide's
     decay of 0.995: at the floor from episode 9 on.
     """

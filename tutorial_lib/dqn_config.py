@@ -1,4 +1,4 @@
-"""The DQN's hyperparameters and a run's protocol (Chapters 4 and 5 of the book).
+"""The DQN's hyperparameters and a run's protocol (the chapters "The Deep Q-Network" and "Making DQN reliable").
 
 :class:`DQNConfig` holds the algorithm's hyperparameters, with the guide's recipe
 (:data:`GUIDE`) beside a tuned one (:data:`TUNED`); :class:`RunConfig` holds how long a run
@@ -369,7 +369,7 @@ GUIDE_RUN = RunConfig(
 #: A tuned recipe for CartPole-v1: target network, Huber loss, a gradient step
 #: every 4 steps of experience, clipped gradients, 3-step returns, linear epsilon.
 #: Double DQN is left out: over 20 seeds it solved in about as many steps
-#: (Chapter 5's ladder) and costs a forward pass per update. Chosen by comparing
+#: (the fixes ladder of "Making DQN reliable") and costs a forward pass per update. Chosen by comparing
 #: variants over seeds 0-19; ``benchmarks/bench_dqn.py`` measures it on seeds
 #: 100-119, which no choice used.
 TUNED = DQNConfig(

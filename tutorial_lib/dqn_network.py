@@ -1,4 +1,4 @@
-"""The DQN's network (Chapter 4 of the book): building it, acting with it, saving it.
+"""The DQN's network (the chapter "The Deep Q-Network"): building it, acting with it, saving it.
 
 :class:`QNetwork` is a multilayer perceptron from an observation to one Q-value per
 action (the guide's Figure 5); :func:`make_network` draws its weights from a seed;
@@ -143,20 +143,31 @@ def env_sizes(env, name="env"):
     return space.shape[0], int(env.action_space.n)
 
 
+def network_sizes(network):
+    """``(obs_dim, n_actions)`` of a network: a :class:`QNetwork`'s own, or those of the first
+    and last ``nn.Linear`` of any other module (``None`` if it has none)."""
+    if isinstance(network, QNetwork):
+        return network.obs_dim, network.n_actions
+    linears = [m for m in network.modules() if isinstance(m, nn.Linear)]
+    return (linears[0].in_features, linears[-1].out_features) if linears else None
+
+
 def check_fits(network, env, name="env"):
     """Raise ``ArgumentError`` unless ``network`` takes ``env``'s observations and actions.
 
     Args:
-        network: a :class:`QNetwork`.
+        network: a :class:`QNetwork` (or any module of ``nn.Linear`` layers, e.g. another
+            library's Q-network; one without them is not checked).
         env: a ``gymnasium.Env``.
         name: what to call the environment in the message.
     """
     obs_dim, n_actions = env_sizes(env, name)
-    if (network.obs_dim, network.n_actions) != (obs_dim, n_actions):
+    sizes = network_sizes(network)
+    if sizes is not None and sizes != (obs_dim, n_actions):
         env_name = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
         raise ArgumentError(
-            f"the network takes observations of size {network.obs_dim} and chooses among "
-            f"{network.n_actions} actions, but {name} ({env_name}) has observations of size "
+            f"the network takes observations of size {sizes[0]} and chooses among "
+            f"{sizes[1]} actions, but {name} ({env_name}) has observations of size "
             f"{obs_dim} and {n_actions} actions"
         )
 
@@ -243,7 +254,7 @@ def load_checkpoint(path):
         raise CheckpointError(f"{path}: its configs are damaged: {error}") from None
     try:
         network.load_state_dict(data["state_dict"])
-    except (KeyError, RuntimeError) as error:
+    except (KeyError, RuntimeError, TypeError) as error:
         raise CheckpointError(
             f"{path}: the weights do not fit the recorded architecture {arch}: "
             f"{' '.join(str(error).split())[:300]}"

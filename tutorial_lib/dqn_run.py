@@ -1,4 +1,4 @@
-"""Running a DQN (Chapters 4 and 5 of the book): the greedy evaluation and a run's bookkeeping.
+"""Running a DQN (the DQN chapters): the greedy evaluation and a run's bookkeeping.
 
 :func:`evaluate` scores a network's greedy policy by the book's one seeding rule
 (:func:`tutorial_lib.gym_setup.evaluate_policy`: episode ``i`` from ``reset(seed=seed +

@@ -1,4 +1,4 @@
-"""Gymnasium setup (Chapter 1 of the book).
+"""Gymnasium setup (the book's first chapter, "Gymnasium setup").
 
 Making a seeded CartPole, running an episode with any policy, the random,
 heuristic and lookahead policies, the book's one evaluator and solved rule

@@ -1,4 +1,4 @@
-"""Q-tables (Chapter 2 of the book).
+"""Q-tables (the chapter "Q-tables").
 
 A Q-table stores one number per (state, action) pair. CartPole's state is four
 real numbers, so the table needs a :class:`~tutorial_lib.discretize.Discretizer`
@@ -9,7 +9,7 @@ tabular Q-learning solves CartPole-v1 in under two hundred episodes on most
 seeds: :func:`train_q_learning` (``benchmarks/bench_tabular.py`` measures it).
 
 The schedules are in :mod:`tutorial_lib.schedules` (re-exported here). Why the
-update moves towards ``r + gamma * max Q(s', .)`` is the subject of Chapter 3
+update moves towards ``r + gamma * max Q(s', .)`` is the subject of the next chapter, "The Bellman update"
 (:func:`tutorial_lib.bellman.bellman_target`); a test checks that the training
 loop's update agrees with it. A trained table is saved and read back with
 :func:`save_checkpoint` and :func:`load_checkpoint`.
@@ -204,7 +204,7 @@ def train_q_learning(
 
     Each step picks an action with :func:`epsilon_greedy` (ties broken at
     random), observes the transition and moves the visited Q-value toward the
-    Bellman target (Chapter 3): ``Q[s, a] += alpha * (r + gamma * max Q[s'] -
+    Bellman target ("The Bellman update"): ``Q[s, a] += alpha * (r + gamma * max Q[s'] -
     Q[s, a])``, with the bootstrap cut only when the episode *terminated* (a
     time-limit truncation keeps it). Epsilon and alpha are fixed within an
     episode and follow ``config``'s schedules across episodes.
@@ -248,7 +248,7 @@ def train_q_learning(
                 action = epsilon_greedy(q_table[state], epsilon, rng)
                 obs, reward, terminated, truncated, _ = env.step(action)
                 next_state = discretizer.index(obs)
-                # ALGO: the Bellman target (Chapter 3), no bootstrap past a real termination
+                # ALGO: the Bellman target (next chapter), no bootstrap past a real termination
                 target = reward if terminated else reward + config.gamma * q_table[next_state].max()
                 # ALGO: move Q(s, a) a fraction alpha of the way towards it
                 q_table[state, action] += alpha * (target - q_table[state, action])
@@ -446,7 +446,7 @@ def load_checkpoint(path):
     if str(found.get("format")) != CHECKPOINT_FORMAT:
         raise CheckpointError(
             f"{path} is not a Q-table checkpoint of format {CHECKPOINT_FORMAT!r} "
-            f"(found {found.get('format')!r})"
+            f"(found {None if found.get('format') is None else str(found['format'])!r})"
         )
     missing = [key for key in _CHECKPOINT_KEYS if key not in found]
     if missing:

@@ -1,9 +1,9 @@
-"""Experience replay for the DQN (Chapter 4 of the book).
+"""Experience replay for the DQN (the chapter "The Deep Q-Network").
 
 :class:`ReplayBuffer` is the memory: a ring buffer of transitions in
 preallocated numpy arrays, sampled uniformly into a :class:`Batch` of torch
 tensors. :class:`NStepQueue` sits in front of it and turns an episode's
-one-step transitions into ``n``-step ones (Chapter 5's multi-step returns).
+one-step transitions into ``n``-step ones (the multi-step returns of "Making DQN reliable").
 """
 
 import collections

@@ -1,4 +1,4 @@
-"""Exploration and learning-rate schedules (Chapter 2; Chapters 3 and 4 reuse them).
+"""Exploration and learning-rate schedules ("Q-tables"; the Bellman and DQN chapters reuse them).
 
 Pure functions of a counter, 0-based: the episode number for the tabular agent and the
 guide's DQN, the environment step for the tuned DQN's linear epsilon. Each returns the value

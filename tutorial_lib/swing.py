@@ -1,6 +1,6 @@
-"""The DQN on the swing (Chapter 6 of the book).
+"""The DQN on the swing (the chapter "The pymunk swing").
 
-Chapter 4's :func:`~tutorial_lib.dqn.train_dqn`, unchanged, on the pymunk swing: the
+The book's :func:`~tutorial_lib.dqn.train_dqn`, unchanged, on the pymunk swing: the
 preset :data:`SWING` and its protocol :data:`SWING_RUN`, the wrappers that record how
 high each training episode swung (:class:`AmplitudeRecorder`) or train on a reward of
 one's own (:class:`CustomReward`), and :func:`train_swing_dqn`.
@@ -146,7 +146,7 @@ class CustomReward(gymnasium.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
-#: The DQN recipe for the swing: Chapter 4's fixes (target network, Double
+#: The DQN recipe for the swing: the DQN chapters' fixes (target network, Double
 #: DQN, Huber loss, linear epsilon), one-step returns, a 64-64 network for the
 #: six-number observation, and a budget of 120 000 steps (200 training
 #: episodes of 20 s, :data:`TRAIN_EPISODE_STEPS`).
@@ -199,7 +199,7 @@ class SwingTraining:
 
 #: Length of a training episode, in steps (20 s). Evaluation episodes last the
 #: registered 60 s. With 60 s training episodes the agent learnt to swing higher
-#: but, from some starts near rest, got stuck holding one posture (Chapter 6).
+#: but, from some starts near rest, got stuck holding one posture (see the chapter).
 TRAIN_EPISODE_STEPS = 600
 
 
@@ -207,7 +207,7 @@ def train_swing_dqn(
     seed, config=SWING, run=SWING_RUN, progress=False, reward_fn=None,
     episode_steps=TRAIN_EPISODE_STEPS, **env_kwargs,
 ):  # fmt: skip
-    """Train Chapter 4's DQN on the swing and record how high each episode swung.
+    """Train the book's DQN on the swing and record how high each episode swung.
 
     Args:
         seed: the seed of the run (network, exploration, episodes).

@@ -1,4 +1,4 @@
-"""Controlling the swing by hand, and measuring an episode (Chapter 6 of the book).
+"""Controlling the swing by hand, and measuring an episode (the chapter "The pymunk swing").
 
 A hand-written pumping controller (:class:`PumpingController`) and the exploit
 of the original group's first reward (:class:`Jiggler`); one 60 s episode with

@@ -1,4 +1,4 @@
-"""The swing environment (Chapter 6 of the book): a robot on a swing that must learn to pump.
+"""The swing environment (the chapter "The pymunk swing"): a robot on a swing that must learn to pump.
 
 A Gymnasium environment written as a sibling of Gymnasium's ``cartpole.py``:
 one class, :class:`SwingEnv`, whose docstring is its manual, on pymunk's

@@ -1,4 +1,4 @@
-"""The swing seen as a pendulum (Chapter 6 of the book): its period, energy and amplitude.
+"""The swing seen as a pendulum (the chapter "The pymunk swing"): its period, energy and amplitude.
 
 Pure functions of the swing's pymunk bodies (``SwingEnv.bodies``: the swing itself with the
 rope, seat and thighs, the torso with the head, and the lower legs), kept outside
@@ -52,12 +52,13 @@ def compound_pendulum_period(bodies, gravity):
 def mechanical_energy(bodies, gravity, half_substep_s):
     """Kinetic plus potential energy of every body, in joules (0 height at the pivot).
 
-    pymunk integrates with semi-implicit Euler: after a step the velocities are
-    those of the middle of the last physics substep, so the potential energy is
-    taken at the positions of that moment (``half_substep_s`` back). This
-    time-centred sum is what the integrator keeps constant; mixing velocities
-    and positions of different instants would show a spurious wobble of about
-    ``omega * h`` of the swing's energy.
+    pymunk integrates with semi-implicit Euler, moving the bodies before it updates
+    their velocities: after a step the velocities are half a physics substep ahead
+    of the positions, so the potential energy is taken at the positions of that
+    moment (``half_substep_s`` ahead). This time-centred sum is what the
+    integrator keeps constant; mixing velocities and positions of different
+    instants would show a spurious wobble of about ``omega * h`` of the swing's
+    energy.
 
     Args:
         bodies: the pymunk bodies of the swing.

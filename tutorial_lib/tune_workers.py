@@ -1,7 +1,7 @@
-"""Chapter 7, Tuning the DQN: the worker processes of :func:`tutorial_lib.tune.tune`.
+"""Tuning the DQN: the worker processes of :func:`tutorial_lib.tune.tune`.
 
-:mod:`tutorial_lib.tune` holds the search; this module holds the processes that run it and
-what keeps them honest:
+:mod:`tutorial_lib.tune_search` holds the search and :mod:`tutorial_lib.tune` the command's
+side; this module holds the processes that run the search and what keeps them honest:
 
 - :func:`start_workers`: start the worker processes with Ctrl-C ignored (the command handles
   it), and :func:`run_worker`, the body of one worker: load the study, run trials, stop cleanly
@@ -17,7 +17,7 @@ A journal file (the default storage) has no heartbeat: a worker killed with ``ki
 say it has gone, so the command looks for itself. A database storage also has Optuna's heartbeat,
 which watches the workers of every machine.
 
-This module imports without Optuna (the ``tune`` extra): it imports Optuna where it uses it.
+Like :mod:`tutorial_lib.tune`, it needs Optuna (the ``tune`` extra).
 """
 
 from __future__ import annotations
@@ -31,9 +31,13 @@ import time
 import warnings
 from pathlib import Path
 
+import optuna
+
+from tutorial_lib import tune_search
+from tutorial_lib.tune_search import MAX_RETRY
+
 __all__ = [
     "LOST_TRIAL_GRACE_S",
-    "MAX_RETRY",
     "interrupt_workers",
     "lost_workers",
     "recover_dead_trials",
@@ -42,9 +46,6 @@ __all__ = [
     "worker_alive",
     "worker_tag",
 ]
-
-#: How many times a trial whose worker died is queued again (by us or by Optuna's heartbeat).
-MAX_RETRY = 1
 
 #: Seconds after which a running trial that no worker has tagged counts as lost. A live worker
 #: tags its trial within a second of creating it; this is longer than the 30 s for which a lock
@@ -78,13 +79,8 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
     """One worker: load the study and run ``n_trials`` trials of it (in a process of its own)."""
     import threading
 
-    import optuna
     import torch
     from tqdm import tqdm
-
-    # The search itself is tune's. tune imports this module, so the worker imports tune only
-    # here, in its own process, once both modules are loaded.
-    from tutorial_lib import tune
 
     torch.set_num_threads(1)
     # tqdm's default lock is a multiprocessing semaphore, which a killed worker would leave
@@ -92,14 +88,14 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
     tqdm.set_lock(threading.RLock())
     # (not even Optuna's warning with a traceback when Ctrl-C fails a trial)
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    storage = tune.open_storage(storage_spec)
+    storage = tune_search.open_storage(storage_spec)
     study = optuna.load_study(
         study_name=study_name,
         storage=storage,
-        sampler=tune.make_sampler(),
-        pruner=tune.make_pruner(),
+        sampler=tune_search.make_sampler(),
+        pruner=tune_search.make_pruner(),
     )
-    seeds = tune.tuning_seeds(n_seeds)
+    seeds = tune_search.tuning_seeds(n_seeds)
     tag = worker_tag()
 
     def tagged_objective(trial):
@@ -107,9 +103,9 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
         # queued again after its worker died then repeats the whole point, not part of it.
         # (objective's own suggest_config gets the same values back.) A worker killed before
         # the tag leaves an untagged trial, which recover_dead_trials fails after a grace period.
-        tune.suggest_config(trial)
+        tune_search.suggest_config(trial)
         trial.set_user_attr("worker", tag)
-        return tune.objective(trial, seeds, max_steps)
+        return tune_search.objective(trial, seeds, max_steps)
 
     # A worker ignores Ctrl-C (see start_workers); the command passes it on once, as SIGTERM.
     # Optuna then marks the running trial failed, and the worker ends quietly.
@@ -265,8 +261,6 @@ def recover_dead_trials(study, storage):
     Returns:
         list[int]: the numbers of the trials marked failed.
     """
-    import optuna
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         retry = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=MAX_RETRY)

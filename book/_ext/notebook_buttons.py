@@ -8,9 +8,10 @@ Two fixes to what sphinx-book-theme puts in the header of a MyST (``.md``) page:
   download menu only shows it if that handler ran first. Here every executed page gets the
   copy and the menu entry, whatever ran before.
 * Colab: the theme's Colab button opens ``book/<page>.md`` on GitHub, which Colab cannot read.
-  A chapter page (``book/0N_*.md``) gets a Colab button that opens the chapter's lab notebook
-  (``notebooks/0N_*_lab.ipynb``) instead, saying so; other pages (the index, Reproducing, the
-  API reference) get no Colab button. The Binder button is left as it is.
+  A chapter page (``book/NN_<topic>.md``) gets a Colab button that opens the chapter's lab
+  notebook (:data:`LAB_OF_CHAPTER`, by the page's topic) instead, saying so; other pages (the
+  index, Reproducing, the API reference) get no Colab button. The Binder button is left as it
+  is.
 
 Both run on ``html-page-context`` after the theme's handlers (priority 501), so the buttons
 exist and the download menu is built.
@@ -27,35 +28,43 @@ LOGGER = logging.getLogger(__name__)
 # After sphinx-book-theme's add_launch_buttons / add_header_buttons (priority 501).
 PRIORITY = 600
 
-CHAPTER_PAGE = re.compile(r"^book/(\d\d)_[^/]+$")
+CHAPTER_PAGE = re.compile(r"^book/\d\d_([^/]+)$")
 
-#: The chapters whose lab has other digits than their own: Chapter 5 (making DQN reliable)
-#: practises with Chapter 4's DQN lab, and the swing, Chapter 6, has the lab numbered 05.
-#: Tuning the DQN, Chapter 7, has no lab (``None``): its page gets no Colab button.
-LAB_OF_CHAPTER = {"05": "04", "06": "05", "07": None}
+#: The lab of each chapter, by the topic of its page (``book/NN_<topic>.md``), so that adding a
+#: chapter (and renumbering the pages) changes nothing here. "Making DQN reliable" practises with
+#: the DQN's lab; "Tuning the DQN" has no lab (``None``): its page gets no Colab button.
+LAB_OF_CHAPTER = {
+    "gym_setup": "01_gym_setup_lab.ipynb",
+    "qtables": "02_qtable_lab.ipynb",
+    "bellman": "03_bellman_lab.ipynb",
+    "dqn": "04_dqn_lab.ipynb",
+    "reliable": "04_dqn_lab.ipynb",
+    "swing": "05_swing_lab.ipynb",
+    "tuning": None,
+}
 
 
 def lab_notebook(srcdir, pagename):
     """The lab notebook of a chapter page, as a path relative to ``srcdir``, or None.
 
-    ``book/02_qtables`` -> ``notebooks/02_qtable_lab.ipynb``: the lab whose name starts with
-    the chapter's two digits, or with those :data:`LAB_OF_CHAPTER` gives instead.
+    ``book/02_qtables`` -> ``notebooks/02_qtable_lab.ipynb``, by :data:`LAB_OF_CHAPTER`.
     """
     match = CHAPTER_PAGE.match(pagename)
     if not match:
         return None
-    digits = LAB_OF_CHAPTER.get(match.group(1), match.group(1))
-    if digits is None:
-        return None
-    labs = sorted(Path(srcdir, "notebooks").glob(f"{digits}_*_lab.ipynb"))
-    if len(labs) != 1:
+    topic = match.group(1)
+    if topic not in LAB_OF_CHAPTER:
         LOGGER.warning(
-            f"{pagename}: expected one notebooks/{digits}_*_lab.ipynb for its Colab "
-            f"button, found {[lab.name for lab in labs]}",
-            location=pagename,
+            f"{pagename}: no entry in LAB_OF_CHAPTER for its Colab button", location=pagename
         )
         return None
-    return labs[0].relative_to(srcdir).as_posix()
+    lab = LAB_OF_CHAPTER[topic]
+    if lab is None:
+        return None
+    if not Path(srcdir, "notebooks", lab).is_file():
+        LOGGER.warning(f"{pagename}: its lab notebooks/{lab} does not exist", location=pagename)
+        return None
+    return f"notebooks/{lab}"
 
 
 def _group(context, label):

@@ -423,11 +423,11 @@ const links = selector => Array.from(document.querySelectorAll(selector + " a[hr
 return {downloads: links(".dropdown-download-buttons"), launches: links(".dropdown-launch-buttons")};
 """
 
-CHAPTER_PAGE = re.compile(r"^book/(\d\d)_")
+CHAPTER_PAGE = re.compile(r"^book/\d\d_([^/]+)$")
 
 
-def lab_digits(chapter_digits):
-    """The two digits of a chapter's lab notebook (``book/_ext/notebook_buttons.py``)."""
+def lab_of(topic):
+    """The lab notebook of a chapter's topic (``LAB_OF_CHAPTER`` of ``book/_ext/notebook_buttons.py``)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(
@@ -435,7 +435,7 @@ def lab_digits(chapter_digits):
     )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.LAB_OF_CHAPTER.get(chapter_digits, chapter_digits)
+    return module.LAB_OF_CHAPTER[topic]
 
 
 COLAB_LAB = re.compile(
@@ -470,12 +470,12 @@ def check_header_buttons(browser, page):
         if colab:
             problems.append(f"a page without a lab has a Colab button: {colab}")
         return problems
-    digits = lab_digits(chapter.group(1))
-    if digits is None:  # a chapter without a lab
+    lab = lab_of(chapter.group(1))
+    if lab is None:  # a chapter without a lab
         if colab:
             problems.append(f"a chapter without a lab has a Colab button: {colab}")
         return problems
-    labs = sorted(p.name for p in (REPO / "notebooks").glob(f"{digits}_*_lab.ipynb"))
+    labs = [lab] if (REPO / "notebooks" / lab).is_file() else []
     if len(colab) != 1:
         return problems + [f"{len(colab)} Colab buttons, expected one opening {labs}"]
     match = COLAB_LAB.match(colab[0]["href"])

@@ -92,14 +92,22 @@ def main(argv=None):
     """
     parser = build_parser()
     args = parser.parse_args(argv)  # exits with status 2 and a usage line on a bad argument
-    import gymnasium  # after parsing, so that --help does not wait for it
+    from gymnasium import error as gym_error  # after parsing, so that --help does not wait for it
 
     from tutorial_lib.errors import TutorialLibError
 
+    # What Gymnasium raises for an environment id the user got wrong (any other Gymnasium
+    # error, such as stepping an env that needs a reset, is a bug of ours).
+    bad_env = (
+        gym_error.UnregisteredEnv,
+        gym_error.DeprecatedEnv,
+        gym_error.DependencyNotInstalled,
+        gym_error.MissingArgument,
+    )
     args.created = []  # output folders made by the command, removed again if it fails
     try:
         status = args.run(args) or 0
-    except (UsageError, TutorialLibError, gymnasium.error.Error) as error:
+    except (UsageError, TutorialLibError, *bad_env) as error:
         remove_if_empty(args.created)
         # these name what is wrong and what is allowed: show only that, on one line
         message = " ".join(str(error).split())

@@ -30,7 +30,7 @@ class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (argparse prints the whole usage first)."""
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{PROG}: error: {message} (see {self.prog} --help)\n")
 
 
 # ---------------------------------------------------------------- argument types

@@ -78,7 +78,12 @@ def run(args):
         try:
             numbers = save_items(page, out, quick=args.quick, report=print)
         except ModuleNotFoundError as error:
-            raise UsageError(f"the figures of {_title(page)} cannot be made: {error}") from None
+            if error.name is None or error.name.startswith("tutorial_lib"):
+                raise  # one of our own modules is broken: a bug, with its traceback
+            raise UsageError(
+                f"the figures of {_title(page)} need {error.name}, which is not installed "
+                "(the 'tune' page needs the extra: pip install 'tutorial_lib[tune]')"
+            ) from None
         after = _files_of(out, page)
         written = sorted(name for name, mtime in after.items() if before.get(name) != mtime)
         n_files += len(written)

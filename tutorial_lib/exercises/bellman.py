@@ -1,4 +1,4 @@
-"""Checks and widgets for the Chapter 3 lab (``notebooks/03_bellman_lab.ipynb``).
+"""Checks and widgets for the lab of "The Bellman update" (``notebooks/03_bellman_lab.ipynb``).
 
 - :func:`check_bellman_target` -- the student's ``bellman_target(reward, next_q_values, terminated, gamma)``;
 - :class:`BellmanStepper` -- a button that applies one Q-learning update on the

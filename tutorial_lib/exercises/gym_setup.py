@@ -1,4 +1,4 @@
-"""The Chapter 1 lab (``notebooks/01_gym_setup_lab.ipynb``): its checks and its episode player."""
+"""The lab of "Gymnasium setup" (``notebooks/01_gym_setup_lab.ipynb``): its checks and its episode player."""
 
 import numpy as np
 

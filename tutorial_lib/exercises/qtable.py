@@ -1,4 +1,4 @@
-"""Checks and widgets for the Chapter 2 lab (``notebooks/02_qtable_lab.ipynb``).
+"""Checks and widgets for the lab of "Q-tables" (``notebooks/02_qtable_lab.ipynb``).
 
 - :func:`check_discretize_index` -- the student's ``discretize_index(observation, low, high, bins)``;
 - :func:`check_epsilon_greedy` -- the student's ``epsilon_greedy(q_values, epsilon, rng)``;

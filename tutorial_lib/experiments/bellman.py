@@ -1,4 +1,4 @@
-"""Chapter 3, the Bellman update: its figures and quoted numbers.
+"""The Bellman update, the page: its figures and quoted numbers.
 
 The page ``book/03_bellman.md`` calls these functions; :func:`items` calls
 the same ones, in page order, for ``tutorial-lib figures --chapter 3``.
@@ -29,8 +29,8 @@ from tutorial_lib.qtable import (
 GUIDE = "the guide: log10, decay 0.995"
 #: Name of M. Chan's schedule in :func:`exploration_schedules`.
 CHAN = "Chan: log10, decay 1/25"
-#: Name of the book's schedule (Chapter 2's ``TUNED_CONFIG``) in :func:`exploration_schedules`.
-BOOK = "this book (Chapter 2): log10, decay 1/10"
+#: Name of the book's schedule (the ``TUNED_CONFIG`` of "Q-tables") in :func:`exploration_schedules`.
+BOOK = "this book (Q-tables): log10, decay 1/10"
 
 
 # --------------------------------------------------------------------------
@@ -469,7 +469,7 @@ def bellman_stepper_frames(n_updates=60, gamma=0.9, alpha=0.5, epsilon=0.3, seed
 def items(quick=False):
     """Yield the chapter's figures and numbers, in page order.
 
-    Chapter 3 takes seconds, so ``quick`` changes nothing (the page does not
+    The page takes seconds, so ``quick`` changes nothing (the page does not
     read ``TUTORIAL_QUICK_BUILD`` either).
 
     Args:

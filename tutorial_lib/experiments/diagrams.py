@@ -1,10 +1,10 @@
 """Diagrams drawn by code: boxes and arrows in matplotlib, built with the book.
 
-- :func:`draw_agent_environment_loop` (Chapter 1): the agent acts, the environment answers
+- :func:`draw_agent_environment_loop` ("Gymnasium setup"): the agent acts, the environment answers
   with the next state and a reward;
-- :func:`draw_dqn_data_flow` (Chapter 4): the online network, the target network, the
+- :func:`draw_dqn_data_flow` ("The Deep Q-Network"): the online network, the target network, the
   replay memory and the loss between them;
-- :func:`draw_swing_bodies` (Chapter 6): the swing's rope, seat and robot, with the
+- :func:`draw_swing_bodies` ("The pymunk swing"): the swing's rope, seat and robot, with the
   actions that move each limb and the observations that measure it.
 
 Each returns a ``matplotlib.figure.Figure`` whose text labels say what the boxes are, so a

@@ -1,11 +1,11 @@
-"""Chapter 4, the Deep Q-Network: its experiments, figures and glued numbers.
+"""The Deep Q-Network, the page: its experiments, figures and glued numbers.
 
 In page order (``book/04_dqn.md``): the size of the guide's network
 (:func:`network_numbers`), the looped and batched replay targets side by side
 (:func:`replay_targets_demo`), the maximisation bias (:func:`maximisation_bias`), the
 two epsilon schedules (:func:`plot_epsilon_schedules`), and the guide's activation study
 over ten seeds (:func:`guide_study`, shipped and read back by :func:`load_study`, drawn
-by :func:`plot_guide_study`). Chapter 5 and the measurement appendix read the same study.
+by :func:`plot_guide_study`). "Making DQN reliable" and the measurement appendix read the same study.
 
 Each ``*_numbers`` function returns the numbers the page glues, keyed by their glue names
 (prefix ``dqn_``). :func:`items` yields all of it, as ``tutorial-lib figures`` wants.
@@ -41,33 +41,6 @@ from tutorial_lib.dqn import (
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
 from tutorial_lib.experiments.runs import load_shipped, map_in_processes
 from tutorial_lib.gym_setup import make_cartpole, solved_at
-
-__all__ = [
-    "GUIDE_STUDY_NAME",
-    "RELU_LINEAR",
-    "RELU_RELU",
-    "STUDY_FILE",
-    "STUDY_KEYS",
-    "StudyRun",
-    "TANH_LINEAR",
-    "bias_numbers",
-    "epsilon_floor_episode",
-    "epsilon_numbers",
-    "guide_study",
-    "items",
-    "load_study",
-    "maximisation_bias",
-    "network_numbers",
-    "plot_epsilon_schedules",
-    "plot_guide_study",
-    "replay_targets_demo",
-    "save_study",
-    "study_configs",
-    "study_numbers",
-    "study_run",
-    "study_summary",
-    "target_numbers",
-]
 
 #: The three configurations of the guide's study, by the activations of their hidden and
 #: output layers and the guide's figure that shows them.

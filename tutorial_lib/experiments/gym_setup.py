@@ -1,4 +1,4 @@
-"""Chapter 1, Gymnasium setup: its figures, animations and quoted numbers.
+"""Gymnasium setup, the page: its figures, animations and quoted numbers.
 
 The page ``book/01_gym_setup.md`` calls these functions; :func:`items` calls
 the same ones, in page order, for ``tutorial-lib figures --chapter 1``.
@@ -248,7 +248,7 @@ def plot_two_policies(random_returns, heuristic_returns):
 def items(quick=False):
     """Yield the chapter's figures, animations and numbers, in page order.
 
-    Chapter 1 takes seconds, so ``quick`` changes nothing (the page does not
+    The page takes seconds, so ``quick`` changes nothing (the page does not
     read ``TUTORIAL_QUICK_BUILD`` either).
 
     Args:

@@ -2,8 +2,8 @@
 
 In page order (``book/measuring.md``): how often a tuned run is checked
 (:func:`detection_numbers`, on two sets of :func:`~tutorial_lib.experiments.runs.tuned_runs`),
-a seed of Chapter 4's shipped study trained again (:func:`rerun_sample`,
-:func:`plot_rerun`), the fixes ladder's cost (Chapter 5's
+a seed of the guide's shipped study trained again (:func:`rerun_sample`,
+:func:`plot_rerun`), the fixes ladder's cost ("Making DQN reliable"'s
 :func:`~tutorial_lib.experiments.reliable.ladder_numbers`), the swing environment's speed
 (:func:`measure_env_speed`) and how long the shipped swing runs trained
 (:func:`swing_training_numbers`).
@@ -21,6 +21,7 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
+from tutorial_lib._validate import check_positive_int
 from tutorial_lib.experiments import Item
 from tutorial_lib.experiments.dqn import GUIDE_STUDY_NAME, guide_study, load_study, study_numbers
 from tutorial_lib.experiments.reliable import TUNED_SEEDS, ladder_numbers, load_ladder
@@ -45,7 +46,7 @@ def budgets(quick=False):
 
     Returns:
         dict: ``study_episodes`` (episodes of the re-run seed of the guide's study) and
-        ``tuned_budget`` (step budget of the tuned runs, Chapter 5's).
+        ``tuned_budget`` (step budget of the tuned runs, those of "Making DQN reliable").
     """
     return {"study_episodes": 60 if quick else 2000, **reliable_budgets(quick)}
 
@@ -202,8 +203,7 @@ def measure_env_speed(steps=30_000, seed=0):
     """
     from tutorial_lib.swing import SwingEnv
 
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+    check_positive_int("steps", steps)
     env = SwingEnv()
     env.reset(seed=seed)
     actions = np.random.default_rng(seed).integers(0, 5, steps).tolist()

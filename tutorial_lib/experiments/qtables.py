@@ -1,4 +1,4 @@
-"""Chapter 2, Q-tables: its figures, tables, animation and quoted numbers.
+"""Q-tables, the page: its figures, tables, animation and quoted numbers.
 
 The page ``book/02_qtables.md`` calls these functions; :func:`items` calls
 the same ones, in page order, for ``tutorial-lib figures --chapter 2``.

@@ -1,7 +1,7 @@
-"""Chapter 5, Making the DQN reliable: its experiments, figures and glued numbers.
+"""Making DQN reliable, the page: its experiments, figures and glued numbers.
 
 In page order (``book/05_reliable.md``): why the guide's recipe is unreliable, read from
-Chapter 4's shipped study (:func:`diagnose_study`, :func:`plot_diagnosis`); the fixes
+the previous chapter's shipped study (:func:`diagnose_study`, :func:`plot_diagnosis`); the fixes
 added one at a time (:func:`run_ladder`, read back from its shipped file by
 :func:`load_ladder`, drawn by :func:`plot_ladder`); the tuned preset on held-out seeds
 (:func:`tuned_numbers`, on :func:`~tutorial_lib.experiments.runs.tuned_runs`), and one
@@ -35,33 +35,6 @@ from tutorial_lib.experiments.runs import (
     tuned_runs,
 )
 from tutorial_lib.gym_setup import even_frames, make_cartpole, run_episode, use_headless_rendering
-
-__all__ = [
-    "ANIMATION_FPS",
-    "ANIMATION_FRAMES",
-    "LADDER_FILE",
-    "TUNED_SEEDS",
-    "TUNED_STAGE",
-    "budgets",
-    "count_collapses",
-    "diagnose_study",
-    "diagnosis_numbers",
-    "greedy_episode",
-    "guide_to_start_changes",
-    "items",
-    "ladder_configs",
-    "ladder_lines",
-    "ladder_median_steps",
-    "ladder_numbers",
-    "ladder_run",
-    "load_ladder",
-    "plot_diagnosis",
-    "plot_ladder",
-    "run_ladder",
-    "save_ladder",
-    "tuned_lines",
-    "tuned_numbers",
-]
 
 #: Frames per second, and most frames kept, of the tuned agent's animation.
 ANIMATION_FPS, ANIMATION_FRAMES = 50, 250
@@ -394,7 +367,7 @@ def ladder_numbers(ladder):
         "reliable_start_train_every": start.train_every.n,
         "reliable_tuned_train_every": TUNED.train_every.n,
         "reliable_tuned_target_every": TUNED.target_update_every.n,
-        "reliable_ladder_target_updates": TUNED.target_update_every.n // start.train_every.n,
+        "reliable_ladder_target_updates": TUNED.target_update_every.n / start.train_every.n,
         "reliable_tuned_n_step": TUNED.n_step,
     }
     medians = [ladder_median_steps(row) for row in ladder["solved_step"]]
@@ -515,7 +488,7 @@ def greedy_episode(network, seed=2024):
 def items(quick=False):
     """Yield the chapter's figures and numbers, in page order, as Item objects."""
     budget = budgets(quick)
-    diagnosis = diagnose_study(load_study())  # Chapter 4's shipped study
+    diagnosis = diagnose_study(load_study())  # the previous chapter's shipped study
     yield Item(
         "why_unreliable", figure=plot_diagnosis(diagnosis), numbers=diagnosis_numbers(diagnosis)
     )

@@ -3,7 +3,7 @@
 - :func:`map_in_processes`: a job per run, ``jobs`` processes at a time (each run uses one
   core), in the order given;
 - :func:`tuned_runs`: a :class:`~tutorial_lib.dqn.DQNConfig` (the tuned preset by default)
-  trained under :data:`~tutorial_lib.dqn.TUNED_RUN` on several seeds (Chapters 5 and 7,
+  trained under :data:`~tutorial_lib.dqn.TUNED_RUN` on several seeds ("Making DQN reliable", "Tuning the DQN"
   and the measurement appendix);
 - :func:`held_out_means`: each run's final network scored on greedy episodes no decision
   used;
@@ -67,7 +67,7 @@ def tuned_runs(seeds, budget=None, jobs=2, eval_trigger=None, config=TUNED):
         jobs: processes to train in (1: in this process).
         eval_trigger: ``TUNED_RUN``'s ``eval_trigger`` replaced by this, if given
             (``-math.inf``: a solved check after every episode).
-        config: the :class:`~tutorial_lib.dqn.DQNConfig` to train (Chapter 7 trains its
+        config: the :class:`~tutorial_lib.dqn.DQNConfig` to train ("Tuning the DQN" trains its
             search's best under the same rule).
 
     Returns:

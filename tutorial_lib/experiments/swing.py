@@ -1,4 +1,4 @@
-"""Chapter 6, the pymunk swing: its studies, figures and glued numbers.
+"""The pymunk swing, the page: its studies, figures and glued numbers.
 
 The page ``book/06_swing.md`` calls these functions and glues the numbers they return
 (prefix ``swing_``); :func:`items` calls the same functions in page order for
@@ -16,14 +16,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from tutorial_lib.errors import ArgumentError
 from tutorial_lib.experiments import Item
 from tutorial_lib.experiments.swing_dqn import (  # re-exported: the page's second half
     ANIMATION_FPS,
+    DEMO_SEED,
     EVAL_SEEDS,
     HELD_OUT_SEEDS,
+    MAX_FRAMES,
+    NETWORK_FILE,
+    PHASE_BINS,
+    RUNS_FILE,
     action_numbers,
     action_shares,
     animation_frames,
+    checkpoint_files,
     checkpoint_numbers,
     demo_episodes,
     held_out_scores,
@@ -38,6 +45,7 @@ from tutorial_lib.experiments.swing_dqn import (  # re-exported: the page's seco
     posture_by_phase,
     posture_numbers,
     seed_numbers,
+    torso_switches,
     verdict_numbers,
 )
 from tutorial_lib.swing import (
@@ -49,6 +57,51 @@ from tutorial_lib.swing import (
     run_swing_episode,
 )
 from tutorial_lib.swing_physics import compound_pendulum_period, pendulum_constants
+
+__all__ = [
+    "ANIMATION_FPS",
+    "DEMO_SEED",
+    "EVAL_SEEDS",
+    "HELD_OUT_SEEDS",
+    "MAX_FRAMES",
+    "NETWORK_FILE",
+    "PHASES_DEG",
+    "PHASE_BINS",
+    "RUNS_FILE",
+    "action_numbers",
+    "action_shares",
+    "animation_frames",
+    "checkpoint_files",
+    "checkpoint_numbers",
+    "controller_numbers",
+    "controller_study",
+    "demo_episodes",
+    "exploit_numbers",
+    "exploit_table",
+    "format_exploit_table",
+    "held_out_scores",
+    "items",
+    "load_agent",
+    "load_runs",
+    "natural_frequency",
+    "peak_angles",
+    "pendulum_numbers",
+    "phase_numbers",
+    "phase_sweep",
+    "plot_action_shares",
+    "plot_comparison",
+    "plot_demo_angles",
+    "plot_phase_sweep",
+    "plot_posture_by_phase",
+    "plot_robot",
+    "plot_training_curves",
+    "posture_by_phase",
+    "posture_numbers",
+    "robot_postures",
+    "seed_numbers",
+    "torso_switches",
+    "verdict_numbers",
+]
 
 #: The controller phases of the sweep, in degrees.
 PHASES_DEG = np.arange(-180, 181, 15)
@@ -67,7 +120,7 @@ def peak_angles(policy, seeds):
         numpy.ndarray: one angle in degrees per seed.
     """
     if not isinstance(seeds, range) or seeds.step != 1 or not seeds:
-        raise ValueError(f"seeds must be a non-empty range of consecutive seeds, got {seeds!r}")
+        raise ArgumentError(f"seeds must be a non-empty range of consecutive seeds, got {seeds!r}")
     return evaluate_swing(policy, len(seeds), seeds.start)["peak_rope_deg"]
 
 

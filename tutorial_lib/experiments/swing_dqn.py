@@ -1,4 +1,4 @@
-"""Chapter 6, the pymunk swing: the shipped DQN agent and what it does.
+"""The pymunk swing, the page: the shipped DQN agent and what it does.
 
 The second half of the swing page's experiments (:mod:`tutorial_lib.experiments.swing`
 re-exports every name): the shipped runs and network (:func:`load_runs`,
@@ -47,9 +47,6 @@ HELD_OUT_SEEDS = range(20_000, 20_020)
 
 #: The seed of the episode shown as an animation and analysed by phase (held out).
 DEMO_SEED = HELD_OUT_SEEDS[0]
-
-#: The controller phases of the sweep, in degrees.
-PHASES_DEG = np.arange(-180, 181, 15)
 
 #: Edges of the twelve bins of swing phase of the action and posture plots, in degrees.
 PHASE_BINS = np.arange(0, 361, 30)

@@ -1,4 +1,4 @@
-"""Chapter 7's experiments: the shipped Optuna study, its plots, the held-out comparison, scaling.
+"""Tuning the DQN, the page's experiments: the shipped Optuna study, its plots, the held-out comparison, scaling.
 
 The search takes longer than a page may (tens of minutes on two cores), so the study is shipped
 in ``tutorial_lib/checkpoints/`` as the journal file Optuna wrote, together with the held-out

@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.experiments.ch7: the shipped study, the held-out comparison, the plots."""
+"""Tests of tutorial_lib.experiments.tuning: the shipped study, the held-out comparison, the plots."""
 
 import json
 import re
@@ -16,7 +16,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from tutorial_lib import tune  # noqa: E402
 from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
-from tutorial_lib.experiments import ch7  # noqa: E402
+from tutorial_lib.experiments import tuning  # noqa: E402
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "07_tuning.md"
 
@@ -29,7 +29,7 @@ def _close_figures():
 
 @pytest.fixture(scope="module")
 def shipped():
-    return ch7.load_study()
+    return tuning.load_study()
 
 
 def small_study(n=12):
@@ -75,30 +75,30 @@ def test_the_shipped_study_is_this_search_space_and_protocol(shipped):
 
 
 def test_loading_the_shipped_study_leaves_its_file_alone():
-    before = ch7.STUDY_FILE.read_bytes()
-    study = ch7.load_study()
+    before = tuning.STUDY_FILE.read_bytes()
+    study = tuning.load_study()
     study.set_user_attr("touched", True)  # writes go to the copy
-    assert ch7.STUDY_FILE.read_bytes() == before
+    assert tuning.STUDY_FILE.read_bytes() == before
     with pytest.raises(FileNotFoundError, match="bench_tune"):
-        ch7.load_study(ch7.STUDY_FILE.with_name("missing.log"))
+        tuning.load_study(tuning.STUDY_FILE.with_name("missing.log"))
 
 
 def test_study_numbers_are_the_best_trial(shipped):
-    numbers = ch7.study_numbers(shipped)
+    numbers = tuning.study_numbers(shipped)
     best = shipped.best_trial
-    assert numbers["ch7_best_trial"] == best.number
-    assert numbers["ch7_best_value"] == best.value
-    assert numbers["ch7_best_lr"] == best.params["lr"]
-    assert numbers["ch7_trials"] == len(shipped.trials)
-    assert numbers["ch7_complete"] + numbers["ch7_pruned"] + numbers["ch7_failed"] <= len(
+    assert numbers["tuning_best_trial"] == best.number
+    assert numbers["tuning_best_value"] == best.value
+    assert numbers["tuning_best_lr"] == best.params["lr"]
+    assert numbers["tuning_trials"] == len(shipped.trials)
+    assert numbers["tuning_complete"] + numbers["tuning_pruned"] + numbers["tuning_failed"] <= len(
         shipped.trials
     )
-    assert numbers["ch7_search_hours"] > 0
+    assert numbers["tuning_search_hours"] > 0
     assert all(isinstance(v, int | float | str) for v in numbers.values())
 
 
 def test_the_shipped_comparison_is_of_the_studys_best_on_the_report_seeds(shipped):
-    data = ch7.load_heldout()
+    data = tuning.load_heldout()
     assert json.loads(data["params"]) == shipped.best_params
     assert list(data["seeds"]) == list(tune.REPORT_SEEDS)
     for name in ("tuned", "searched"):
@@ -112,22 +112,24 @@ def test_the_shipped_comparison_is_of_the_studys_best_on_the_report_seeds(shippe
 
 def test_heldout_numbers_count_an_unsolved_run_at_the_budget():
     data = heldout([10_000, 20_000, -1], [5_000, -1, -1])
-    numbers = ch7.heldout_numbers(data)
-    assert numbers["ch7_tuned_solved"] == 2 and numbers["ch7_searched_solved"] == 1
-    assert numbers["ch7_tuned_median_steps"] == 20_000
-    assert numbers["ch7_searched_median_steps"] == TUNED_RUN.max_steps
-    assert numbers["ch7_searched_quicker_seeds"] == 1
-    assert numbers["ch7_verdict"] == "the search did not beat the hand-tuned preset on these seeds"
-    assert (numbers["ch7_report_first"], numbers["ch7_report_last"]) == (300, 302)
+    numbers = tuning.heldout_numbers(data)
+    assert numbers["tuning_tuned_solved"] == 2 and numbers["tuning_searched_solved"] == 1
+    assert numbers["tuning_tuned_median_steps"] == 20_000
+    assert numbers["tuning_searched_median_steps"] == TUNED_RUN.max_steps
+    assert numbers["tuning_searched_quicker_seeds"] == 1
+    assert (
+        numbers["tuning_verdict"] == "the search did not beat the hand-tuned preset on these seeds"
+    )
+    assert (numbers["tuning_report_first"], numbers["tuning_report_last"]) == (300, 302)
 
 
 def test_the_verdict_needs_both_fewer_steps_and_no_fewer_solves():
-    better = ch7.heldout_numbers(heldout([10_000, 12_000, 14_000], [8_000, 9_000, 9_500]))
-    assert better["ch7_verdict"] == (
+    better = tuning.heldout_numbers(heldout([10_000, 12_000, 14_000], [8_000, 9_000, 9_500]))
+    assert better["tuning_verdict"] == (
         "the search's configuration beat the hand-tuned preset on these seeds"
     )
-    mixed = ch7.heldout_numbers(heldout([30_000, 30_000, 30_000], [5_000, 6_000, -1]))
-    assert mixed["ch7_verdict"] == "neither configuration beat the other on both counts"
+    mixed = tuning.heldout_numbers(heldout([30_000, 30_000, 30_000], [5_000, 6_000, -1]))
+    assert mixed["tuning_verdict"] == "neither configuration beat the other on both counts"
 
 
 def test_scaling_numbers_and_the_shipped_measurement():
@@ -139,11 +141,11 @@ def test_scaling_numbers_and_the_shipped_measurement():
             {"workers": 2, "trials": 12, "seconds": 33.0, "trials_per_hour": 1309.0},
         ],
     }
-    numbers = ch7.scaling_numbers(scaling)
-    assert numbers["ch7_per_hour_1"] == 720.0 and numbers["ch7_per_hour_max"] == 1309.0
-    assert numbers["ch7_scaling_speedup"] == pytest.approx(1309 / 720)
-    assert isinstance(ch7.plot_scaling(scaling), Figure)
-    measured = ch7.load_scaling()
+    numbers = tuning.scaling_numbers(scaling)
+    assert numbers["tuning_per_hour_1"] == 720.0 and numbers["tuning_per_hour_max"] == 1309.0
+    assert numbers["tuning_scaling_speedup"] == pytest.approx(1309 / 720)
+    assert isinstance(tuning.plot_scaling(scaling), Figure)
+    measured = tuning.load_scaling()
     assert [r["workers"] for r in measured["runs"]][:2] == [1, 2]
     for row in measured["runs"]:
         assert row["trials_per_hour"] == pytest.approx(row["trials"] / row["seconds"] * 3600)
@@ -151,24 +153,24 @@ def test_scaling_numbers_and_the_shipped_measurement():
 
 def test_optunas_plots_of_a_study():
     study = small_study()
-    history = ch7.plot_history(study)
+    history = tuning.plot_history(study)
     assert isinstance(history, Figure)
     assert "median steps" in history.axes[0].get_ylabel()
-    importances = ch7.plot_importances(study)
+    importances = tuning.plot_importances(study)
     labels = [t.get_text() for t in importances.axes[0].get_yticklabels()]
     assert set(labels) == {
         "lr", "width", "batch_size", "target_update_every", "exploration_steps", "n_step",
         "train_every",
     }  # fmt: skip
     assert labels[-1] == "lr"  # the value was made to depend on lr only: it comes out on top
-    sliced = ch7.plot_slice(study)
+    sliced = tuning.plot_slice(study)
     assert {a.get_xlabel() for a in sliced.axes} - {""} == {  # (the colour bar has none)
         "lr", "target_update_every", "n_step", "train_every"
     }  # fmt: skip
 
 
 def test_plot_heldout_draws_every_seed():
-    figure = ch7.plot_heldout(heldout([10_000, -1], [5_000, 7_000]))
+    figure = tuning.plot_heldout(heldout([10_000, -1], [5_000, 7_000]))
     steps_axis = figure.axes[0]
     dots = np.concatenate([c.get_offsets()[:, 1] for c in steps_axis.collections[::2]])
     assert sorted(dots) == [5_000, 7_000, 10_000, TUNED_RUN.max_steps]
@@ -176,17 +178,17 @@ def test_plot_heldout_draws_every_seed():
 
 def test_rerun_numbers_say_whether_the_rerun_matches():
     data = heldout([10_000], [5_000])
-    same = ch7.rerun_numbers(data, {"seed": 300, "solved_step": 5_000})
-    assert same["ch7_rerun_same"] == "the same number of steps"
-    other = ch7.rerun_numbers(data, {"seed": 300, "solved_step": 5_100})
-    assert other["ch7_rerun_same"].startswith("a different number of steps")
+    same = tuning.rerun_numbers(data, {"seed": 300, "solved_step": 5_000})
+    assert same["tuning_rerun_same"] == "the same number of steps"
+    other = tuning.rerun_numbers(data, {"seed": 300, "solved_step": 5_100})
+    assert other["tuning_rerun_same"].startswith("a different number of steps")
 
 
 def test_items_give_every_number_the_page_quotes():
-    items = list(ch7.items(quick=True))
+    items = list(tuning.items(quick=True))
     numbers = {name for item in items for name in item.numbers}
-    numbers |= {"ch7_page_time"}
-    quoted = set(re.findall(r"\{glue:(?:text|md)\}`(ch7_\w+)", PAGE.read_text()))
+    numbers |= {"tuning_page_time"}
+    quoted = set(re.findall(r"\{glue:(?:text|md)\}`(tuning_\w+)", PAGE.read_text()))
     assert len(quoted) >= 25
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [

@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.experiments.ch2 (Chapter 2's figures, tables and numbers).
+"""Tests of tutorial_lib.experiments.qtables (the figures, tables and numbers of "Q-tables").
 
 The page's own training study takes about half a minute, so :func:`items` is
 run here on a hand-made table instead (its ``training_study`` replaced); the
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from tutorial_lib.experiments import ch2
+from tutorial_lib.experiments import qtables
 from tutorial_lib.gym_setup import (
     evaluate_policy,
     heuristic_policy,
@@ -35,7 +35,7 @@ def close_figures():
 
 def fake_result(solved_episode=None, episodes=150, q_table=None, wall_time_s=2.0):
     """A QLearningResult without training: every episode lasts 10 steps."""
-    disc = cartpole_discretizer(ch2.BINS)
+    disc = cartpole_discretizer(qtables.BINS)
     lengths = np.full(episodes, 10)
     return QLearningResult(
         q_table=np.zeros((disc.n_states, 2)) if q_table is None else q_table,
@@ -54,7 +54,7 @@ def fake_result(solved_episode=None, episodes=150, q_table=None, wall_time_s=2.0
 
 def lean_table():
     """A table whose greedy action is the lean heuristic's: push right iff the angle bin is >= 0."""
-    disc = cartpole_discretizer(ch2.BINS)
+    disc = cartpole_discretizer(qtables.BINS)
     q = np.zeros((disc.n_states, 2))
     for s in range(disc.n_states):
         i_theta = disc.unravel(s)[2]
@@ -63,67 +63,69 @@ def lean_table():
 
 
 def test_training_numbers_of_hand_made_runs():
-    study = ch2.TrainingStudy(
+    study = qtables.TrainingStudy(
         seeds=[0, 1, 2],
         runs=[fake_result(150), fake_result(None), fake_result(130, wall_time_s=3.0)],
         chan_runs=[fake_result(300), fake_result(320), fake_result(None)],
     )
-    numbers = ch2.training_numbers(study)
+    numbers = qtables.training_numbers(study)
     assert numbers == {
-        "ch2_n_seeds": 3,
-        "ch2_n_solved": 2,
-        "ch2_median_solved": 140.0,
-        "ch2_min_solved": 130,
-        "ch2_max_solved": 150,
-        "ch2_chan_n_solved": 2,
-        "ch2_chan_median": 310.0,
+        "qtables_n_seeds": 3,
+        "qtables_n_solved": 2,
+        "qtables_median_solved": 140.0,
+        "qtables_min_solved": 130,
+        "qtables_max_solved": 150,
+        "qtables_chan_n_solved": 2,
+        "qtables_chan_median": 310.0,
         # Wall time pro rata of the steps until the solve point: 2 * 150/150, 3 * 130/150.
-        "ch2_median_time": pytest.approx((2.0 + 3.0 * 130 / 150) / 2),
-        "ch2_failures": "1",
-        "ch2_eps_floor_episode": 97,  # 1 - log10((e + 1) / 10) <= 0.01 from e = 97
+        "qtables_median_time": pytest.approx((2.0 + 3.0 * 130 / 150) / 2),
+        "qtables_failures": "1",
+        "qtables_eps_floor_episode": 97,  # 1 - log10((e + 1) / 10) <= 0.01 from e = 97
     }
 
 
 def test_training_numbers_when_nothing_solved():
-    study = ch2.TrainingStudy([0], [fake_result(None)], [fake_result(None)])
-    numbers = ch2.training_numbers(study)
-    assert numbers["ch2_n_solved"] == 0 and numbers["ch2_failures"] == "0"
-    assert math.isnan(numbers["ch2_median_solved"]) and math.isnan(numbers["ch2_median_time"])
-    assert numbers["ch2_min_solved"] == numbers["ch2_max_solved"] == 0
+    study = qtables.TrainingStudy([0], [fake_result(None)], [fake_result(None)])
+    numbers = qtables.training_numbers(study)
+    assert numbers["qtables_n_solved"] == 0 and numbers["qtables_failures"] == "0"
+    assert math.isnan(numbers["qtables_median_solved"]) and math.isnan(
+        numbers["qtables_median_time"]
+    )
+    assert numbers["qtables_min_solved"] == numbers["qtables_max_solved"] == 0
 
 
 def test_training_study_small_budget():
-    study = ch2.training_study(seeds=[3], episodes=40, chan_episodes=30)
+    study = qtables.training_study(seeds=[3], episodes=40, chan_episodes=30)
     (run,), (chan,) = study.runs, study.chan_runs
     assert study.seeds == [3]
     assert run.config is TUNED_CONFIG and chan.config is CHAN_CONFIG
     assert len(run.returns) == 40 and len(chan.returns) == 30  # neither can solve in < 100
-    fig = ch2.plot_training(study)
+    fig = qtables.plot_training(study)
     lines = fig.axes[0].get_lines()
     np.testing.assert_array_equal(lines[0].get_ydata(), run.returns)  # the seed's curve
 
 
 def test_random_visits_are_the_steps_of_the_random_policy():
     env = make_cartpole("v1")
-    visited = ch2.random_visits(episodes=3, seed=0)
+    visited = qtables.random_visits(episodes=3, seed=0)
     steps = evaluate_policy(random_policy(env.action_space, seed=0), env, episodes=3, seed=0)
     assert visited.shape == (int(steps.sum()), 4)
     np.testing.assert_array_equal(visited[0], env.reset(seed=0)[0])
-    fig = ch2.plot_bin_edges(visited, cartpole_discretizer(ch2.BINS))
+    fig = qtables.plot_bin_edges(visited, cartpole_discretizer(qtables.BINS))
     # 6 angle bins have 7 edges, 3 angular-velocity bins 4.
     assert [len(ax.get_lines()) for ax in fig.axes] == [7, 4]
     assert [ax.get_title() for ax in fig.axes] == ["6 bins", "3 bins"]
 
 
 def test_plot_table_size():
-    fig = ch2.plot_table_size()
+    fig = qtables.plot_table_size()
     four_dims = fig.axes[0].get_lines()[0]
     assert four_dims.get_ydata()[9] == 20_000  # ten bins per dimension, as the page says
 
 
 def test_learned_table_describes_the_bins():
     q = lean_table()
-    table = ch2.learned_table(fake_result(q_table=q))
+    table = qtables.learned_table(fake_result(q_table=q))
     assert len(table.rows) == 18
     assert table.rows[0] == (0, "-inf to -8 deg", "-inf to -17 deg/s", 1.0, 0.0, "left")
     assert table.rows[17] == (17, "8 to +inf deg", "17 to +inf deg/s", 0.0, 1.0, "right")
@@ -133,36 +135,36 @@ def test_learned_table_describes_the_bins():
 def test_plot_greedy_action_labels_every_cell():
     q = lean_table()
     q[0] = (0.5, 0.5)  # a tie
-    fig = ch2.plot_greedy_action(fake_result(q_table=q))
+    fig = qtables.plot_greedy_action(fake_result(q_table=q))
     labels = [t.get_text() for t in fig.axes[0].texts]
     assert labels == ["?", "L", "L"] + ["L"] * 6 + ["R"] * 9
 
 
 def test_greedy_episode_of_the_lean_table_is_the_heuristic_episode():
     result = fake_result(q_table=lean_table())
-    episode = ch2.greedy_episode(result, seed=4)
+    episode = qtables.greedy_episode(result, seed=4)
     expected = run_episode(make_cartpole("v1"), heuristic_policy, seed=4)
     assert episode.length == expected.length == len(episode.cart_x)
     assert len(episode.frames) == episode.length + 1
-    returns = ch2.greedy_returns(result, episodes=2, seed=4)
+    returns = qtables.greedy_returns(result, episodes=2, seed=4)
     assert returns[0] == expected.total_reward
-    numbers = ch2.greedy_numbers(returns, episode)
+    numbers = qtables.greedy_numbers(returns, episode)
     assert numbers == {
-        "ch2_greedy_mean": float(returns.mean()),
-        "ch2_cart_min": float(episode.cart_x.min()),
-        "ch2_cart_max": float(episode.cart_x.max()),
+        "qtables_greedy_mean": float(returns.mean()),
+        "qtables_cart_min": float(episode.cart_x.min()),
+        "qtables_cart_max": float(episode.cart_x.max()),
     }
-    assert numbers["ch2_cart_min"] < numbers["ch2_cart_max"]
+    assert numbers["qtables_cart_min"] < numbers["qtables_cart_max"]
 
 
 def test_items_give_every_number_and_figure_of_the_page(monkeypatch):
-    study = ch2.TrainingStudy(
+    study = qtables.TrainingStudy(
         seeds=[0, 1],
         runs=[fake_result(120, q_table=lean_table()), fake_result(None)],
         chan_runs=[fake_result(None), fake_result(None)],
     )
-    monkeypatch.setattr(ch2, "training_study", lambda **budgets: study)
-    items = list(ch2.items(quick=True))
+    monkeypatch.setattr(qtables, "training_study", lambda **budgets: study)
+    items = list(qtables.items(quick=True))
     assert [item.name for item in items] == [
         "table_size",
         "bin_edges",
@@ -177,16 +179,16 @@ def test_items_give_every_number_and_figure_of_the_page(monkeypatch):
         if item.name not in ("greedy_episode", "finer_bins"):
             assert isinstance(item.figure, Figure) and item.figure.axes
     assert set(numbers) == set(re.findall(r"\{glue:text\}`(\w+)", PAGE.read_text()))
-    assert numbers["ch2_failures"] == "1"
+    assert numbers["qtables_failures"] == "1"
     frames = items[-2].frames
     assert 10 < len(frames) <= 250 and frames[0].dtype == np.uint8
 
 
 def test_finer_bins_numbers_count_the_runs_that_solved():
     # no run can be solved before its 100th episode: the solved rule averages 100 of them
-    assert ch2.finer_bins_numbers(seeds=[0, 1], episodes=60) == {
-        "ch2_fine_solved": 0,
-        "ch2_fine_seeds": 2,
-        "ch2_fine_episodes": 60,
+    assert qtables.finer_bins_numbers(seeds=[0, 1], episodes=60) == {
+        "qtables_fine_solved": 0,
+        "qtables_fine_seeds": 2,
+        "qtables_fine_episodes": 60,
     }
-    assert ch2.FINE_BINS[3] == 4 * ch2.BINS[3]
+    assert qtables.FINE_BINS[3] == 4 * qtables.BINS[3]

@@ -1,0 +1,294 @@
+"""Tests of tutorial_lib.dqn_config: periods, epsilon schedules, the configs and their presets."""
+
+import dataclasses
+import importlib
+import json
+
+import pytest
+
+from tutorial_lib.dqn import guide_epsilon, linear_epsilon
+from tutorial_lib.dqn_config import (
+    GUIDE,
+    GUIDE_RUN,
+    TUNED,
+    TUNED_RUN,
+    DQNConfig,
+    Episodes,
+    GuideEpsilon,
+    LinearEpsilon,
+    RunConfig,
+    Steps,
+    config_from_dict,
+    config_to_dict,
+)
+from tutorial_lib.errors import ArgumentError
+
+# --- periods -------------------------------------------------------------------
+
+
+def test_steps_is_due_after_every_nth_environment_step():
+    assert [s for s in range(1, 21) if Steps(4).due(s)] == [4, 8, 12, 16, 20]
+    assert all(Steps(1).due(s) for s in range(1, 10))
+    # the episode does not matter
+    assert Steps(3).due(6, episode=0, episode_ended=False)
+    assert not Steps(3).due(7, episode=5, episode_ended=True)
+
+
+def test_episodes_is_due_at_the_end_of_every_nth_episode():
+    ends = [(e, ended) for e in range(7) for ended in (False, True)]
+    assert [e for e, ended in ends if Episodes(3).due(100, e, ended)] == [2, 5]
+    assert [e for e, ended in ends if Episodes(1).due(100, e, ended)] == list(range(7))
+    # the step does not matter: only the end of the episode
+    assert Episodes(1).due(7, episode=0, episode_ended=True)
+    assert not Episodes(1).due(8, episode=0, episode_ended=False)
+    with pytest.raises(ArgumentError, match=r"Episodes\(n\).due needs the episode"):
+        Episodes(2).due(10)
+
+
+@pytest.mark.parametrize("period", [Steps, Episodes])
+@pytest.mark.parametrize("n", [0, -4, 2.5, True, "4", None])
+def test_a_period_is_a_positive_integer(period, n):
+    with pytest.raises(ArgumentError, match=rf"{period.__name__}\(n\) must be an integer >= 1"):
+        period(n)
+
+
+def test_periods_are_frozen_values():
+    assert Steps(4) == Steps(4) and Steps(4) != Episodes(4) and Steps(4) != Steps(5)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        Steps(4).n = 5
+
+
+# --- epsilon schedules ---------------------------------------------------------
+
+
+def test_linear_epsilon_falls_per_environment_step_whatever_the_episode():
+    schedule = LinearEpsilon(start=1.0, end=0.05, steps=1000)
+    for step in (0, 1, 500, 999, 1000, 5000):
+        for episode in (0, 3, 70):
+            assert schedule(episode, step) == linear_epsilon(step, 1.0, 0.05, 1000)
+    assert schedule(0, 0) == 1.0 and schedule(9, 500) == pytest.approx(0.525)
+    assert schedule(0, 1000) == 0.05 and schedule(0, 10**6) == 0.05
+    assert LinearEpsilon() == LinearEpsilon(1.0, 0.05, 10_000)
+
+
+def test_guide_epsilon_falls_per_episode_whatever_the_step():
+    schedule = GuideEpsilon(start=1.0, end=0.01, decay=0.995)
+    for episode in (0, 1, 5, 8, 9, 50):
+        for step in (0, 70, 5000):
+            assert schedule(episode, step) == guide_epsilon(episode, 1.0, 0.01, 0.995)
+    assert schedule(0, 0) == 1.0 and schedule(9, 0) == 0.01 and schedule(8, 0) > 0.01
+    assert GuideEpsilon() == schedule
+    assert GuideEpsilon(end=0.2)(40, 0) == 0.2  # the floor
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: LinearEpsilon(start=1.5), r"LinearEpsilon.start must be in \[0.0, 1.0\], got 1.5"),
+        (lambda: LinearEpsilon(end=-0.1), r"LinearEpsilon.end must be in \[0.0, 1.0\], got -0.1"),
+        (lambda: LinearEpsilon(0.5, 0.7), r"LinearEpsilon.end must be in \[0.0, 0.5\], got 0.7"),
+        (lambda: LinearEpsilon(steps=0), r"LinearEpsilon.steps must be an integer >= 1, got 0"),
+        (lambda: LinearEpsilon(steps=2.5), r"LinearEpsilon.steps must be an integer >= 1"),
+        (lambda: GuideEpsilon(start=-1), r"GuideEpsilon.start must be in \[0.0, 1.0\], got -1"),
+        (lambda: GuideEpsilon(end=2.0), r"GuideEpsilon.end must be in \[0.0, 1.0\], got 2.0"),
+        (lambda: GuideEpsilon(decay=0.0), r"GuideEpsilon.decay must be in \(0.0, inf\], got 0.0"),
+        (lambda: GuideEpsilon(decay=float("nan")), r"GuideEpsilon.decay must be in"),
+        (lambda: GuideEpsilon(end="low"), r"GuideEpsilon.end must be a number, got 'low'"),
+    ],
+)
+def test_bad_epsilon_schedules_name_the_field_and_its_range(make, message):
+    with pytest.raises(ArgumentError, match=message):
+        make()
+
+
+# --- the configs ---------------------------------------------------------------
+
+
+def test_presets_hold_the_guides_and_the_tuned_recipes():
+    assert (GUIDE.hidden, GUIDE.activation, GUIDE.output_activation, GUIDE.loss) == (
+        (24, 48),
+        "tanh",
+        None,
+        "mse",
+    )
+    assert (GUIDE.lr, GUIDE.lr_decay, GUIDE.gamma, GUIDE.batch_size) == (0.01, 0.01, 1.0, 64)
+    assert GUIDE.buffer_capacity == 100_000 and GUIDE.learning_starts == 1
+    assert GUIDE.train_every == Episodes(1)
+    assert GUIDE.target_update_every is None and not GUIDE.double_dqn
+    assert GUIDE.n_step == 1 and GUIDE.max_grad_norm is None
+    assert GUIDE.epsilon == GuideEpsilon(start=1.0, end=0.01, decay=0.995)
+    assert GUIDE.truncation_is_terminal
+
+    assert (GUIDE_RUN.env_id, GUIDE_RUN.max_episodes, GUIDE_RUN.max_steps) == (
+        "CartPole-v0",
+        2000,
+        None,
+    )
+    assert (GUIDE_RUN.solved_by, GUIDE_RUN.solved_window) == ("train_mean", 100)
+    assert GUIDE_RUN.solved_threshold is None and not GUIDE_RUN.stop_when_solved  # env's 195
+
+    assert (TUNED.hidden, TUNED.activation, TUNED.loss, TUNED.lr) == (
+        (128, 128),
+        "relu",
+        "huber",
+        5e-3,
+    )
+    assert TUNED.output_activation is None and TUNED.lr_decay == 0.0 and TUNED.gamma == 0.99
+    assert (TUNED.batch_size, TUNED.buffer_capacity, TUNED.learning_starts) == (64, 50_000, 500)
+    # both periods in environment steps: a gradient step every 4, a target sync every 100
+    assert (TUNED.train_every, TUNED.target_update_every) == (Steps(4), Steps(100))
+    assert not TUNED.double_dqn and TUNED.n_step == 3 and TUNED.max_grad_norm == 10.0
+    assert TUNED.epsilon == LinearEpsilon(start=1.0, end=0.02, steps=3000)
+    assert not TUNED.truncation_is_terminal
+
+    assert (TUNED_RUN.env_id, TUNED_RUN.max_episodes, TUNED_RUN.max_steps) == (
+        "CartPole-v1",
+        None,
+        60_000,
+    )
+    assert (TUNED_RUN.solved_by, TUNED_RUN.eval_episodes) == ("greedy_eval", 100)
+    assert TUNED_RUN.stop_when_solved and TUNED_RUN.solved_threshold is None  # env's 475
+    assert TUNED_RUN.eval_trigger is None
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        GUIDE.lr = 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        TUNED_RUN.max_steps = 1
+
+
+def test_the_configs_are_small_and_split_algorithm_from_protocol():
+    algo = {f.name for f in dataclasses.fields(DQNConfig)}
+    protocol = {f.name for f in dataclasses.fields(RunConfig)}
+    assert len(algo) <= 17 and len(protocol) <= 10
+    assert not algo & protocol
+    assert not algo & {"env_id", "adam_eps", "gradient_steps", "tau", "epsilon_start"}
+    # a unit is part of its number's value, not a field of its own
+    removed = {"train_unit", "epsilon_schedule", "epsilon_end", "epsilon_decay"}
+    assert not algo & (removed | {"exploration_steps"})
+    assert protocol == {
+        "env_id", "max_episodes", "max_steps", "solved_threshold", "solved_by",
+        "solved_window", "eval_episodes", "eval_trigger", "stop_when_solved",
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"batch_size": 200, "buffer_capacity": 100}, r"batch_size must be <= buffer_capacity"),
+        ({"learning_starts": 200, "buffer_capacity": 100}, r"learning_starts must be <= buffer"),
+        ({"learning_starts": 0}, r"learning_starts must be an integer >= 1, got 0"),
+        ({"gamma": 1.5}, r"gamma must be in \[0.0, 1.0\], got 1.5"),
+        ({"gamma": -0.1}, r"gamma must be in \[0.0, 1.0\], got -0.1"),
+        ({"lr": 0.0}, r"lr must be in \(0.0, inf\), got 0.0"),
+        ({"lr_decay": -0.1}, r"lr_decay must be in \[0.0, inf\)"),
+        ({"loss": "l1"}, r"loss must be one of \['mse', 'huber'\], got 'l1'"),
+        ({"activation": "swish"}, r"activation must be one of"),
+        ({"output_activation": "softmax"}, r"output_activation must be one of"),
+        ({"hidden": (24, 0)}, r"hidden must be an integer >= 1, got 0"),
+        ({"n_step": 0}, r"n_step must be an integer >= 1, got 0"),
+        ({"max_grad_norm": 0.0}, r"max_grad_norm must be in \(0.0, inf\]"),
+        ({"batch_size": 2.5}, r"batch_size must be an integer >= 1, got 2.5"),
+        ({"train_every": 1.0}, r"train_every must be Steps or Episodes"),
+        ({"train_every": "episode"}, r"train_every must be Steps or Episodes"),
+        ({"target_update_every": Episodes(1)}, r"target_update_every must be Steps \("),
+        ({"epsilon": "linear"}, r"epsilon must be LinearEpsilon or GuideEpsilon"),
+        ({"epsilon": 0.1}, r"epsilon must be LinearEpsilon or GuideEpsilon.*got 0.1"),
+    ],
+)
+def test_bad_dqn_config_values_name_the_field(change, message):
+    with pytest.raises(ArgumentError, match=message):
+        DQNConfig(**change)
+    with pytest.raises(ArgumentError, match=message):  # replace checks again
+        GUIDE.replace(**change)
+
+
+@pytest.mark.parametrize("name", ["train_every", "target_update_every"])
+@pytest.mark.parametrize("value", [4, 0, 100, True])
+def test_a_bare_int_period_is_refused_with_the_steps_form(name, value):
+    """A bare number has no unit: the message shows how to write one, Steps(n)."""
+    with pytest.raises(ArgumentError, match=rf"{name} must be Steps.*Steps\(.*got {value!r}"):
+        TUNED.replace(**{name: value})
+
+
+def test_no_target_network_is_none():
+    assert TUNED.replace(target_update_every=None).target_update_every is None
+    assert GUIDE.replace(target_update_every=Steps(10)).target_update_every == Steps(10)
+
+
+@pytest.mark.parametrize(
+    "change, name",
+    [
+        ({"max_episodes": None, "max_steps": None}, "max_episodes"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"max_episodes": 0}, "max_episodes"),
+        ({"max_episodes": True}, "max_episodes"),
+        ({"solved_by": "luck"}, "solved_by"),
+        ({"solved_window": 0}, "solved_window"),
+        ({"eval_episodes": 0}, "eval_episodes"),
+        ({"eval_trigger": float("nan")}, "eval_trigger"),
+        ({"solved_threshold": float("nan")}, "solved_threshold"),
+    ],
+)
+def test_bad_run_config_values_name_the_field(change, name):
+    with pytest.raises(ArgumentError, match=name):
+        RunConfig(**change)
+    with pytest.raises(ArgumentError, match=name):
+        TUNED_RUN.replace(**change)
+
+
+def test_replace_with_a_field_of_the_other_config_says_where_it_belongs():
+    with pytest.raises(ArgumentError, match=r"max_steps belongs to RunConfig"):
+        TUNED.replace(max_steps=5)
+    with pytest.raises(ArgumentError, match=r"DQNConfig has no field env_id.*RunConfig"):
+        GUIDE.replace(env_id="CartPole-v1")
+    with pytest.raises(
+        ArgumentError, match=r"RunConfig has no field lr \(lr belongs to DQNConfig\)"
+    ):
+        TUNED_RUN.replace(lr=0.1)
+    # a removed field: no such field anywhere, and the message lists the fields there are
+    for removed in ("tau", "train_unit", "epsilon_end", "exploration_steps"):
+        with pytest.raises(ArgumentError, match=f"DQNConfig has no field {removed}") as info:
+            GUIDE.replace(**{removed: 1})
+        assert "belongs" not in str(info.value) and "'epsilon'" in str(info.value)
+    # a good change is checked and copied, the preset stays as it was
+    changed = TUNED_RUN.replace(max_steps=100)
+    assert changed.max_steps == 100 and TUNED_RUN.max_steps == 60_000
+    assert changed.replace(max_steps=60_000) == TUNED_RUN
+
+
+# --- plain dicts, for checkpoints ----------------------------------------------
+
+_PRESETS = [
+    ("tutorial_lib.dqn_config", "GUIDE"),
+    ("tutorial_lib.dqn_config", "GUIDE_RUN"),
+    ("tutorial_lib.dqn_config", "TUNED"),
+    ("tutorial_lib.dqn_config", "TUNED_RUN"),
+    ("tutorial_lib.swing", "SWING"),
+    ("tutorial_lib.swing", "SWING_RUN"),
+]
+
+
+@pytest.mark.parametrize("module, name", _PRESETS)
+def test_config_dicts_round_trip_every_preset(module, name):
+    """Each preset goes to a dict of plain values (JSON can hold it) and back, unchanged."""
+    config = getattr(importlib.import_module(module), name)
+    data = config_to_dict(config)
+    assert json.loads(json.dumps(data)) == data
+    assert config_from_dict(type(config), json.loads(json.dumps(data))) == config
+    assert set(data) == {f.name for f in dataclasses.fields(config)}
+
+
+def test_config_dicts_keep_each_unit():
+    config = GUIDE.replace(
+        hidden=(7,), train_every=Episodes(3), target_update_every=Steps(9), epsilon=LinearEpsilon()
+    )
+    data = config_to_dict(config)
+    assert data["hidden"] == [7]
+    assert data["train_every"] == {"kind": "Episodes", "n": 3}
+    assert data["target_update_every"] == {"kind": "Steps", "n": 9}
+    assert data["epsilon"] == {"kind": "LinearEpsilon", "start": 1.0, "end": 0.05, "steps": 10_000}
+    back = config_from_dict(DQNConfig, data)
+    assert back == config and back.hidden == (7,) and back.train_every == Episodes(3)
+    # the dict is checked like any config: a bare int period is refused
+    with pytest.raises(ArgumentError, match=r"train_every must be Steps or Episodes"):
+        config_from_dict(DQNConfig, {**data, "train_every": 3})

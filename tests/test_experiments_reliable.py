@@ -1,0 +1,327 @@
+"""Tests of tutorial_lib.experiments.reliable: the figures and numbers of "Making DQN reliable"."""
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from bands import median_band  # noqa: E402
+from fakes import fake_run  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, Episodes, Steps, make_network  # noqa: E402
+from tutorial_lib.experiments import Item, reliable, runs  # noqa: E402
+from tutorial_lib.experiments.dqn import GUIDE_STUDY_NAME  # noqa: E402
+from tutorial_lib.gym_setup import even_frames  # noqa: E402
+
+BOOK = Path(__file__).resolve().parents[1] / "book"
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def page_glue_names():
+    """Every glue name of this module's that the pages quote."""
+    return {
+        name
+        for page in [BOOK / "05_reliable.md", BOOK / "measuring.md"]
+        for name in re.findall(
+            r"\{glue:(?:text|md)\}`(?:[\w/.]+::)?(reliable_\w+)", page.read_text()
+        )
+    }
+
+
+def test_budgets_quick_and_full():
+    assert reliable.budgets(quick=True) == {"tuned_budget": 1_500}
+    assert reliable.budgets() == {"tuned_budget": TUNED_RUN.max_steps}
+
+
+def test_count_collapses():
+    rise_and_fall = fake_run(np.r_[np.full(200, 200.0), np.zeros(200)])
+    steady = fake_run(np.full(300, 200.0))
+    weak = fake_run(np.full(300, 50.0))
+    assert reliable.count_collapses([rise_and_fall, steady, weak]) == (2, 1)
+    assert reliable.count_collapses([weak]) == (0, 0)
+
+
+def test_diagnosis_on_a_tiny_study(tiny_study):
+    diagnosis = reliable.diagnose_study(tiny_study)
+    tl = tiny_study["runs"][GUIDE_STUDY_NAME]
+    # the guide replays once after each episode: 20 updates per run
+    assert all(len(r.losses) == 20 for r in tl)
+    assert diagnosis["steps_per_update"] == pytest.approx(np.median([r.steps / 20 for r in tl]))
+    assert diagnosis["random_steps"] == np.median([r.lengths[:9].sum() for r in tl])
+    numbers = reliable.diagnosis_numbers(diagnosis)
+    assert set(numbers) == {
+        "reliable_steps_per_update",
+        "reliable_random_steps",
+        "reliable_n_peaked",
+        "reliable_n_collapsed",
+        "reliable_q_ratio_median",
+        "reliable_dead_relu",
+    }
+    assert 0 <= numbers["reliable_n_collapsed"] <= numbers["reliable_n_peaked"] <= 6
+    assert 0 <= numbers["reliable_dead_relu"] <= 2
+    assert np.all(diagnosis["greedy_return"] >= 8)  # a CartPole episode lasts 8 steps at least
+    fig = reliable.plot_diagnosis(diagnosis)
+    assert len(fig.axes) == 2
+    assert len(fig.axes[0].lines) == 2  # one loss curve per tanh/linear seed
+    assert len(fig.axes[1].collections[0].get_offsets()) == 2
+
+
+def test_ladder_configs_add_one_fix_at_a_time():
+    ladder = reliable.ladder_configs()
+    assert list(ladder) == [
+        "start",
+        "+ target network",
+        "+ Huber loss",
+        "+ more updates",
+        "+ clipping",
+        "+ 3-step returns (= TUNED)",
+        "TUNED + Double DQN",
+    ]
+    assert reliable.TUNED_STAGE == "+ 3-step returns (= TUNED)"
+    assert ladder[reliable.TUNED_STAGE] == TUNED
+    assert TUNED.n_step == 3 and not TUNED.double_dqn
+    start = ladder["start"]
+    assert start.target_update_every is None and start.loss == "mse"
+    assert not start.double_dqn and start.max_grad_norm is None and start.n_step == 1
+    assert start.train_every == Steps(2 * TUNED.train_every.n)
+
+    def changed(a, b):
+        return {f.name for f in dataclasses.fields(a) if getattr(a, f.name) != getattr(b, f.name)}
+
+    configs = list(ladder.values())
+    steps = [changed(a, b) for a, b in zip(configs, configs[1:], strict=False)]
+    assert steps == [
+        {"target_update_every"},
+        {"loss"},
+        {"train_every"},
+        {"max_grad_norm"},
+        {"n_step"},
+        {"double_dqn"},
+    ]
+
+
+def synthetic_ladder():
+    solved = [[9000, -1, 30000], [-1, -1, 5000], [1000, 2000, 4000]]
+    names = ["start", "+ target network", "+ Huber loss"]
+    return {
+        "stages": names,
+        "seeds": np.array([0, 1, 2]),
+        "budget": 60_000,
+        "solved_step": np.array(solved),
+        "wall_s": np.full((3, 3), 20.0),
+    }
+
+
+def test_ladder_median_counts_unsolved_runs_as_never():
+    assert reliable.ladder_median_steps([9000, -1, 30000]) == 30000.0
+    assert reliable.ladder_median_steps([-1, -1, 5000]) == math.inf
+    assert reliable.ladder_median_steps([4000, 1000, 2000, -1]) == 3000.0
+
+
+def test_ladder_numbers_lines_and_figure():
+    ladder = synthetic_ladder()
+    numbers = reliable.ladder_numbers(ladder)
+    assert numbers["reliable_ladder_seeds"] == 3
+    assert numbers["reliable_ladder_budget"] == "60 000"
+    assert numbers["reliable_ladder_cpu_min"] == 3.0  # 9 runs of 20 s
+    assert numbers["reliable_explore_steps"] == TUNED.epsilon.steps == 3_000
+    assert numbers["reliable_start_train_every"] == 2 * TUNED.train_every.n == 8
+    assert numbers["reliable_tuned_train_every"] == TUNED.train_every.n == 4
+    assert numbers["reliable_tuned_target_every"] == TUNED.target_update_every.n == 100
+    assert numbers["reliable_ladder_target_updates"] == 12.5  # gradient steps between copies
+    assert [numbers[f"reliable_ladder_{k}_median"] for k in range(3)] == [
+        "30 000",
+        "never",
+        "2 000",
+    ]
+    assert [numbers[f"reliable_ladder_{k}_solved"] for k in range(3)] == [2, 1, 3]
+    assert [numbers[f"reliable_ladder_{k}_worst"] for k in range(3)] == ["never", "never", "4 000"]
+    assert numbers["reliable_ladder_2_seconds"] == 20.0
+    assert numbers["reliable_ladder_target_ratio"] == math.inf  # 30 000 steps, then never
+    assert numbers["reliable_tuned_n_step"] == TUNED.n_step
+    assert "reliable_ladder_n_step_ratio" not in numbers  # no TUNED stage in this ladder
+    with_tuned = dict(ladder, stages=["start", "+ target network", reliable.TUNED_STAGE])
+    with_tuned["solved_step"] = np.array(
+        [[9000, -1, 30000], [4000, 6000, 8000], [1000, 2000, 4000]]
+    )
+    assert (
+        reliable.ladder_numbers(with_tuned)["reliable_ladder_n_step_ratio"] == 3.0
+    )  # 6 000 / 2 000
+    lines = reliable.ladder_lines(ladder)
+    assert lines[0] == (
+        f"{'start':34s} solved 2/3; median steps to solve 30 000; per seed: 9.0k - 30.0k"
+    )
+    assert lines[1].endswith("solved 1/3; median steps to solve never; per seed: - - 5.0k")
+    fig = reliable.plot_ladder(ladder)
+    (ax,) = fig.axes
+    # per stage a scatter of the solved seeds and one of the others; a median bar
+    # where it is finite (not for the stage that mostly never solved)
+    assert len(ax.collections) == 3 * 2 + 2
+    assert [t.get_text() for t in ax.get_xticklabels()] == ladder["stages"]
+
+
+def test_ladder_file_round_trip_and_missing_file(tmp_path):
+    ladder = synthetic_ladder()
+    back = reliable.load_ladder(reliable.save_ladder(ladder, tmp_path / "sub" / "ladder.npz"))
+    assert back["stages"] == ladder["stages"] and back["budget"] == 60_000
+    for key in ("seeds", "solved_step", "wall_s"):
+        np.testing.assert_array_equal(back[key], ladder[key])
+    with pytest.raises(FileNotFoundError, match="bench_ladder.py --save"):
+        reliable.load_ladder(tmp_path / "nothing.npz")
+    with pytest.raises(ValueError, match="stage must be one of"):
+        reliable.ladder_run("+ dropout", seed=0)
+
+
+def test_run_ladder_runs_every_stage_on_every_seed():
+    lines = []
+    ladder = reliable.run_ladder([3, 4], budget=300, jobs=2, report=lines.append)
+    assert ladder["stages"] == list(reliable.ladder_configs())
+    assert ladder["solved_step"].shape == ladder["wall_s"].shape == (7, 2)
+    assert (ladder["solved_step"] == -1).all()  # 300 steps solve nothing
+    assert len(lines) == 14 and lines[0].startswith("start") and "seed   3: not solved" in lines[0]
+
+
+def test_shipped_ladder_is_this_codes_stages():
+    ladder = reliable.load_ladder()
+    assert ladder["stages"] == list(reliable.ladder_configs())
+    assert ladder["budget"] == TUNED_RUN.max_steps
+    assert ladder["solved_step"].shape == (7, len(ladder["seeds"])) and len(ladder["seeds"]) >= 10
+    assert ladder["seeds"].tolist() == list(range(len(ladder["seeds"])))
+
+
+#: Re-runs of the tuned preset compared with the shipped ladder, and the false-failure rate.
+RERUNS, RATE = 5, 1e-3
+
+
+def test_shipped_ladder_matches_the_code():
+    """Five seeds of TUNED's stage, trained again, land where the shipped twenty did.
+
+    On the machine that wrote the file a re-run gives its steps to the last bit. On another
+    processor torch picks other CPU kernels, thousands of updates amplify their last-bit
+    differences, and a run is solved at the first check that passes, so a re-run becomes a
+    fresh draw of the stage (a seed's steps to solve moved from 3 717 to 5 410 under
+    ``ATEN_CPU_CAPABILITY=avx2`` in an earlier ladder). So the median of the five re-runs is
+    compared with the band in which the median of five fresh draws of the shipped seeds'
+    log-normal falls with probability 0.999 (``tests/bands.py``; ``tests/test_bands.py``
+    checks the rate): **this test fails on one machine in 1 000** whose kernels differ from
+    ours, if steps to solve are log-normal across seeds. An unsolved re-run counts as never,
+    so up to two of five may fail without failing the median. The shipped stage solved on
+    every seed (checked), so the band is fitted to all of them.
+    """
+    ladder = reliable.load_ladder()
+    k = ladder["stages"].index(reliable.TUNED_STAGE)
+    shipped = ladder["solved_step"][k]
+    assert (shipped > 0).all(), "TUNED's stage no longer solves on every shipped seed"
+    low, high = median_band(shipped, RERUNS, RATE)
+    seeds = [int(s) for s in ladder["seeds"][:RERUNS]]
+    reruns = runs.tuned_runs(seeds, jobs=2)
+    steps = [r.solved_step if r.solved else math.inf for r in reruns]
+    assert low <= np.median(steps) <= high, (steps, shipped.tolist(), (low, high))
+
+
+def test_tuned_numbers_and_lines():
+    runs = [
+        fake_run([500.0], solved_step=1000, eval_mean=480.0, seed=100),
+        fake_run([500.0], solved_step=3000, eval_mean=500.0, seed=101),
+        fake_run([20.0], seed=102),
+    ]
+    held_out = np.array([470.0, 490.0, 25.0])  # the unsolved run's score is not counted
+    numbers = reliable.tuned_numbers(runs, held_out)
+    # plain Python numbers: the page's {glue:text} cannot format numpy's np.float64(...) repr
+    assert all(type(v) in (int, float) for v in numbers.values()), numbers
+    assert numbers == {
+        "reliable_tuned_solved": 2,
+        "reliable_tuned_seeds": 3,
+        "reliable_tuned_first_seed": 100,
+        "reliable_tuned_last_seed": 102,
+        "reliable_tuned_median_steps": 2000.0,
+        "reliable_tuned_max_steps": 3000,
+        "reliable_tuned_heldout_min": 470.0,
+        "reliable_tuned_heldout_median": 480.0,
+        "reliable_tuned_heldout_pass": 1,
+        "reliable_tuned_check_median": 490.0,
+    }
+    none = reliable.tuned_numbers(runs[2:], held_out[2:])
+    assert none["reliable_tuned_solved"] == 0 and none["reliable_tuned_max_steps"] == 0
+    assert math.isnan(none["reliable_tuned_median_steps"]) and math.isnan(
+        none["reliable_tuned_heldout_min"]
+    )
+    assert none["reliable_tuned_heldout_pass"] == 0
+    with pytest.raises(ValueError, match="one score per run"):
+        reliable.tuned_numbers(runs, held_out[:2])
+    assert reliable.tuned_lines(runs, held_out) == [
+        "seed 100: solved after 1000 steps (the check that stopped it: 480.0); "
+        "100 fresh episodes: 470.0",
+        "seed 101: solved after 3000 steps (the check that stopped it: 500.0); "
+        "100 fresh episodes: 490.0",
+        "seed 102: NOT solved; 100 fresh episodes: 25.0",
+    ]
+
+
+def test_greedy_episode_records_every_frame():
+    net = make_network(obs_dim=4, n_actions=2, config=TUNED, seed=0)
+    episode = reliable.greedy_episode(net, seed=2024)
+    assert len(episode.frames) == episode.length + 1  # the first state too
+    frame = episode.frames[0]
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    kept = even_frames(list(range(600)), 250)
+    assert len(kept) == 250 and kept[0] == 0 and kept[-1] == 599
+
+
+def test_guide_to_start_changes_lists_every_setting_that_differs():
+    table = reliable.guide_to_start_changes()
+    rows = {name: (guide, start) for name, guide, start in table.rows}
+    start = reliable.ladder_configs()["start"]
+    assert rows["hidden"] == (GUIDE.hidden, start.hidden) == ((24, 48), (128, 128))
+    assert rows["gamma"] == (1.0, 0.99)
+    assert rows["env_id"] == ("CartPole-v0", "CartPole-v1")
+    assert rows["truncation_is_terminal"] == (True, False)
+    assert rows["epsilon"] == (GUIDE.epsilon, start.epsilon)
+    assert rows["train_every"] == (Episodes(1), Steps(8))
+    assert all(guide != ours for guide, ours in rows.values())
+    # settings the two share are not listed
+    assert GUIDE.batch_size == start.batch_size and "batch_size" not in rows
+    assert "target_update_every" not in rows  # neither has a target network
+
+
+def test_items_cover_every_figure_and_glued_number(monkeypatch):
+    # the page's order and names, on budgets far smaller than even the quick build's
+    monkeypatch.setattr(reliable, "budgets", lambda quick=False: {"tuned_budget": 600})
+    items = list(reliable.items(quick=True))
+    assert all(isinstance(item, Item) for item in items)
+    assert [item.name for item in items] == [
+        "why_unreliable",
+        "fixes_ladder",
+        "tuned",
+        "tuned_agent",
+    ]
+    figures = [item.figure for item in items if item.figure is not None]
+    assert len(figures) == 2
+    for fig in figures:
+        assert isinstance(fig, Figure)
+        assert all(ax.has_data() for ax in fig.axes)
+    (agent,) = [item for item in items if item.frames is not None]
+    assert 9 <= len(agent.frames) <= 250
+    numbers = {}
+    for item in items:
+        assert not set(item.numbers) & set(numbers), "a glue name comes twice"
+        numbers.update(item.numbers)
+    assert page_glue_names() <= set(numbers)
+    assert all(name.startswith("reliable_") for name in numbers)
+    bad = {k: v for k, v in numbers.items() if type(v) not in (int, float, str)}
+    assert not bad, f"not plain numbers (glue would show numpy's repr): {bad}"
+    assert numbers["reliable_ladder_budget"] == "60 000"  # the shipped ladder, whatever the budgets
+    assert numbers["reliable_tuned_seeds"] == 10 and numbers["reliable_ladder_seeds"] >= 10
