@@ -1,7 +1,9 @@
 """Tests of tutorial_lib.experiments.tuning: the shipped study, the held-out comparison, the plots."""
 
 import json
+import math
 import re
+import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -12,11 +14,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import optuna  # noqa: E402
 import pytest  # noqa: E402
+from bands import median_band  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from tutorial_lib import tune  # noqa: E402
 from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
-from tutorial_lib.experiments import tuning  # noqa: E402
+from tutorial_lib.experiments import runs, tuning  # noqa: E402
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "07_tuning.md"
 
@@ -74,11 +77,18 @@ def test_the_shipped_study_is_this_search_space_and_protocol(shipped):
         assert 1 <= len(trial.user_attrs["steps"]) < n_seeds  # stopped after a seed
 
 
-def test_loading_the_shipped_study_leaves_its_file_alone():
+def test_loading_the_shipped_study_leaves_its_file_alone_and_no_folder_behind(
+    monkeypatch, tmp_path
+):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where load_study's copy goes
     before = tuning.STUDY_FILE.read_bytes()
     study = tuning.load_study()
-    study.set_user_attr("touched", True)  # writes go to the copy
+    study.set_user_attr("touched", True)  # writes go to memory
     assert tuning.STUDY_FILE.read_bytes() == before
+    assert list(tmp_path.iterdir()) == []  # the temporary copy is gone
+    again = tuning.load_study()
+    assert [t.params for t in again.trials] == [t.params for t in study.trials]
+    assert [t.number for t in again.trials] == list(range(len(again.trials)))
     with pytest.raises(FileNotFoundError, match="bench_tune"):
         tuning.load_study(tuning.STUDY_FILE.with_name("missing.log"))
 
@@ -196,14 +206,28 @@ def test_items_give_every_number_the_page_quotes():
     ]  # fmt: skip
 
 
-def test_the_best_trial_solves_its_first_seed_again(shipped):
-    """Re-train one seed of the shipped best trial: it solves again, near the recorded step.
+#: Report seeds of the search's best trained again, and the false-failure rate of the band.
+RERUNS, RATE = 3, 1e-3
 
-    Not to the step: other CPU kernels round differently, and a solve is found at the first
-    greedy check that passes, so a last-bit drift can move it a long way.
+
+def test_the_searchs_best_solves_the_report_seeds_again_where_the_shipped_runs_did():
+    """Three report seeds of the search's best configuration, trained again, land where the
+    shipped twenty did.
+
+    On the machine that wrote the file the re-runs give its steps to the last bit; on another
+    processor each is a fresh draw of the configuration (torch's kernels round differently,
+    and a solve is found at the first greedy check that passes). So the median of the three
+    is compared with the band in which the median of three fresh draws of the shipped runs'
+    log-normal falls with probability 0.999 (``tests/bands.py``): **this test fails on one
+    machine in 1 000** whose kernels differ from ours, if steps to solve are log-normal across
+    seeds. The shipped configuration solved every report seed (checked), so the band is fitted
+    to all of them.
     """
-    best = shipped.best_trial
-    recorded = best.user_attrs["steps"][0]
-    budget = shipped.user_attrs["max_steps"]
-    steps = tune.steps_to_solve(tune.config_from_params(best.params), 200, budget)
-    assert recorded / 2 <= steps < budget
+    data = tuning.load_heldout()
+    shipped = data["searched_solved_step"]
+    assert (shipped > 0).all(), "the search's best no longer solves every report seed"
+    low, high = median_band(shipped, RERUNS, RATE)
+    config = tune.config_from_params(json.loads(data["params"]))
+    reruns = runs.tuned_runs([int(s) for s in data["seeds"][:RERUNS]], jobs=2, config=config)
+    steps = [r.solved_step if r.solved else math.inf for r in reruns]
+    assert low <= np.median(steps) <= high, (steps, shipped.tolist(), (low, high))

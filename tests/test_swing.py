@@ -4,12 +4,21 @@ import ast
 import inspect
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
+import torch
 
 import tutorial_lib
 from tutorial_lib import swing, swing_control, swing_env, swing_physics
-from tutorial_lib.dqn import LinearEpsilon, Steps, check_fits, load_checkpoint
+from tutorial_lib.dqn import (
+    LinearEpsilon,
+    Steps,
+    check_fits,
+    load_checkpoint,
+    make_network,
+    train_dqn,
+)
 from tutorial_lib.errors import ArgumentError
 from tutorial_lib.exercises import swing as exercises_swing
 from tutorial_lib.swing import (
@@ -159,32 +168,81 @@ def test_shipped_files_fit_the_swing():
     check_fits(network, make_swing())  # raises ArgumentError if it does not
 
 
-def test_shipped_runs_match_the_code():
-    """The first three episodes of the shipped checkpoint's seed, re-trained, land on the
-    shipped curves, and the shipped network scores what the runs file says.
+class _Observations(gymnasium.Wrapper):
+    """Keeps every observation the training env returns (the dynamics are untouched)."""
 
-    Not bit for bit: torch picks other CPU kernels on other machines, and a greedy action
-    whose two Q-values nearly tie can then flip. In these episodes epsilon is still above
-    0.95, so the curves stay within a few percent (5% allowed); a greedy evaluation of the
-    shipped network is one forward pass per step, each seed within 2%.
+    def __init__(self, env):
+        super().__init__(env)
+        self.seen = []
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.seen.append(obs)
+        return obs, info
+
+    def step(self, action):
+        obs, *rest = self.env.step(action)
+        self.seen.append(obs)
+        return (obs, *rest)
+
+
+def test_the_first_training_episode_of_the_shipped_seed_is_the_shipped_one():
+    """The shipped seed's first training episode, trained again, is the shipped one exactly.
+
+    Exact on any machine, not only on the one that wrote the file: before learning starts
+    (step 1 000) the actions come from the exploration stream and from the untrained network,
+    whose weights come from torch's seeded generator, and the test checks that on every state
+    of the episode that network's two best Q-values (about 0.1 to 0.3) differ by far more
+    (at least 1e-5) than torch's CPU kernels disagree on a network this size (a few 1e-7,
+    the last bits of float32 at these values): no kernel can flip a greedy action there. The physics is pymunk's, the same compiled code everywhere.
+    **False-failure rate on another machine: zero**, while that margin holds (it is checked).
+    """
+    runs = np.load(CHECKPOINTS / "swing_dqn_runs.npz")
+    seed = int(runs["checkpoint_seed"])
+    row = list(runs["seeds"]).index(seed)
+    assert TRAIN_EPISODE_STEPS < SWING.learning_starts  # the episode ends before learning
+    env = _Observations(make_swing(max_episode_steps=TRAIN_EPISODE_STEPS))
+    recorder = AmplitudeRecorder(env)
+    result = train_dqn(recorder, SWING, seed, run=SWING_RUN.replace(max_steps=TRAIN_EPISODE_STEPS),
+                       progress=False)  # fmt: skip
+    assert len(result.returns) == 1 and len(result.losses) == 0
+    assert recorder.max_angles_deg[0] == runs["max_angles_deg"][row][0]
+    assert result.returns[0] == runs["returns"][row][0]
+    untrained = make_network(6, 5, SWING, seed)
+    with torch.no_grad():
+        q = untrained(torch.as_tensor(np.array(env.seen)))
+    best_two = q.topk(2, dim=1).values
+    assert (best_two[:, 0] - best_two[:, 1]).min() > 1e-5
+
+
+#: The mean peak angle of the shipped network over the five evaluation starts may move this far
+#: on another machine (see the test's docstring).
+GREEDY_BAND_DEG = 2.0
+
+
+def test_the_shipped_network_scores_what_the_runs_file_says():
+    """The shipped network, played greedily from the five evaluation starts, swings as high as
+    the runs file says, within ``GREEDY_BAND_DEG`` on the mean.
+
+    On the machine that wrote the file it is the same to the last bit. On another one, a greedy
+    action whose two best Q-values nearly tie can flip (the trained network has a few states per
+    episode whose best two Q-values differ by less than 1e-4), and the episode goes another
+    way. To see how far, the evaluation was repeated 150 times each with every Q-value
+    multiplied by 1 + noise of relative size 1e-6 (about what torch's CPU kernels differ by:
+    nothing changed), 1e-5 and 1e-4: the mean over the five starts moved with a standard
+    deviation of at most 0.39 degrees and by at most 1.1 degrees. The band is 2 degrees, more
+    than five such standard deviations: **a false-failure rate on another machine below 1 in
+    1 000 000** if that spread is normal, and it comes from noise ten to a hundred times
+    larger than the kernels' (``benchmarks/bench_rounding.py`` prints these figures).
     """
     from tutorial_lib.swing import evaluate_swing, greedy_policy
 
     runs = np.load(CHECKPOINTS / "swing_dqn_runs.npz")
-    seed = int(runs["checkpoint_seed"])
-    row = list(runs["seeds"]).index(seed)
-    # Same seed and same schedule, a budget of three training episodes (1 800 steps; the
-    # gradient steps start after 1 000).
-    steps = 3 * TRAIN_EPISODE_STEPS
-    replay = train_swing_dqn(seed, SWING, SWING_RUN.replace(max_steps=steps))
-    assert len(replay.max_angles_deg) == 3
-    np.testing.assert_allclose(replay.max_angles_deg, runs["max_angles_deg"][row][:3], rtol=0.05)
-    np.testing.assert_allclose(replay.result.returns, runs["returns"][row][:3], rtol=0.05, atol=0.5)
-
-    network, config, run = load_checkpoint(CHECKPOINTS / "swing_dqn.pt")
-    assert config == SWING and run == SWING_RUN
+    row = list(runs["seeds"]).index(int(runs["checkpoint_seed"]))
+    network, config, protocol = load_checkpoint(CHECKPOINTS / "swing_dqn.pt")
+    assert config == SWING and protocol == SWING_RUN
     eval_seeds = runs["eval_seeds"]
     scores = evaluate_swing(greedy_policy(network), len(eval_seeds), int(eval_seeds[0]))
     greedy = scores["peak_rope_deg"]
-    np.testing.assert_allclose(greedy, runs["greedy_deg"][row], rtol=0.02)
+    assert abs(greedy.mean() - runs["greedy_deg"][row].mean()) <= GREEDY_BAND_DEG
     assert greedy.mean() >= 20.0  # beats the guide's 20 degrees

@@ -368,10 +368,10 @@ GUIDE_RUN = RunConfig(
 
 #: A tuned recipe for CartPole-v1: target network, Huber loss, a gradient step
 #: every 4 steps of experience, clipped gradients, 3-step returns, linear epsilon.
-#: Double DQN is left out: over 20 seeds it solved in about as many steps
-#: (the fixes ladder of "Making DQN reliable") and costs a forward pass per update. Chosen by comparing
-#: variants over seeds 0-19; ``benchmarks/bench_dqn.py`` measures it on seeds
-#: 100-119, which no choice used.
+#: Chosen by comparing variants over seeds 0-19; ``benchmarks/bench_dqn.py`` measures
+#: it on seeds 100-119, which no choice used. Double DQN is left out (one forward pass
+#: per update fewer); the fixes ladder of "Making DQN reliable" measures what that
+#: costs in steps.
 TUNED = DQNConfig(
     hidden=(128, 128),
     activation="relu",

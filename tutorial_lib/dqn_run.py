@@ -259,7 +259,9 @@ class SolvedCheck:
             network, self.eval_env, self.run.eval_episodes, 10_000 + episode, self.threshold
         )
         self.eval_time += time.perf_counter() - start
-        return self.eval_returns.mean() >= self.threshold
+        # the book's rule again: the mean of these episodes reaches the threshold
+        episodes = len(self.eval_returns)
+        return solved_at(self.eval_returns, self.threshold, window=episodes) is not None
 
 
 class TrainLog:

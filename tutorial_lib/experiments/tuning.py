@@ -68,16 +68,25 @@ def _tune():
 
 
 def load_study(path=STUDY_FILE, name=STUDY_NAME):
-    """The shipped Optuna study, loaded from a copy of its journal file (the file is not touched)."""
+    """The shipped Optuna study, held in memory (its journal file is read, never written).
+
+    The journal is read from a temporary copy (Optuna locks a journal it opens, and the
+    library's folder may not be writable), copied into an in-memory storage, and the copy
+    removed.
+    """
     import optuna
 
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no study file {path}: see benchmarks/bench_tune.py")
-    copy = Path(tempfile.mkdtemp(prefix="tutorial-study-")) / path.name
-    shutil.copyfile(path, copy)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    return optuna.load_study(study_name=name, storage=_tune().open_storage(copy))
+    memory = optuna.storages.InMemoryStorage()
+    with tempfile.TemporaryDirectory(prefix="tutorial-study-") as folder:
+        copy = Path(folder) / path.name
+        shutil.copyfile(path, copy)
+        journal = _tune().open_storage(copy)
+        optuna.copy_study(from_study_name=name, from_storage=journal, to_storage=memory)
+    return optuna.load_study(study_name=name, storage=memory)
 
 
 def study_numbers(study):

@@ -1,0 +1,66 @@
+"""How far other CPU kernels can move the shipped swing network's evaluation.
+
+``tests/test_swing.py::test_the_shipped_network_scores_what_the_runs_file_says`` compares the
+shipped network's greedy evaluation (five 60 s episodes from seed 1000) with the runs file
+within a band; its docstring states the band's false-failure rate on another machine from the
+figures this script prints. Another processor's kernels round the network's Q-values a little
+differently, and a greedy action whose two best Q-values nearly tie can then flip. To see what
+that does, every Q-value is multiplied by ``1 + relative * N(0, 1)`` (a new draw at every
+step) and the evaluation repeated; ``1e-6`` is about what torch's CPU kernels differ by on a
+network this size, ``1e-5`` and ``1e-4`` ten and a hundred times that.
+
+Usage: ``python benchmarks/bench_rounding.py [--trials 150]`` (about 4 minutes per level)
+"""
+
+import argparse
+
+import numpy as np
+import torch
+from torch import nn
+
+from tutorial_lib.dqn import greedy_policy, load_checkpoint
+from tutorial_lib.experiments import CHECKPOINT_DIR
+from tutorial_lib.swing import evaluate_swing
+
+
+class NoisyQ(nn.Module):
+    """``network``'s Q-values, each multiplied by ``1 + relative * N(0, 1)``."""
+
+    def __init__(self, network, relative, seed):
+        super().__init__()
+        self.network, self.relative = network, relative
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def forward(self, obs):
+        q = self.network(obs)
+        return q * (1 + self.relative * torch.randn(q.shape, generator=self.generator))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=150)
+    parser.add_argument("--levels", type=float, nargs="+", default=[1e-6, 1e-5, 1e-4])
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    network, _, _ = load_checkpoint(CHECKPOINT_DIR / "swing_dqn.pt")
+    base = evaluate_swing(greedy_policy(network), 5, 1000)["peak_rope_deg"]
+    print(f"unperturbed: mean peak rope angle {base.mean():.3f} deg, per start {base.round(2)}")
+    for relative in args.levels:
+        scores = np.array([
+            evaluate_swing(greedy_policy(NoisyQ(network, relative, 1000 + k)), 5, 1000)[
+                "peak_rope_deg"
+            ]
+            for k in range(args.trials)
+        ])  # fmt: skip
+        means = scores.mean(axis=1)
+        print(
+            f"relative noise {relative:g}: mean over the starts {means.mean():.3f} deg, standard "
+            f"deviation {means.std():.3f}, furthest from unperturbed "
+            f"{np.abs(means - base.mean()).max():.3f}; starts unchanged "
+            f"{(scores == base).mean():.0%}",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
