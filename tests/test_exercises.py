@@ -10,6 +10,7 @@ from tutorial_lib.exercises import (
     NotAnswered,
     bellman,
     dqn,
+    dqn_study,
     exercise,
     gym_setup,
     qtable,
@@ -18,7 +19,7 @@ from tutorial_lib.exercises import (
 
 CHECKS = [
     function
-    for module in (gym_setup, qtable, bellman, dqn, swing)
+    for module in (gym_setup, qtable, bellman, dqn, dqn_study, swing)
     for name, function in inspect.getmembers(module, inspect.isfunction)
     if name.startswith("check_") and function.__module__ == module.__name__
 ]

@@ -307,15 +307,20 @@ def test_tune_checks_its_arguments(tmp_path):
 
 
 def test_the_library_imports_without_optuna():
-    # tune_workers too: every module but tune must (tests/test_packaging.py imports them all)
+    """Every module but the three of tuning imports without Optuna (tests/test_packaging.py
+    imports them all in a bare environment); those three say what to install."""
     code = (
         "import sys; sys.modules['optuna'] = None\n"
         "import tutorial_lib, tutorial_lib.dqn, tutorial_lib.cli, tutorial_lib.experiments\n"
-        "import tutorial_lib.tune_workers\n"
-        "try:\n    import tutorial_lib.tune\nexcept ImportError as e:\n    print(e)\n"
+        "import tutorial_lib.experiments.tuning, tutorial_lib.cli.tune\n"
+        "for name in ('tune', 'tune_search', 'tune_workers'):\n"
+        "    try:\n        __import__('tutorial_lib.' + name)\n"
+        "    except ImportError as e:\n        print(name, e)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert "pip install 'tutorial_lib[tune]'" in out.stdout
+    lines = out.stdout.strip().splitlines()
+    assert [line.split()[0] for line in lines] == ["tune", "tune_search", "tune_workers"]
+    assert all("pip install 'tutorial_lib[tune]'" in line for line in lines), lines
 
 
 # ---------------------------------------------------------------- the command, as processes
@@ -376,7 +381,7 @@ def test_errors_are_one_line_without_traceback(tmp_path):
     other = run_tune("--study", "e", "--trials", "1", "--seeds", "2", "--max-steps", "300",
                      cwd=tmp_path)  # fmt: skip
     assert other.returncode == 2
-    assert "study 'e' exists with search space cartpole-dqn/1, --seeds 1" in other.stderr
+    assert f"study 'e' exists with search space {tune.SEARCH_SPACE}, --seeds 1" in other.stderr
     assert len(load("e", tmp_path / "runs" / "tune" / "e.log").trials) == 1  # nothing lost
 
 

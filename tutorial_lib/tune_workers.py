@@ -31,10 +31,10 @@ import time
 import warnings
 from pathlib import Path
 
-import optuna
-
 from tutorial_lib import tune_search
-from tutorial_lib.tune_search import MAX_RETRY
+
+# Optuna as tune_search imports it: without the `tune` extra, its error says what to install.
+from tutorial_lib.tune_search import MAX_RETRY, optuna
 
 __all__ = [
     "LOST_TRIAL_GRACE_S",

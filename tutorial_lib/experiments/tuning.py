@@ -110,6 +110,10 @@ def study_numbers(study):
     }
     for name, value in best.params.items():
         numbers[f"tuning_best_{name}"] = float(value) if isinstance(value, float) else int(value)
+    every = best.params["train_every"]
+    numbers["tuning_best_train_every_text"] = (
+        "every environment step" if every == 1 else f"every {every} environment steps"
+    )
     return numbers
 
 
