@@ -100,7 +100,7 @@ class Discretizer:
             )
         # Bin k covers [low + k*width, low + (k+1)*width); floor, then clip to the edge bins.
         idx = np.floor((obs - self.low) * self._scale).astype(np.int64)
-        return np.clip(idx, 0, self._last)
+        return np.minimum(np.maximum(idx, 0), self._last)  # (np.clip costs twice as much here)
 
     def index(self, observation):
         """Row of the Q-table for one observation.
