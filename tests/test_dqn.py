@@ -845,9 +845,12 @@ def test_checkpoint_round_trip(tmp_path):
     assert data["config"] == config_to_dict(cfg) and data["run"] == config_to_dict(run)
     assert data["config"]["train_every"] == {"kind": "Episodes", "n": 2}
     # without a run: the default RunConfig
-    save_checkpoint(path, net, GUIDE)
+    save_checkpoint(path, make_network(4, 2, GUIDE, seed=0), GUIDE)
     _, guide, default_run = load_checkpoint(path)
     assert guide == GUIDE and default_run == RunConfig()
+    # a network saved with another network's config would be a file that lies
+    with pytest.raises(ArgumentError, match="network is not the network of config"):
+        save_checkpoint(path, net, GUIDE)
 
 
 def test_checkpoint_of_a_trained_network(tmp_path):

@@ -187,11 +187,21 @@ def test_plot_heldout_draws_every_seed():
 
 
 def test_rerun_numbers_say_whether_the_rerun_matches():
-    data = heldout([10_000], [5_000])
+    data = heldout([10_000, 9_000], [5_000, 7_000])
     same = tuning.rerun_numbers(data, {"seed": 300, "solved_step": 5_000})
     assert same["tuning_rerun_same"] == "the same number of steps"
-    other = tuning.rerun_numbers(data, {"seed": 300, "solved_step": 5_100})
+    assert same["tuning_rerun_shipped_steps"] == 5_000
+    other = tuning.rerun_numbers(data, {"seed": 301, "solved_step": 5_100})
     assert other["tuning_rerun_same"].startswith("a different number of steps")
+    assert other["tuning_rerun_shipped_steps"] == 7_000
+
+
+def test_the_page_reruns_the_report_seed_the_shipped_run_solved_quickest():
+    data = tuning.load_heldout()
+    rerun = tuning.rerun_seed(data)
+    steps = data["searched_solved_step"]
+    assert rerun["seed"] == int(data["seeds"][int(np.argmin(np.where(steps > 0, steps, np.inf)))])
+    assert set(rerun) == {"seed", "solved_step"}
 
 
 def test_items_give_every_number_the_page_quotes():

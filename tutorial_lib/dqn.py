@@ -230,7 +230,8 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
 
     # ALGO: the pieces of a DQN: network, target network, optimiser, memory
     network = make_network(obs_dim, n_actions, config, seed)
-    target_network = copy.deepcopy(network) if config.target_update_every else network
+    has_target = config.target_update_every is not None
+    target_network = copy.deepcopy(network) if has_target else network
     optimizer = torch.optim.Adam(network.parameters(), lr=config.lr, fused=True)
     # (the guide's Keras-style decay; lr_decay = 0 keeps the rate constant)
     scheduler = torch.optim.lr_scheduler.LambdaLR(
@@ -278,7 +279,7 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
                     log.losses.append(loss)
                     scheduler.step()
                 # ALGO: every target_update_every steps, copy the online network into the target
-                if config.target_update_every and config.target_update_every.due(step):
+                if has_target and config.target_update_every.due(step):
                     target_network.load_state_dict(network.state_dict())
                 if log.bar_unit == "step":
                     bar.update(1)

@@ -26,6 +26,7 @@ from tutorial_lib.errors import ArgumentError, CheckpointError
 __all__ = [
     "ACTIVATIONS",
     "CHECKPOINT_FORMAT",
+    "GreedyPolicy",
     "QNetwork",
     "check_fits",
     "env_sizes",
@@ -119,13 +120,27 @@ def greedy_action(network, obs):
     return int(q_values.argmax())
 
 
+class GreedyPolicy:
+    """The greedy policy of a network: called on one observation, it returns an ``int`` action.
+
+    ``check_fits(env)`` says, before the first step, whether the network takes ``env``'s
+    observations and actions (:func:`check_fits`); the book's evaluators call it.
+    """
+
+    def __init__(self, network):
+        self.network = network
+
+    def __call__(self, obs):
+        return greedy_action(self.network, obs)
+
+    def check_fits(self, env):
+        """Raise ``ArgumentError`` unless the network fits ``env`` (see :func:`check_fits`)."""
+        check_fits(self.network, env)
+
+
 def greedy_policy(network):
-    """The greedy policy of ``network``: a function from one observation to an ``int`` action."""
-
-    def policy(obs):
-        return greedy_action(network, obs)
-
-    return policy
+    """The greedy policy of ``network`` (a :class:`GreedyPolicy`): observation -> ``int`` action."""
+    return GreedyPolicy(network)
 
 
 def env_sizes(env, name="env"):
@@ -161,6 +176,11 @@ def check_fits(network, env, name="env"):
         env: a ``gymnasium.Env``.
         name: what to call the environment in the message.
     """
+    if not isinstance(network, nn.Module):
+        hint = " (pass its .network)" if hasattr(network, "network") else ""
+        raise ArgumentError(
+            f"network must be a torch module such as a QNetwork, got {type(network).__name__}{hint}"
+        )
     obs_dim, n_actions = env_sizes(env, name)
     sizes = network_sizes(network)
     if sizes is not None and sizes != (obs_dim, n_actions):
@@ -196,6 +216,13 @@ def save_checkpoint(path, network, config, run=None):
         raise ArgumentError(f"network must be a QNetwork, got {type(network).__name__}")
     if not isinstance(config, DQNConfig):
         raise ArgumentError(f"config must be a DQNConfig, got {type(config).__name__}")
+    built = (network.hidden, network.activation, network.output_activation)
+    if built != (config.hidden, config.activation, config.output_activation):
+        raise ArgumentError(
+            f"network is not the network of config: it has hidden layers {network.hidden} with "
+            f"activations {network.activation!r} / {network.output_activation!r}, config asks "
+            f"for {config.hidden} with {config.activation!r} / {config.output_activation!r}"
+        )
     run = RunConfig() if run is None else run
     if not isinstance(run, RunConfig):
         raise ArgumentError(f"run must be a RunConfig or None, got {type(run).__name__}")

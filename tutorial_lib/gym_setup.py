@@ -103,7 +103,8 @@ def run_episode(env, policy, seed=None, record_frames=False, max_steps=None):
     Args:
         env: a Gymnasium environment (made with ``render_mode="rgb_array"`` if
             ``record_frames`` is True).
-        policy: a function from an observation to an action of ``env.action_space``.
+        policy: a function from an observation to an action of ``env.action_space`` (one
+            with a ``check_fits(env)`` method is asked first, :func:`check_policy_fits`).
         seed: the seed of ``env.reset``; the same seed gives the same episode.
         record_frames: keep every rendered frame, first state included.
         max_steps: stop after this many steps even if the environment has not
@@ -121,6 +122,7 @@ def run_episode(env, policy, seed=None, record_frames=False, max_steps=None):
             "record_frames=True needs an env made with render_mode='rgb_array', "
             f"got render_mode={env.render_mode!r}"
         )
+    check_policy_fits(policy, env)
     obs, _ = env.reset(seed=seed)
     frames = [env.render()] if record_frames else []
     total_reward, length = 0.0, 0
@@ -142,6 +144,19 @@ def run_episode(env, policy, seed=None, record_frames=False, max_steps=None):
         if record_frames:
             frames.append(env.render())
     return EpisodeResult(total_reward, length, bool(terminated), bool(truncated), frames)
+
+
+def check_policy_fits(policy, env):
+    """Before the first step: a policy that can tell whether it fits ``env`` is asked.
+
+    A policy made from a trained agent (a network's, a Q-table's) has a method
+    ``check_fits(env)`` that raises ``ArgumentError`` naming both shapes when the agent does
+    not take ``env``'s observations or actions; every evaluator of the book calls this first,
+    so a misfit stops with that message instead of deep inside the agent.
+    """
+    check = getattr(policy, "check_fits", None)
+    if callable(check):
+        check(env)
 
 
 def random_policy(action_space, seed=None):

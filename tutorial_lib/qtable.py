@@ -39,6 +39,7 @@ __all__ = [
     "SCHEDULES",
     "TUNED_CONFIG",
     "Discretizer",
+    "GreedyTablePolicy",
     "QLearningResult",
     "TabularConfig",
     "cartpole_discretizer",
@@ -324,10 +325,26 @@ class _TrainingLog:
         )
 
 
-def greedy_policy(q_table, discretizer):
+class GreedyTablePolicy:
     """The greedy policy of a Q-table: ``observation -> argmax_a Q[index(obs), a]``.
 
-    Ties go to the lowest action, so the policy is deterministic.
+    Ties go to the lowest action, so the policy is deterministic. ``check_fits(env)`` says,
+    before the first step, whether the table fits ``env`` (:func:`check_fits`).
+    """
+
+    def __init__(self, q_table, discretizer):
+        self.q_table, self.discretizer = np.asarray(q_table), discretizer
+
+    def __call__(self, observation):
+        return int(np.argmax(self.q_table[self.discretizer.index(observation)]))
+
+    def check_fits(self, env):
+        """Raise ``ArgumentError`` unless the table fits ``env``."""
+        check_fits(env, self.q_table, self.discretizer)
+
+
+def greedy_policy(q_table, discretizer):
+    """The greedy policy of a Q-table (a :class:`GreedyTablePolicy`).
 
     Args:
         q_table: array of shape ``(n_states, n_actions)``.
@@ -341,11 +358,7 @@ def greedy_policy(q_table, discretizer):
         raise ArgumentError(
             f"q_table must have shape ({discretizer.n_states}, n_actions), got {q.shape}"
         )
-
-    def policy(observation):
-        return int(np.argmax(q[discretizer.index(observation)]))
-
-    return policy
+    return GreedyTablePolicy(q, discretizer)
 
 
 def evaluate_greedy(env, q_table, discretizer, episodes=20, seed=0):

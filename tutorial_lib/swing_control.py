@@ -18,7 +18,14 @@ import numpy as np
 
 from tutorial_lib._validate import check_positive_int, check_range
 from tutorial_lib.errors import ArgumentError
-from tutorial_lib.swing_env import ACTION_MEANINGS, CONTROL_HZ, OBSERVATION_MEANINGS, make_swing
+from tutorial_lib.gym_setup import check_policy_fits
+from tutorial_lib.swing_env import (
+    ACTION_MEANINGS,
+    CONTROL_HZ,
+    OBSERVATION_MEANINGS,
+    SwingEnv,
+    make_swing,
+)
 
 __all__ = [
     "COM_WINDOW_S",
@@ -26,6 +33,7 @@ __all__ = [
     "PumpingController",
     "SwingEpisode",
     "action_table",
+    "check_swing",
     "discounted_return",
     "evaluate_swing",
     "observation_table",
@@ -79,7 +87,7 @@ class PumpingController:
     @classmethod
     def for_env(cls, env, **kwargs):
         """A controller tuned to ``env``'s natural frequency (other arguments as for the class)."""
-        return cls(omega_rad_s=env.unwrapped.natural_frequency_rad_s, **kwargs)
+        return cls(omega_rad_s=check_swing(env).natural_frequency_rad_s, **kwargs)
 
     def reset(self):
         """Forget the postures commanded in the previous episode."""
@@ -214,6 +222,15 @@ class SwingEpisode:
         return np.arange(len(self.angles_deg)) * self.dt_s
 
 
+def check_swing(env, name="env"):
+    """Raise ``ArgumentError`` unless ``env`` is a swing (a :class:`~tutorial_lib.swing_env.SwingEnv`,
+    wrapped or not); returns the unwrapped swing."""
+    if not isinstance(getattr(env, "unwrapped", None), SwingEnv):
+        got = type(getattr(env, "unwrapped", env)).__name__
+        raise ArgumentError(f"{name} must be a swing (make_swing() or SwingEnv()), got {got}")
+    return env.unwrapped
+
+
 def run_swing_episode(env, policy, seed=None, record_frames=False, frame_every=2):
     """Run one episode of the swing with ``policy`` until the time limit.
 
@@ -229,13 +246,17 @@ def run_swing_episode(env, policy, seed=None, record_frames=False, frame_every=2
         A :class:`SwingEpisode`.
 
     Raises:
-        ValueError: if frames are asked of an env that does not render arrays.
+        ValueError: if ``env`` is not a swing, if frames are asked of an env that does not
+            render arrays, or if ``policy`` says it does not fit the swing (a network's
+            greedy policy made for another environment, :func:`~tutorial_lib.gym_setup.check_policy_fits`).
     """
+    check_swing(env)
     if record_frames and env.render_mode != "rgb_array":
         raise ArgumentError(
             f"record_frames=True needs render_mode='rgb_array', got render_mode={env.render_mode!r}"
         )
     frame_every = check_positive_int("frame_every", frame_every)
+    check_policy_fits(policy, env)
     if hasattr(policy, "reset"):
         policy.reset()
     obs, _ = env.reset(seed=seed)
@@ -324,7 +345,7 @@ def action_table(env=None):
     """
     from tutorial_lib.gym_setup import Table
 
-    swing = (env or make_swing()).unwrapped
+    swing = check_swing(env or make_swing())
     (legs_in, legs_out), (torso_in, torso_out) = swing.LEGS_TARGETS, swing.TORSO_TARGETS
     joints = ["knee", "knee", "hip", "hip", "-"]
     targets = [legs_out, legs_in, torso_out, torso_in, None]
@@ -348,7 +369,7 @@ def observation_table(env=None):
     """
     from tutorial_lib.gym_setup import Table
 
-    space = (env or make_swing()).observation_space
+    space = check_swing(env or make_swing()).observation_space
     rows = [
         (i, name, unit, round(float(space.low[i]), 2), round(float(space.high[i]), 2), meaning)
         for i, (name, unit, meaning) in enumerate(OBSERVATION_MEANINGS)

@@ -36,14 +36,6 @@ import warnings
 from tutorial_lib._progress import progress_bar
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.errors import ArgumentError
-
-try:
-    import optuna
-except ImportError as error:  # pragma: no cover - the message is the point
-    raise ImportError(
-        "tutorial_lib.tune needs Optuna: pip install 'tutorial_lib[tune]' (or pip install optuna)"
-    ) from error
-
 from tutorial_lib.tune_search import (  # re-exported: the search is part of this module's API
     DEFAULT_MAX_STEPS,
     ENV_ID,
@@ -58,6 +50,7 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     make_sampler,
     objective,
     open_storage,
+    optuna,  # as tune_search imports it: without the `tune` extra, it says what to install
     shown,
     steps_to_solve,
     suggest_config,

@@ -1,7 +1,9 @@
 """The appendix "How the numbers are measured": the checks it makes, and its glued numbers.
 
 In page order (``book/measuring.md``): how often a tuned run is checked
-(:func:`detection_numbers`, on two sets of :func:`~tutorial_lib.experiments.runs.tuned_runs`),
+(:func:`detection_numbers`, on two sets of :func:`~tutorial_lib.experiments.runs.tuned_runs`;
+the chapter "Making DQN reliable" trains both while it is built and glues these numbers, and the
+appendix quotes them from there),
 a seed of the guide's shipped study trained again (:func:`rerun_sample`,
 :func:`plot_rerun`), the fixes ladder's cost ("Making DQN reliable"'s
 :func:`~tutorial_lib.experiments.reliable.ladder_numbers`), the swing environment's speed
