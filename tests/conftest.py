@@ -9,3 +9,12 @@ def tiny_study():
     from tutorial_lib.experiments import dqn
 
     return dqn.guide_study(episodes=20, seeds=[0, 1], jobs=2)
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Every test leaves no matplotlib figure open behind it."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")

@@ -1,4 +1,7 @@
-"""Stand-ins shared by the experiments' tests: a training result with only what summaries read."""
+"""What the experiments' tests share: a stand-in training result, and the names pages glue."""
+
+import re
+from pathlib import Path
 
 import numpy as np
 
@@ -24,3 +27,12 @@ def fake_run(returns, solved_step=None, eval_mean=None, seed=0):
         seed=seed,
         eval_returns=None if eval_mean is None else np.full(100, float(eval_mean)),
     )
+
+
+BOOK = Path(__file__).resolve().parents[1] / "book"
+
+
+def glued_names(prefix):
+    """Every glue name starting with ``<prefix>_`` that a page of the book quotes."""
+    pattern = re.compile(rf"\{{glue:(?:text|md)\}}`(?:[\w/.]+::)?({prefix}_\w+)")
+    return {name for page in BOOK.glob("*.md") for name in pattern.findall(page.read_text())}

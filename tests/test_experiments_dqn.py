@@ -1,39 +1,19 @@
 """Tests of tutorial_lib.experiments.dqn: the figures and numbers of "The Deep Q-Network"."""
 
 import math
-import re
-from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from fakes import fake_run  # noqa: E402
+from fakes import fake_run, glued_names  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from tutorial_lib.dqn import GUIDE, TUNED, make_network, train_dqn  # noqa: E402
 from tutorial_lib.experiments import Item, dqn  # noqa: E402
 from tutorial_lib.gym_setup import solved_at  # noqa: E402
-
-BOOK = Path(__file__).resolve().parents[1] / "book"
-
-
-@pytest.fixture(autouse=True)
-def _close_figures():
-    yield
-    plt.close("all")
-
-
-def page_glue_names():
-    """Every glue name of this module's that the pages quote."""
-    return {
-        name
-        for page in [BOOK / "04_dqn.md", BOOK / "05_reliable.md", BOOK / "measuring.md"]
-        for name in re.findall(r"\{glue:(?:text|md)\}`(?:[\w/.]+::)?(dqn_\w+)", page.read_text())
-    }
 
 
 def test_network_numbers_counts_the_guides_weights():
@@ -180,7 +160,7 @@ def test_items_cover_every_figure_and_glued_number():
     for item in items:
         assert not set(item.numbers) & set(numbers), "a glue name comes twice"
         numbers.update(item.numbers)
-    assert page_glue_names() - {"dqn_tuned_n_step"} <= set(numbers)  # that one the page glues
+    assert glued_names("dqn") - {"dqn_tuned_n_step"} <= set(numbers)  # that one the page glues
     assert all(name.startswith("dqn_") for name in numbers)
     bad = {k: v for k, v in numbers.items() if type(v) not in (int, float, str)}
     assert not bad, f"not plain numbers (glue would show numpy's repr): {bad}"

@@ -1,39 +1,16 @@
 """Tests of tutorial_lib.experiments.measuring: the numbers of the appendix on measuring."""
 
-import re
-from pathlib import Path
-
 import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from fakes import fake_run  # noqa: E402
+from fakes import fake_run, glued_names  # noqa: E402
 
 from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
 from tutorial_lib.errors import ArgumentError  # noqa: E402
 from tutorial_lib.experiments import Item, dqn, measuring  # noqa: E402
-
-BOOK = Path(__file__).resolve().parents[1] / "book"
-
-
-@pytest.fixture(autouse=True)
-def _close_figures():
-    yield
-    plt.close("all")
-
-
-def page_glue_names():
-    """Every glue name of this module's that the pages quote."""
-    return {
-        name
-        for page in [BOOK / "measuring.md"]
-        for name in re.findall(
-            r"\{glue:(?:text|md)\}`(?:[\w/.]+::)?(measuring_\w+)", page.read_text()
-        )
-    }
 
 
 def test_rerun_sample_on_the_tiny_study(tiny_study):
@@ -115,7 +92,7 @@ def test_items_cover_every_glued_number(monkeypatch):
     numbers = {}
     for item in items:
         numbers.update(item.numbers)
-    assert page_glue_names() <= set(numbers)
+    assert glued_names("measuring") <= set(numbers)
     assert numbers["measuring_steps_cpu"] > 1_000
     bad = {k: v for k, v in numbers.items() if type(v) not in (int, float, str)}
     assert not bad, f"not plain numbers (glue would show numpy's repr): {bad}"

@@ -2,43 +2,21 @@
 
 import dataclasses
 import math
-import re
-from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from bands import median_band  # noqa: E402
-from fakes import fake_run  # noqa: E402
+from fakes import fake_run, glued_names  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, Episodes, Steps, make_network  # noqa: E402
 from tutorial_lib.experiments import Item, reliable, runs  # noqa: E402
 from tutorial_lib.experiments.dqn import GUIDE_STUDY_NAME  # noqa: E402
 from tutorial_lib.gym_setup import even_frames  # noqa: E402
-
-BOOK = Path(__file__).resolve().parents[1] / "book"
-
-
-@pytest.fixture(autouse=True)
-def _close_figures():
-    yield
-    plt.close("all")
-
-
-def page_glue_names():
-    """Every glue name of this module's that the pages quote."""
-    return {
-        name
-        for page in [BOOK / "05_reliable.md", BOOK / "measuring.md"]
-        for name in re.findall(
-            r"\{glue:(?:text|md)\}`(?:[\w/.]+::)?(reliable_\w+)", page.read_text()
-        )
-    }
 
 
 def test_budgets_quick_and_full():
@@ -319,7 +297,7 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
     for item in items:
         assert not set(item.numbers) & set(numbers), "a glue name comes twice"
         numbers.update(item.numbers)
-    assert page_glue_names() <= set(numbers)
+    assert glued_names("reliable") <= set(numbers)
     assert all(name.startswith("reliable_") for name in numbers)
     bad = {k: v for k, v in numbers.items() if type(v) not in (int, float, str)}
     assert not bad, f"not plain numbers (glue would show numpy's repr): {bad}"

@@ -10,7 +10,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import optuna  # noqa: E402
 import pytest  # noqa: E402
@@ -22,12 +21,6 @@ from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
 from tutorial_lib.experiments import runs, tuning  # noqa: E402
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "07_tuning.md"
-
-
-@pytest.fixture(autouse=True)
-def _close_figures():
-    yield
-    plt.close("all")
 
 
 @pytest.fixture(scope="module")
