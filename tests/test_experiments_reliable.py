@@ -109,6 +109,16 @@ def test_ladder_median_counts_unsolved_runs_as_never():
     assert reliable.ladder_median_steps([4000, 1000, 2000, -1]) == 3000.0
 
 
+def test_ladder_ratios_resample_the_never_solved_runs_too():
+    # seeds' steps per stage: start 9 000, never, 30 000; + target never, never, 5 000;
+    # last 1 000, 2 000, 4 000. A resample gives stage 1 a finite median only when it
+    # draws the third seed twice (7 in 27), and then the start's median is 30 000.
+    (r1, low1, high1), (r2, low2, high2) = reliable.ladder_ratios(synthetic_ladder())
+    assert (r1, low1, high1) == (0.0, 0.0, 6.0)  # 30 000 / never; at best 30 000 / 5 000
+    # never / 2 000; at worst 5 000 / 4 000, and the top end is never, not nan
+    assert (r2, low2, high2) == (math.inf, 1.25, math.inf)
+
+
 def test_ladder_numbers_lines_and_figure():
     ladder = synthetic_ladder()
     numbers = reliable.ladder_numbers(ladder)

@@ -388,7 +388,9 @@ def test_errors_are_one_line_without_traceback(tmp_path):
 def _wait_for_running_trial(study_name, journal, timeout=120):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if journal.exists():
+        # the command creates the journal file a moment before it records the study in it
+        studies = optuna.get_all_study_names(tune.open_storage(journal)) if journal.exists() else []
+        if study_name in studies:
             for trial in load(study_name, journal).get_trials(deepcopy=False):
                 tag = trial.user_attrs.get("worker")
                 if trial.state == optuna.trial.TrialState.RUNNING and tag:

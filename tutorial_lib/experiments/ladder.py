@@ -273,8 +273,10 @@ def ladder_ratios(ladder, resamples=10_000, seed=0):
 
     Above 1, the fix solved in fewer steps. The interval is a paired bootstrap over the seeds
     (every stage ran the same seeds, so they are resampled together), 90% (5th to 95th
-    percentile of ``resamples`` resamples, drawn with ``seed``). An unsolved run counts as
-    never (infinitely many steps).
+    percentile of ``resamples`` resamples, drawn with ``seed``; each end taken at a resample,
+    not between two, so that an end among the never-solved resamples is ``inf``, not
+    ``nan``). An unsolved run counts as never (infinitely many steps); a resample in which
+    neither stage solved has no ratio and is left out.
 
     Returns:
         list: for stages 1 to the last, ``(ratio, low, high)``.
@@ -287,7 +289,8 @@ def ladder_ratios(ladder, resamples=10_000, seed=0):
     for k in range(1, len(steps)):
         with np.errstate(invalid="ignore"):  # never / never
             boot = medians[k - 1] / medians[k]
-        low, high = np.nanpercentile(boot, [5, 95])
+        low = np.nanpercentile(boot, 5, method="lower")
+        high = np.nanpercentile(boot, 95, method="higher")
         ratio = ladder_median_steps(steps[k - 1]) / ladder_median_steps(steps[k])
         result.append((float(ratio), float(low), float(high)))
     return result
