@@ -4,20 +4,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import pytest  # noqa: E402
 from matplotlib.patches import FancyArrowPatch, Polygon  # noqa: E402
 
 from tutorial_lib.experiments import diagrams  # noqa: E402
 from tutorial_lib.experiments.plots import figure_frame  # noqa: E402
 from tutorial_lib.swing import make_swing  # noqa: E402
-
-
-@pytest.fixture(autouse=True)
-def _close_figures():
-    yield
-    plt.close("all")
 
 
 def arrows(fig):

@@ -1,24 +1,17 @@
 """Tests of tutorial_lib.experiments.bellman (the figures and numbers of "The Bellman update")."""
 
-import re
-from pathlib import Path
-
-import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from fakes import glued_names
 from matplotlib.figure import Figure
 
 from tutorial_lib.bellman import corridor
 from tutorial_lib.experiments import bellman
 
-PAGE = Path(__file__).resolve().parents[1] / "book" / "03_bellman.md"
-
 
 @pytest.fixture(scope="module")
 def items():
-    result = list(bellman.items(quick=True))
-    yield result
-    plt.close("all")
+    return list(bellman.items(quick=True))
 
 
 def test_items_in_page_order_with_figures(items):
@@ -46,7 +39,7 @@ def test_items_give_every_number_the_page_quotes(items):
     numbers = {}
     for item in items:
         numbers.update(item.numbers)
-    assert set(numbers) == set(re.findall(r"\{glue:text\}`(\w+)", PAGE.read_text()))
+    assert set(numbers) == glued_names("bellman")
     assert numbers["bellman_gamma1_sweeps"] == 7
     assert numbers["bellman_endless_099"] == pytest.approx(100.0)
     assert numbers["bellman_final_err_max"] < 1e-12

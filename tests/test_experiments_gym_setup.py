@@ -1,29 +1,17 @@
 """Tests of tutorial_lib.experiments.gym_setup (the figures and numbers of "Gymnasium setup")."""
 
-import re
-from pathlib import Path
-
-import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from fakes import glued_names
 from matplotlib.figure import Figure
 
 from tutorial_lib.experiments import gym_setup
 from tutorial_lib.gym_setup import evaluate_policy, make_cartpole
 
-PAGE = Path(__file__).resolve().parents[1] / "book" / "01_gym_setup.md"
-
-
-def glued_names(page):
-    """The names of every ``{glue:text}`` role of a page."""
-    return set(re.findall(r"\{glue:text\}`(\w+)", page.read_text()))
-
 
 @pytest.fixture(scope="module")
 def items():
-    result = list(gym_setup.items(quick=True))
-    yield result
-    plt.close("all")
+    return list(gym_setup.items(quick=True))
 
 
 def test_items_in_page_order(items):
@@ -43,7 +31,7 @@ def test_items_give_every_number_the_page_quotes(items):
     for item in items:
         assert not set(item.numbers) & set(numbers), f"{item.name} repeats a number"
         numbers.update(item.numbers)
-    assert set(numbers) == glued_names(PAGE)
+    assert set(numbers) == glued_names("gym_setup")
     # The environment's own constants.
     assert numbers["gym_setup_angle_deg"] == pytest.approx(12.0)
     assert numbers["gym_setup_angle_bound_deg"] == pytest.approx(24.0)

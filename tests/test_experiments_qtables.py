@@ -6,12 +6,10 @@ training itself is checked on a small budget.
 """
 
 import math
-import re
-from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 import pytest
+from fakes import glued_names
 from matplotlib.figure import Figure
 
 from tutorial_lib.experiments import qtables
@@ -23,14 +21,6 @@ from tutorial_lib.gym_setup import (
     run_episode,
 )
 from tutorial_lib.qtable import CHAN_CONFIG, TUNED_CONFIG, QLearningResult, cartpole_discretizer
-
-PAGE = Path(__file__).resolve().parents[1] / "book" / "02_qtables.md"
-
-
-@pytest.fixture(autouse=True)
-def close_figures():
-    yield
-    plt.close("all")
 
 
 def fake_result(solved_episode=None, episodes=150, q_table=None, wall_time_s=2.0):
@@ -178,7 +168,7 @@ def test_items_give_every_number_and_figure_of_the_page(monkeypatch):
         numbers.update(item.numbers)
         if item.name not in ("greedy_episode", "finer_bins"):
             assert isinstance(item.figure, Figure) and item.figure.axes
-    assert set(numbers) == set(re.findall(r"\{glue:text\}`(\w+)", PAGE.read_text()))
+    assert set(numbers) == glued_names("qtables")
     assert numbers["qtables_failures"] == "1"
     frames = items[-2].frames
     assert 10 < len(frames) <= 250 and frames[0].dtype == np.uint8

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item, swing, swing_dqn  # noqa: E402
@@ -45,9 +44,7 @@ NAMES = [
 @pytest.fixture(scope="module")
 def quick_items():
     """All of the page's items in quick mode (a few seconds)."""
-    items = list(swing.items(quick=True))
-    yield items
-    plt.close("all")
+    return list(swing.items(quick=True))
 
 
 @pytest.fixture(scope="module")

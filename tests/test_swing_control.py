@@ -3,7 +3,6 @@
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
@@ -237,4 +236,3 @@ def test_plot_angles_draws_one_labelled_line_per_episode():
     assert [line.get_label() for line in ax.lines] == ["still", "tilted"]
     np.testing.assert_allclose(ax.lines[1].get_ydata(), np.degrees([0.1] * 3))
     np.testing.assert_allclose(ax.lines[1].get_xdata(), [0, 1 / 30, 2 / 30])
-    plt.close("all")
