@@ -156,6 +156,19 @@ def test_presets_hold_the_guides_and_the_tuned_recipes():
         TUNED_RUN.max_steps = 1
 
 
+def test_a_run_solves_at_its_own_threshold_else_the_envs():
+    import gymnasium as gym
+
+    assert GUIDE_RUN.threshold(gym.spec("CartPole-v0")) == 195.0
+    assert TUNED_RUN.threshold(gym.spec("CartPole-v1")) == 475.0
+    assert TUNED_RUN.replace(solved_threshold=100).threshold(gym.spec("CartPole-v1")) == 100.0
+    assert RunConfig(env_id=None).threshold(None) is None  # an env made by hand, no spec
+    # MountainCar's -110 counts; an env without one is never solved unless the run says
+    assert TUNED_RUN.threshold(gym.spec("MountainCar-v0")) == -110.0
+    assert TUNED_RUN.threshold(gym.spec("Pendulum-v1")) is None
+    assert TUNED_RUN.replace(solved_threshold=-200).threshold(gym.spec("Pendulum-v1")) == -200.0
+
+
 def test_the_configs_are_small_and_split_algorithm_from_protocol():
     algo = {f.name for f in dataclasses.fields(DQNConfig)}
     protocol = {f.name for f in dataclasses.fields(RunConfig)}

@@ -277,6 +277,15 @@ class RunConfig:
         if self.eval_trigger is not None:
             check_range("eval_trigger", self.eval_trigger, -math.inf, math.inf)
 
+    def threshold(self, spec):
+        """The return that counts as solving on an env with this Gymnasium ``spec``:
+        ``solved_threshold``, else the spec's ``reward_threshold``; ``None``: never solved."""
+        if self.solved_threshold is not None:
+            return float(self.solved_threshold)
+        if spec is None or spec.reward_threshold is None:
+            return None
+        return float(spec.reward_threshold)
+
     def replace(self, **changes) -> RunConfig:
         """A copy with some fields changed (checked again)."""
         return _replace(self, changes)

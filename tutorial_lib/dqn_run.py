@@ -237,10 +237,7 @@ class SolvedCheck:
 
     def __init__(self, run, spec, eval_env):
         self.run, self.eval_env = run, eval_env
-        threshold = run.solved_threshold
-        if threshold is None and spec is not None:
-            threshold = spec.reward_threshold
-        self.threshold = None if threshold is None else float(threshold)
+        self.threshold = run.threshold(spec)
         self.trigger = self.threshold if run.eval_trigger is None else run.eval_trigger
         self.eval_returns, self.eval_time = None, 0.0
 

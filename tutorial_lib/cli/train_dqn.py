@@ -56,13 +56,10 @@ def run(args):
     )
     save_checkpoint(checkpoint_path(out, DQN_CHECKPOINT), result.network, config, protocol)
     write_metrics(out / METRICS, dqn_columns(result, len(result.returns)))
-    threshold = protocol.solved_threshold
-    if threshold is None:
-        threshold = gym.spec(protocol.env_id).reward_threshold
     save_learning_curve(
         out / LEARNING_CURVE,
         result.returns,
-        threshold,
+        protocol.threshold(gym.spec(protocol.env_id)),
         f"DQN ({args.recipe}) on {protocol.env_id}, seed {args.seed}",
     )
     report_dqn_run("DQN", protocol.env_id, args.seed, result)
