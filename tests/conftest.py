@@ -11,6 +11,17 @@ def tiny_study():
     return dqn.guide_study(episodes=20, seeds=[0, 1], jobs=2)
 
 
+@pytest.fixture
+def one_torch_thread():
+    """Tiny networks: one thread is faster and avoids stalls on a busy machine."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture(autouse=True)
 def _close_figures():
     """Every test leaves no matplotlib figure open behind it."""

@@ -15,16 +15,10 @@ from tutorial_lib.dqn_run import random_streams
 from tutorial_lib.errors import ArgumentError
 
 # The guide's CartPole-v0 is deprecated in Gymnasium; the warning is expected here.
-pytestmark = pytest.mark.filterwarnings("ignore:.*CartPole-v0 is out of date")
-
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny networks: one thread is faster and avoids stalls on a busy machine."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = [
+    pytest.mark.filterwarnings("ignore:.*CartPole-v0 is out of date"),
+    pytest.mark.usefixtures("one_torch_thread"),  # conftest: tiny networks, one thread
+]
 
 
 def test_evaluate_plays_episode_i_from_reset_with_seed_plus_i():
