@@ -10,6 +10,7 @@ import pytest
 
 from tutorial_lib.gym_setup import (
     action_table,
+    env_name,
     evaluate_policy,
     frames_to_html,
     heuristic_policy,
@@ -152,6 +153,13 @@ def test_tables_reject_other_envs():
         observation_table(other)
     with pytest.raises(ValueError, match="Discrete\\(2\\)"):
         action_table(other)
+
+
+def test_env_name_is_the_id_or_the_class_of_an_env_made_by_hand(env):
+    from gymnasium.envs.classic_control import CartPoleEnv
+
+    assert env_name(env) == "CartPole-v1"
+    assert env_name(CartPoleEnv()) == "CartPoleEnv"
 
 
 def test_random_policy_needs_discrete_space():

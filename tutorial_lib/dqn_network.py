@@ -22,6 +22,7 @@ from tutorial_lib.dqn_config import (
     config_to_dict,
 )
 from tutorial_lib.errors import ArgumentError, CheckpointError
+from tutorial_lib.gym_setup import env_name
 
 __all__ = [
     "ACTIVATIONS",
@@ -184,10 +185,9 @@ def check_fits(network, env, name="env"):
     obs_dim, n_actions = env_sizes(env, name)
     sizes = network_sizes(network)
     if sizes is not None and sizes != (obs_dim, n_actions):
-        env_name = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
         raise ArgumentError(
             f"the network takes observations of size {sizes[0]} and chooses among "
-            f"{sizes[1]} actions, but {name} ({env_name}) has observations of size "
+            f"{sizes[1]} actions, but {name} ({env_name(env)}) has observations of size "
             f"{obs_dim} and {n_actions} actions"
         )
 

@@ -146,6 +146,12 @@ def run_episode(env, policy, seed=None, record_frames=False, max_steps=None):
     return EpisodeResult(total_reward, length, bool(terminated), bool(truncated), frames)
 
 
+def env_name(env):
+    """What to call ``env`` in a message: its Gymnasium id, or its class's name if it has no
+    spec (an env made by hand rather than with ``gymnasium.make``)."""
+    return env.spec.id if env.spec is not None else type(env.unwrapped).__name__
+
+
 def check_policy_fits(policy, env):
     """Before the first step: a policy that can tell whether it fits ``env`` is asked.
 

@@ -25,7 +25,7 @@ from tutorial_lib._progress import progress_bar
 from tutorial_lib._validate import check_positive_int, check_range
 from tutorial_lib.discretize import Discretizer, cartpole_discretizer  # re-exported
 from tutorial_lib.errors import ArgumentError, CheckpointError
-from tutorial_lib.gym_setup import SOLVED_WINDOW, evaluate_policy, solved_at
+from tutorial_lib.gym_setup import SOLVED_WINDOW, env_name, evaluate_policy, solved_at
 from tutorial_lib.schedules import (  # re-exported: the schedules of this chapter
     SCHEDULES,
     exponential_schedule,
@@ -393,10 +393,9 @@ def check_fits(env, q_table, discretizer):
     n_actions = getattr(env.action_space, "n", None)
     obs_shape = env.observation_space.shape
     if obs_shape != (discretizer.n_dims,) or q_table.ndim != 2 or q_table.shape[1] != n_actions:
-        name = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
         raise ArgumentError(
             f"the Q-table takes observations of shape ({discretizer.n_dims},) and has "
-            f"{q_table.shape[-1]} actions, but {name} has observations of shape {obs_shape} "
+            f"{q_table.shape[-1]} actions, but {env_name(env)} has observations of shape {obs_shape} "
             f"and action space {env.action_space}"
         )
 
