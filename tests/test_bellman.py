@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.bellman (Chapter 3)."""
+"""Tests of tutorial_lib.bellman ("The Bellman update")."""
 
 import numpy as np
 import pytest

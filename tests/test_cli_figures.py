@@ -234,7 +234,7 @@ def test_the_glue_pattern():
     assert set(GLUE_ROLE.findall(text)) == {"dqn_mean", "dqn_n", "dqn_verdict", "reliable_n"}
 
 
-# Two pages that take seconds with --quick (Chapter 2's training shrinks to 2 seeds of 60
+# Two pages that take seconds with --quick (the Q-tables training shrinks to 2 seeds of 60
 # episodes), one named by its number, one by its name.
 @pytest.mark.parametrize("chapter, page", [("1", "gym_setup"), ("qtables", "qtables")])
 def test_figures_of_a_real_page(chapter, page, tmp_path, capsys):

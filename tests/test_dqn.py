@@ -1,4 +1,6 @@
-"""Tests of tutorial_lib.dqn (Chapters 4 and 5): network, targets, training, checkpoints.
+"""Tests of tutorial_lib.dqn: network, targets, training, checkpoints.
+
+The chapters "The Deep Q-Network" and "Making DQN reliable" teach it.
 
 The configs are tested in tests/test_dqn_config.py, the memory in tests/test_replay.py and
 the greedy evaluation in tests/test_dqn_run.py.
@@ -418,7 +420,7 @@ def test_train_rejects_non_discrete_actions_and_non_flat_observations():
 class _Corridor(gym.Env):
     """Walk right along 4 cells for reward 1 at the end; a time limit of 6 steps.
 
-    The episode only ever ends by truncation, like the swing of Chapter 5.
+    The episode only ever ends by truncation, like the swing of "The pymunk swing".
     """
 
     observation_space = gym.spaces.Box(0.0, 1.0, shape=(3,), dtype=np.float32)
@@ -974,7 +976,7 @@ def test_save_checkpoint_refuses_what_it_cannot_store(tmp_path):
 
 
 def test_bellman_target_is_what_the_replay_uses():
-    # guards the link between Chapter 3's function and this chapter's replay
+    # guards the link between the Bellman update's function and the DQN's replay
     net = make_network(4, 2, GUIDE, seed=0)
     batch = _fixed_batch(seed=5)
     with torch.no_grad():

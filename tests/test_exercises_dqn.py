@@ -1,4 +1,4 @@
-"""Tests of the Chapter 4 lab's check functions and training widget."""
+"""Tests of the DQN lab's check functions and training widget."""
 
 from collections import deque
 

@@ -1,4 +1,4 @@
-"""The Chapter 1 lab's check functions pass right answers and catch planted wrong ones."""
+"""The Gymnasium setup lab's check functions pass right answers and catch planted wrong ones."""
 
 import numpy as np
 import pytest

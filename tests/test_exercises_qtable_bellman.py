@@ -1,4 +1,4 @@
-"""Tests of the Chapter 2 and 3 lab checks and widgets (tutorial_lib.exercises.qtable/bellman)."""
+"""Tests of the Q-tables and Bellman labs' checks and widgets (tutorial_lib.exercises.qtable/bellman)."""
 
 import numpy as np
 import pytest
@@ -13,7 +13,7 @@ from tutorial_lib.exercises.qtable import (
 )
 from tutorial_lib.qtable import Discretizer, epsilon_greedy
 
-# --- Chapter 2: discretize_index -------------------------------------------
+# --- Q-tables: discretize_index --------------------------------------------
 
 
 def good_index(observation, low, high, bins):
@@ -55,7 +55,7 @@ def test_index_check_catches_rounding_and_wrong_type():
         check_discretize_index(lambda o, lo, hi, b: np.zeros(2))
 
 
-# --- Chapter 2: epsilon_greedy ----------------------------------------------
+# --- Q-tables: epsilon_greedy -----------------------------------------------
 
 
 def test_epsilon_greedy_check_passes_the_reference():
@@ -91,7 +91,7 @@ def test_epsilon_greedy_check_catches_argmin():
         check_epsilon_greedy(lambda q, eps, rng: int(np.argmin(q)))
 
 
-# --- Chapter 3: bellman_target ----------------------------------------------
+# --- Bellman: bellman_target ------------------------------------------------
 
 
 def test_bellman_check_passes_the_reference():

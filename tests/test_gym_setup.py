@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.gym_setup (Chapter 1)."""
+"""Tests of tutorial_lib.gym_setup ("Gymnasium setup")."""
 
 import base64
 import io

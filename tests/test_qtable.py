@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.qtable (Chapter 2)."""
+"""Tests of tutorial_lib.qtable ("Q-tables")."""
 
 import math
 

@@ -26,8 +26,8 @@ followed until no new page turns up), never from a hard-coded list. For each pag
 
 Each page is saved whole, however tall, as a screenshot.
 
-The search test searches Chapter 4's term ``replay`` and expects ``book/04_dqn`` among the
-results when that page is in the build; while it is not, it searches Chapter 1's ``terminated``
+The search test searches the DQN page's term ``replay`` and expects ``book/04_dqn`` among the
+results when that page is in the build; while it is not, it searches Gymnasium setup's ``terminated``
 and expects ``book/01_gym_setup``.
 
 Nothing here skips: a missing build, browser or driver fails with what to run.
@@ -71,7 +71,7 @@ CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
 INSTALL = "apt-get update && apt-get install -y chromium chromium-driver"
 
-# (page, term): the Chapter 4 search once its page is built, Chapter 1's until then.
+# (page, term): the DQN page's search once it is built, Gymnasium setup's until then.
 SEARCHES = [("book/04_dqn", "replay"), ("book/01_gym_setup", "terminated")]
 
 # Console messages of level SEVERE that are not the book's fault, each with its reason. Anything
@@ -557,7 +557,7 @@ def test_page(page, site, driver):
 
 
 def test_search_finds_the_chapter(site, driver):
-    """The built search finds Chapter 4 by "replay" (Chapter 1 by "terminated" until then)."""
+    """The built search finds the DQN page by "replay" (Gymnasium setup by "terminated" until then)."""
     pages = discover_pages()
     choices = [(p, t) for p, t in SEARCHES if p in pages]
     assert choices, f"none of the search pages {[p for p, _ in SEARCHES]} is in the toc {pages}"
