@@ -1,4 +1,5 @@
-"""What the experiments' tests share: a stand-in training result, and the names pages glue."""
+"""What several test modules share: a stand-in training result, swing episodes made by hand,
+and the names pages glue."""
 
 import re
 from pathlib import Path
@@ -6,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from tutorial_lib.dqn import TUNED, TUNED_RUN, TrainResult
+from tutorial_lib.swing_control import SwingEpisode
 
 
 def fake_run(returns, solved_step=None, eval_mean=None, seed=0):
@@ -26,6 +28,22 @@ def fake_run(returns, solved_step=None, eval_mean=None, seed=0):
         run=TUNED_RUN,
         seed=seed,
         eval_returns=None if eval_mean is None else np.full(100, float(eval_mean)),
+    )
+
+
+def sit_still(obs):
+    """The swing's policy that never moves ("do nothing")."""
+    return 4
+
+
+def swing_episode(observations, actions):
+    """A SwingEpisode made by hand from its observations and actions."""
+    observations = np.asarray(observations, dtype=float)
+    return SwingEpisode(
+        np.degrees(observations[:, 0]),
+        np.asarray(actions, dtype=np.int64),
+        np.zeros(len(actions)),
+        observations=observations,
     )
 
 

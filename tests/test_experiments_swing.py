@@ -7,6 +7,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pytest
+from fakes import sit_still, swing_episode  # noqa: E402
 
 matplotlib.use("Agg")
 from matplotlib.figure import Figure  # noqa: E402
@@ -53,20 +54,6 @@ def numbers(quick_items):
     for item in quick_items:
         merged.update(item.numbers)
     return merged
-
-
-def _episode(observations, actions):
-    observations = np.asarray(observations, dtype=float)
-    return SwingEpisode(
-        np.degrees(observations[:, 0]),
-        np.asarray(actions, dtype=np.int64),
-        np.zeros(len(actions)),
-        observations=observations,
-    )
-
-
-def sit_still(obs):
-    return 4
 
 
 # ------------------------------------------------------------------ items
@@ -286,14 +273,14 @@ def test_controller_and_phase_numbers_by_hand():
 def test_action_shares_torso_switches_and_postures():
     obs = np.zeros((5, 6))
     obs[:4, :3] = [[0.3, 0.0, 0.2], [0.0, -0.6, 0.4], [0.3, 0.0, 0.0], [0.0, 0.6, -0.2]]
-    episode = _episode(obs, [2, 4, 3, 2])
+    episode = swing_episode(obs, [2, 4, 3, 2])
     shares = swing.action_shares(episode, omega_rad_s=2.0)
     assert shares.shape == (5, 12)
     # Bin 0 (phase 0) holds steps 0 and 2: actions 2 and 3, half each.
     np.testing.assert_allclose(shares[:, 0], [0, 0, 0.5, 0.5, 0])
     np.testing.assert_allclose(shares[:, 3], [0, 0, 0, 0, 1])  # phase 90: "do nothing"
     assert swing_dqn.torso_switches(episode) == 2  # 2 -> 3 -> 2
-    numbers = swing.action_numbers(episode, _episode(obs, [2, 2, 4, 4]))
+    numbers = swing.action_numbers(episode, swing_episode(obs, [2, 2, 4, 4]))
     assert numbers == {
         "swing_torso_switches": 2,
         "swing_pump_switches": 0,

@@ -5,6 +5,7 @@ import matplotlib
 matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from fakes import sit_still, swing_episode  # noqa: E402
 
 from tutorial_lib.errors import ArgumentError  # noqa: E402
 from tutorial_lib.gym_setup import evaluate_policy  # noqa: E402
@@ -24,24 +25,9 @@ from tutorial_lib.swing_control import (  # noqa: E402
 from tutorial_lib.swing_env import ACTION_MEANINGS, make_swing  # noqa: E402
 
 
-def sit_still(obs):
-    return 4
-
-
 def lean_with_the_swing(obs):
     """A policy without state: torso back while the swing moves forward, forward otherwise."""
     return 2 if obs[1] > 0 else 3
-
-
-def episode_of(observations, actions):
-    """A SwingEpisode made by hand from its observations and actions."""
-    observations = np.asarray(observations, dtype=float)
-    return SwingEpisode(
-        np.degrees(observations[:, 0]),
-        np.asarray(actions, dtype=np.int64),
-        np.zeros(len(actions)),
-        observations=observations,
-    )
 
 
 # ----------------------------------------------------------------- controllers
@@ -213,7 +199,7 @@ def test_swing_phase_at_the_four_quarters_of_the_cycle():
     # theta, theta_dot: front apex, passing the bottom backwards, back apex, bottom forwards.
     obs = np.zeros((5, 6))
     obs[:4, :2] = [[0.3, 0.0], [0.0, -0.6], [-0.3, 0.0], [0.0, 0.6]]
-    phase = swing_phase(episode_of(obs, [4, 4, 4, 4]), omega_rad_s=2.0)
+    phase = swing_phase(swing_episode(obs, [4, 4, 4, 4]), omega_rad_s=2.0)
     np.testing.assert_allclose(phase, [0, 90, 180, 270])
 
 
@@ -230,8 +216,8 @@ def test_action_and_observation_tables_read_the_environment():
 
 
 def test_plot_angles_draws_one_labelled_line_per_episode():
-    still = episode_of(np.zeros((3, 6)), [4, 4])
-    tilted = episode_of(np.full((3, 6), 0.1), [4, 4])
+    still = swing_episode(np.zeros((3, 6)), [4, 4])
+    tilted = swing_episode(np.full((3, 6), 0.1), [4, 4])
     ax = plot_angles({"still": still, "tilted": tilted})
     assert [line.get_label() for line in ax.lines] == ["still", "tilted"]
     np.testing.assert_allclose(ax.lines[1].get_ydata(), np.degrees([0.1] * 3))
