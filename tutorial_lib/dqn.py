@@ -41,6 +41,7 @@ from tutorial_lib.dqn_config import (
     LinearEpsilon,
     RunConfig,
     Steps,
+    check_configs,
 )
 from tutorial_lib.dqn_network import (
     ACTIVATIONS,
@@ -222,7 +223,7 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
         TrainResult: returns, lengths, epsilons, losses, when it was solved,
         wall time and the trained network.
     """
-    run = dqn_run.check_train_args(config, run)
+    run = check_configs(config, run)
     seed = check_positive_int("seed", seed, minimum=0)
     env, owned, obs_dim, n_actions = dqn_run.open_training_env(env_id_or_env, run)
     eval_env = env_id_or_env if isinstance(env_id_or_env, str) else env

@@ -192,11 +192,7 @@ class DQNConfig:
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(self.hidden))
-        for size in self.hidden:
-            check_positive_int("hidden", size)
-        check_choice("activation", self.activation, ACTIVATION_NAMES)
-        if self.output_activation is not None:
-            check_choice("output_activation", self.output_activation, ACTIVATION_NAMES)
+        check_architecture(self.hidden, self.activation, self.output_activation)
         check_choice("loss", self.loss, _LOSSES)
         check_range("lr", self.lr, 0.0, math.inf, low_open=True, high_open=True)
         check_range("lr_decay", self.lr_decay, 0.0, math.inf, high_open=True)
@@ -289,6 +285,27 @@ class RunConfig:
     def replace(self, **changes) -> RunConfig:
         """A copy with some fields changed (checked again)."""
         return _replace(self, changes)
+
+
+def check_architecture(hidden, activation, output_activation):
+    """Raise ``ArgumentError`` unless these describe a network: positive hidden sizes and
+    activations of :data:`ACTIVATION_NAMES` (the output's may be ``None``)."""
+    for size in hidden:
+        check_positive_int("hidden", size)
+    check_choice("activation", activation, ACTIVATION_NAMES)
+    if output_activation is not None:
+        check_choice("output_activation", output_activation, ACTIVATION_NAMES)
+
+
+def check_configs(config, run):
+    """The :class:`RunConfig` to use (``RunConfig()`` for ``None``), after checking that
+    ``config`` is a :class:`DQNConfig` and ``run`` a :class:`RunConfig`."""
+    if not isinstance(config, DQNConfig):
+        raise ArgumentError(f"config must be a DQNConfig, got {type(config).__name__}")
+    run = RunConfig() if run is None else run
+    if not isinstance(run, RunConfig):
+        raise ArgumentError(f"run must be a RunConfig or None, got {type(run).__name__}")
+    return run
 
 
 def _replace(config, changes):

@@ -13,11 +13,13 @@ import gymnasium as gym
 import torch
 from torch import nn
 
-from tutorial_lib._validate import check_choice, check_positive_int
+from tutorial_lib._validate import check_positive_int
 from tutorial_lib.dqn_config import (
     ACTIVATION_NAMES,
     DQNConfig,
     RunConfig,
+    check_architecture,
+    check_configs,
     config_from_dict,
     config_to_dict,
 )
@@ -61,7 +63,9 @@ class QNetwork(nn.Module):
         self, obs_dim, n_actions, hidden=(24, 48), activation="tanh", output_activation=None
     ):
         super().__init__()
-        _check_network_args(obs_dim, n_actions, hidden, activation, output_activation)
+        check_positive_int("obs_dim", obs_dim)
+        check_positive_int("n_actions", n_actions)
+        check_architecture(hidden, activation, output_activation)
         self.obs_dim, self.n_actions, self.hidden = obs_dim, n_actions, tuple(hidden)
         self.activation, self.output_activation = activation, output_activation
         layers, width = [], obs_dim
@@ -79,16 +83,6 @@ class QNetwork(nn.Module):
         """The constructor arguments, enough to rebuild this network."""
         keys = ("obs_dim", "n_actions", "hidden", "activation", "output_activation")
         return {key: getattr(self, key) for key in keys} | {"hidden": list(self.hidden)}
-
-
-def _check_network_args(obs_dim, n_actions, hidden, activation, output_activation):
-    check_positive_int("obs_dim", obs_dim)
-    check_positive_int("n_actions", n_actions)
-    for size in hidden:
-        check_positive_int("hidden", size)
-    check_choice("activation", activation, ACTIVATION_NAMES)
-    if output_activation is not None:
-        check_choice("output_activation", output_activation, ACTIVATION_NAMES)
 
 
 def make_network(obs_dim, n_actions, config, seed):
@@ -214,8 +208,7 @@ def save_checkpoint(path, network, config, run=None):
     """
     if not isinstance(network, QNetwork):
         raise ArgumentError(f"network must be a QNetwork, got {type(network).__name__}")
-    if not isinstance(config, DQNConfig):
-        raise ArgumentError(f"config must be a DQNConfig, got {type(config).__name__}")
+    run = check_configs(config, run)
     built = (network.hidden, network.activation, network.output_activation)
     if built != (config.hidden, config.activation, config.output_activation):
         raise ArgumentError(
@@ -223,9 +216,6 @@ def save_checkpoint(path, network, config, run=None):
             f"activations {network.activation!r} / {network.output_activation!r}, config asks "
             f"for {config.hidden} with {config.activation!r} / {config.output_activation!r}"
         )
-    run = RunConfig() if run is None else run
-    if not isinstance(run, RunConfig):
-        raise ArgumentError(f"run must be a RunConfig or None, got {type(run).__name__}")
     torch.save(
         {
             "format": CHECKPOINT_FORMAT,

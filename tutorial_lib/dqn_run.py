@@ -176,16 +176,6 @@ class TrainResult:
 # ---------------------------------------------------------------------------
 
 
-def check_train_args(config, run):
-    """The :class:`RunConfig` to train with (``RunConfig()`` for ``None``), after checking both."""
-    if not isinstance(config, DQNConfig):
-        raise ArgumentError(f"config must be a DQNConfig, got {type(config).__name__}")
-    run = RunConfig() if run is None else run
-    if not isinstance(run, RunConfig):
-        raise ArgumentError(f"run must be a RunConfig or None, got {type(run).__name__}")
-    return run
-
-
 def open_training_env(env_id_or_env, run):
     """The env to train on (made here if given an id), whether we own it, and its sizes."""
     env, owned = open_env(env_id_or_env)
