@@ -46,6 +46,9 @@ def test_only_a_plain_cartpole_takes_the_side_by_side_path():
     assert plain_cartpole(gym.make("CartPole-v1"))
     assert not plain_cartpole(gym.make("Acrobot-v1"))
     assert not plain_cartpole(gym.make("CartPole-v1", sutton_barto_reward=True))
+    env = gym.make("CartPole-v1")
+    scaled = gym.wrappers.TransformObservation(env, lambda obs: 2 * obs, env.observation_space)
+    assert not plain_cartpole(scaled)
 
 
 def test_an_id_and_an_instance_play_the_same_episodes():

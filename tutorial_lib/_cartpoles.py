@@ -22,6 +22,7 @@ def plain_cartpole(env):
         and not getattr(cartpole, "_sutton_barto_reward", False)
         and env.spec is not None
         and env.spec.max_episode_steps is not None
+        and not env.spec.additional_wrappers  # a wrapper of one's own changes the episodes
     )
 
 

@@ -382,7 +382,7 @@ def evaluate_greedy(env, q_table, discretizer, episodes=20, seed=0):
         ValueError: if the table does not fit the discretiser, or the discretiser and the
             table do not fit ``env`` (its observation size and number of actions).
     """
-    check_fits(env, q_table, discretizer)
+    # the greedy policy's check_fits is asked before the first step (evaluate_policy)
     return evaluate_policy(greedy_policy(q_table, discretizer), env, episodes, seed)
 
 

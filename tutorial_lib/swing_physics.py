@@ -111,10 +111,9 @@ def com_amplitude_deg(parts, omega_rad_s):
     Returns:
         The amplitude in degrees.
     """
-    m = x = y = vx = vy = 0.0
+    x = y = vx = vy = 0.0
     for body, mass, cog in parts:
         p, v = body.local_to_world(cog), body.velocity
-        m += mass
         x += mass * p.x
         y += mass * p.y
         vx += mass * v.x
