@@ -105,32 +105,27 @@ class Agent:
             self.kind, self.env_id = "dqn", protocol.env_id
             self.policy = dqn.greedy_policy(self.network)
 
-    def check_fits(self, env):
-        """Raise ``ArgumentError`` unless the agent takes ``env``'s observations and actions."""
-        if self.kind == "tabular":
-            from tutorial_lib.qtable import check_fits
+    def evaluate(self, env_id, episodes, seed):
+        """The greedy returns of ``episodes`` episodes of ``env_id``, episode ``i`` from
+        ``seed + i``; an agent that does not fit the env stops before the first step."""
+        if self.kind == "dqn":
+            from tutorial_lib.dqn import evaluate
 
-            check_fits(env, self.q_table, self.discretizer)
-        else:
-            from tutorial_lib.dqn import check_fits
+            # given the id, a CartPole's episodes run side by side
+            return evaluate(self.network, env_id, episodes, seed)
+        import gymnasium as gym
 
-            check_fits(self.network, env)
+        from tutorial_lib.qtable import evaluate_greedy
 
-    def evaluate(self, env, episodes, seed):
-        """The greedy returns of ``episodes`` episodes, episode ``i`` from ``seed + i``."""
-        if self.kind == "tabular":
-            from tutorial_lib.qtable import evaluate_greedy
-
+        env = gym.make(env_id)
+        try:
             return evaluate_greedy(env, self.q_table, self.discretizer, episodes, seed)
-        from tutorial_lib.dqn import evaluate
-
-        return evaluate(self.network, env, episodes, seed)
+        finally:
+            env.close()
 
 
 def run(args):
     """Greedy returns of a saved agent over fresh episodes (and, on request, a GIF of one)."""
-    import gymnasium as gym
-
     import tutorial_lib
 
     if args.gif is not None:
@@ -141,18 +136,13 @@ def run(args):
     if env_id is None:
         raise UsageError("the checkpoint names no environment: pass --env")
     angles = None
-    env = gym.make(env_id)
-    try:
-        agent.check_fits(env)
-        if env_id == tutorial_lib.SWING_ENV_ID:
-            from tutorial_lib.swing import evaluate_swing
+    if env_id == tutorial_lib.SWING_ENV_ID:
+        from tutorial_lib.swing import evaluate_swing
 
-            scores = evaluate_swing(agent.policy, args.episodes, args.seed)
-            returns, angles = scores["return"], scores["peak_rope_deg"]
-        else:
-            returns = agent.evaluate(env, args.episodes, args.seed)
-    finally:
-        env.close()
+        scores = evaluate_swing(agent.policy, args.episodes, args.seed)
+        returns, angles = scores["return"], scores["peak_rope_deg"]
+    else:
+        returns = agent.evaluate(env_id, args.episodes, args.seed)
     print(
         f"{agent.kind} agent {checkpoint} on {env_id}, {args.episodes} greedy episodes "
         f"from seed {args.seed}: mean return {returns.mean():.1f} "
