@@ -6,6 +6,7 @@ The configs are tested in tests/test_dqn_config.py, the memory in tests/test_rep
 the greedy evaluation in tests/test_dqn_run.py.
 """
 
+import io
 import math
 import pickle
 
@@ -522,6 +523,20 @@ def test_step_budget_and_custom_env_instance():
     # both budgets: whichever ends first
     both = train_dqn(_Corridor(), cfg, seed=1, run=run.replace(max_episodes=3), progress=False)
     assert both.steps == 18 and len(both.returns) == 3
+
+
+def test_a_run_that_solved_ends_its_progress_bar_as_done_and_says_why(monkeypatch):
+    # any return of the corridor reaches 0: solved once 3 episodes are in, then it stops
+    cfg = DQNConfig(hidden=(8,), learning_starts=8)
+    run = _ANY_ENV.replace(max_episodes=10, solved_threshold=0.0, solved_window=3,
+                           stop_when_solved=True)  # fmt: skip
+    stderr = io.StringIO()
+    monkeypatch.setattr("sys.stderr", stderr)
+    result = train_dqn(_Corridor(), cfg, seed=1, run=run)
+    assert result.solved_episode == 3 == len(result.returns)
+    last_line = stderr.getvalue().split("\r")[-1]
+    assert "DQN: 100%" in last_line and "3/3" in last_line
+    assert "solved at episode 3" in last_line
 
 
 # --- exploration ---------------------------------------------------------------

@@ -1,5 +1,7 @@
 """Tests of tutorial_lib.qtable ("Q-tables")."""
 
+import contextlib
+import io
 import math
 
 import gymnasium as gym
@@ -149,6 +151,18 @@ def test_solved_at_counts_the_window():
 def trained_v0():
     env = make_cartpole("v0")
     return env, train_q_learning(env, episodes=400, seed=0, progress=False)
+
+
+def test_a_run_that_solved_ends_its_progress_bar_as_done_and_says_why():
+    # the terminal's bar (tqdm writes to stderr); tests/test_progress.py has the notebook's
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr):
+        result = train_q_learning(make_cartpole("v0"), episodes=400, seed=0)
+    n = result.solved_episode
+    assert n is not None and n < 400
+    last_line = stderr.getvalue().split("\r")[-1]
+    assert "100%" in last_line and f"{n}/{n}" in last_line
+    assert f"solved at episode {n}" in last_line
 
 
 def test_training_solves_cartpole_v0(trained_v0):

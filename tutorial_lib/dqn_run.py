@@ -211,7 +211,7 @@ def training(log, progress, owned_env):
     torch.set_num_threads(1)
     log.start = time.perf_counter()
     try:
-        with progress_bar(log.bar_total, desc="DQN", enabled=progress, unit=log.bar_unit) as bar:
+        with progress_bar(log.bar_total, "DQN", progress, log.bar_unit, log.why_stopped) as bar:
             yield bar
     except KeyboardInterrupt:
         log.interrupted = True
@@ -278,6 +278,12 @@ class TrainLog:
 
     def stop(self):
         return self.solved_episode is not None and self.run.stop_when_solved
+
+    def why_stopped(self):
+        """What the progress bar says of a run that ended before its budget."""
+        if self.stop():
+            return f"solved at episode {self.solved_episode}"
+        return None
 
     def result(self, network, config, seed, steps):
         return TrainResult(

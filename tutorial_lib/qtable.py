@@ -236,7 +236,7 @@ def train_q_learning(
     rng = np.random.default_rng(seed)
     log = _TrainingLog(threshold)
 
-    with progress_bar(episodes, "Q-learning", enabled=progress) as bar:
+    with progress_bar(episodes, "Q-learning", progress, stopped_early=log.why_stopped) as bar:
         obs, _ = env.reset(seed=seed)
         for episode in range(episodes):
             if episode > 0:
@@ -308,6 +308,12 @@ class _TrainingLog:
             return False
         self.solved_episode = len(self.returns)
         return True
+
+    def why_stopped(self):
+        """What the progress bar says of a run that ended before its last episode."""
+        if self.solved_episode is not None:
+            return f"solved at episode {self.solved_episode}"
+        return None
 
     def result(self, q_table, discretizer, config):
         return QLearningResult(
