@@ -8,6 +8,7 @@ lab's stub (``None``, or a function that raises ``NotImplementedError``) raises
 """
 
 import functools
+import io
 
 
 class ExerciseFailed(AssertionError):
@@ -24,6 +25,22 @@ class ExerciseFailed(AssertionError):
 
 class NotAnswered(ExerciseFailed):
     """The answer is still the lab's stub."""
+
+
+def figure_image(figure):
+    """``figure`` (a matplotlib ``Figure``) as an ``IPython.display.Image`` of its PNG.
+
+    The explorers draw into an ``ipywidgets.Output`` and display this: a PNG shows as an
+    image in JupyterLab, in Jupyter Notebook 7 and in the built book alike, whatever the
+    user imported or chose as matplotlib's backend. Displaying the ``Figure`` itself
+    relies on IPython's figure formatter, which only importing pyplot registers; without
+    it the output is the text ``<Figure size 600x300 with 1 Axes>``.
+    """
+    from IPython.display import Image
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", bbox_inches="tight")
+    return Image(data=buffer.getvalue(), format="png")
 
 
 def passed(name):

@@ -16,7 +16,7 @@ import numpy as np
 from tutorial_lib._stats import running_mean
 from tutorial_lib.dqn import GUIDE, DQNConfig, RunConfig, Steps, TrainResult, train_dqn
 from tutorial_lib.errors import ArgumentError
-from tutorial_lib.exercises import ExerciseFailed, exercise, passed
+from tutorial_lib.exercises import ExerciseFailed, exercise, figure_image, passed
 
 __all__ = ["TARGET_EVERY", "TrainingWidget", "check_one_change", "check_seed_study"]
 
@@ -150,20 +150,21 @@ class TrainingWidget:
         return RunConfig(env_id=self.env_id, max_episodes=int(self.episodes.value))
 
     def _draw(self, returns):
-        import matplotlib.pyplot as plt
+        from IPython.display import display
+        from matplotlib.figure import Figure
 
         returns = np.asarray(returns, dtype=float)
         mean = running_mean(returns, 100)
         self.curve_points = list(enumerate(mean.tolist()))
         with self.output:
             self.output.clear_output(wait=True)
-            fig, ax = plt.subplots(figsize=(5, 3))
+            fig = Figure(figsize=(5, 3))
+            ax = fig.add_subplot()
             ax.plot(returns, color="0.7", lw=0.8, label="episode return")
             ax.plot(mean, color="C0", label="mean of last 100")
             ax.set(xlabel="episode", ylabel="return", xlim=(0, int(self.episodes.value)))
             ax.legend(loc="upper left")
-            plt.show()
-            plt.close(fig)
+            display(figure_image(fig))
 
     def run(self):
         """Train with the current settings; returns the :class:`~tutorial_lib.dqn.TrainResult`."""

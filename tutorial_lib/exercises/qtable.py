@@ -7,7 +7,7 @@
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, exercise, passed
+from tutorial_lib.exercises import ExerciseFailed, exercise, figure_image, passed
 from tutorial_lib.qtable import SCHEDULES, Discretizer
 
 # --------------------------------------------------------------------------
@@ -279,7 +279,7 @@ class ScheduleExplorer:
         self._figure.tight_layout()
         self.output.clear_output(wait=True)
         with self.output:
-            display(self._figure)
+            display(figure_image(self._figure))
 
     def _ipython_display_(self):
         from IPython.display import display

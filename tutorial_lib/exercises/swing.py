@@ -7,7 +7,7 @@ agent should prefer. :class:`ControllerExplorer` is the lab's widget.
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, exercise, passed
+from tutorial_lib.exercises import ExerciseFailed, exercise, figure_image, passed
 from tutorial_lib.swing import (
     ACTION_MEANINGS,
     SWING,
@@ -180,8 +180,8 @@ class ControllerExplorer:
         Returns:
             The :class:`SwingEpisode`.
         """
-        import matplotlib.pyplot as plt
         from IPython.display import clear_output, display
+        from matplotlib.figure import Figure
 
         from tutorial_lib.gym_setup import frames_to_html
 
@@ -200,10 +200,9 @@ class ControllerExplorer:
         )
         with self.output:
             clear_output(wait=True)
-            fig, ax = plt.subplots(figsize=(8, 2.5))
-            plot_angles({"pumping controller": self.episode}, ax=ax)
-            plt.show()
-            plt.close(fig)
+            fig = Figure(figsize=(8, 2.5))
+            plot_angles({"pumping controller": self.episode}, ax=fig.add_subplot())
+            display(figure_image(fig))
             if animate:
                 display(frames_to_html(self.episode.frames, fps=10))
         return self.episode

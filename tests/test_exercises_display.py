@@ -1,0 +1,64 @@
+"""The explorers' plots are images, whatever the user imported: checked in a real kernel.
+
+Each cell below runs in a fresh IPython kernel (nbclient) with nothing imported before it
+but the explorer; in particular not pyplot, whose import registers IPython's figure
+formatter. A ``Figure`` displayed without that formatter shows as its text repr,
+``<Figure size 600x300 with 1 Axes>``, where the plot should be (JupyterLab, Notebook 7
+and the built book alike). nbclient keeps what each ``ipywidgets.Output`` captured in the
+notebook's widget state, which is what is read here.
+"""
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+CELLS = {
+    "the schedule explorer": (
+        "from tutorial_lib.exercises.qtable import ScheduleExplorer\n"
+        "explorer = ScheduleExplorer(episodes=50)\n"
+        "explorer.floor.value = 0.1  # one redraw from a control\n"
+        "explorer"
+    ),
+    "the swing's controller explorer": (
+        "from tutorial_lib.exercises.swing import ControllerExplorer\n"
+        "explorer = ControllerExplorer(seed=0)\n"
+        "explorer.run()\n"
+        "explorer"
+    ),
+    "the DQN training widget": (
+        "from tutorial_lib.exercises.dqn_study import TrainingWidget\n"
+        "widget = TrainingWidget(update_every=5)\n"
+        "widget.episodes.value = 10\n"
+        "widget.run()\n"
+        "widget"
+    ),
+}
+
+
+def captured_outputs(source):
+    """Every output the cell's ``Output`` widgets captured, after running it alone."""
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(source)])
+    NotebookClient(nb, timeout=300, kernel_name="python3", store_widget_state=True).execute()
+    [cell] = nb.cells
+    errors = [o for o in cell.outputs if o.output_type == "error"]
+    assert not errors, errors
+    states = nb.metadata["widgets"]["application/vnd.jupyter.widget-state+json"]["state"]
+    outputs = [
+        output
+        for model in states.values()
+        if model["model_name"] == "OutputModel"
+        for output in model["state"].get("outputs", [])
+    ]
+    assert outputs, "no Output widget captured anything"
+    return outputs
+
+
+@pytest.mark.parametrize("source", CELLS.values(), ids=CELLS.keys())
+def test_an_explorer_shows_its_plot_as_a_png_image(source):
+    outputs = captured_outputs(source)
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert images, [o.get("data", {}).keys() for o in outputs]
+    for image in images:
+        assert image["data"]["image/png"].startswith("iVBORw0KGgo")  # base64 of a PNG header
+    texts = [o.get("data", {}).get("text/plain", "") for o in outputs]
+    assert not [t for t in texts if t.startswith("<Figure")], texts
