@@ -2,6 +2,7 @@
 #   make book   build the book into _build/html, executing every page
 #   make test   unit tests, lint, every lab notebook, and the book with warnings as errors
 #   make labs   the labs' student copies (nbgrader), in an nbgrader course directory
+#   make lab    JupyterLab on the labs, offline (make lab STUDENT=1: on the student copies)
 # Both create .venv on first use and reinstall only when pyproject.toml or constraints.txt change.
 
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
@@ -9,7 +10,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: book test unit lint notebooks labs book-strict browser browser-deps postgres-deps install clean
+.PHONY: book test unit lint notebooks labs lab book-strict browser browser-deps postgres-deps install clean
 
 install: $(STAMP)
 
@@ -43,6 +44,15 @@ LABS_DIR := _build/labs
 
 labs: $(STAMP)
 	$(BIN)/python teaching/release_labs.py --out $(LABS_DIR)
+
+# JupyterLab on the labs in notebooks/ (with STUDENT=1, on the student copies that `make labs`
+# writes, each in release/<lab>/), with teaching/jupyter_lab_config.py: nothing fetched online.
+LAB_ROOT = $(if $(STUDENT),$(LABS_DIR)/release,notebooks)
+# Jupyter refuses to run as root unless told (a container's root user, for one).
+AS_ROOT = $(if $(filter 0,$(shell id -u)),--allow-root)
+
+lab: $(STAMP) $(if $(STUDENT),labs)
+	$(BIN)/jupyter lab --config=teaching/jupyter_lab_config.py --ServerApp.root_dir=$(LAB_ROOT) $(AS_ROOT)
 
 # --all rebuilds and re-executes every page, so a stale build never passes.
 book-strict: $(STAMP) labs

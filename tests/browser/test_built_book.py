@@ -41,8 +41,6 @@ import math
 import os
 import posixpath
 import re
-import shutil
-import tempfile
 import threading
 import urllib.error
 import urllib.parse
@@ -52,24 +50,13 @@ from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import pytest
-
-# Never let selenium download a driver or report usage: the build machine is offline.
-os.environ.setdefault("SE_AVOID_STATS", "true")
-os.environ.setdefault("SE_OFFLINE", "true")
-
-from selenium import webdriver  # noqa: E402
-from selenium.common.exceptions import TimeoutException  # noqa: E402
-from selenium.webdriver.chrome.service import Service  # noqa: E402
-from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+from chromium import start_chromium, stop_chromium, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 HTML_DIR = Path(os.environ.get("BOOK_HTML", REPO / "_build" / "html")).resolve()
 SCREENSHOTS = HTML_DIR.parent / "screenshots"
 EXECUTED = HTML_DIR.parent / "jupyter_execute"
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMEDRIVER = "/usr/bin/chromedriver"
-INSTALL = "apt-get update && apt-get install -y chromium chromium-driver"
 
 # (page, term): the DQN page's search once it is built, Gymnasium setup's until then.
 SEARCHES = [("book/04_dqn", "replay"), ("book/01_gym_setup", "terminated")]
@@ -213,35 +200,10 @@ def site():
 
 @pytest.fixture(scope="session")
 def driver():
-    """Headless Chromium with a fresh profile, driven by Debian's chromedriver."""
-    missing = [p for p in (CHROMIUM, CHROMEDRIVER) if not shutil.which(p)]
-    if missing:
-        pytest.fail(
-            f"the browser test needs {' and '.join(missing)}; install them as root with:\n"
-            f"    {INSTALL}\n(or run `make browser`, which does it when it can)",
-            pytrace=False,
-        )
-    profile = tempfile.mkdtemp(prefix="book-chromium-")
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for arg in (
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        "--window-size=1280,900",
-        f"--user-data-dir={profile}",
-    ):
-        options.add_argument(arg)
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    browser = webdriver.Chrome(options=options, service=Service(CHROMEDRIVER))
-    browser.set_page_load_timeout(60)
+    """Headless Chromium (tests/browser/chromium.py)."""
+    browser, profile = start_chromium()
     yield browser
-    browser.quit()
-    shutil.rmtree(profile, ignore_errors=True)
+    stop_chromium(browser, profile)
 
 
 def severe_console(browser):
@@ -252,16 +214,6 @@ def severe_console(browser):
         if entry["level"] == "SEVERE"
         and not any(re.search(pattern, entry["message"]) for pattern in IGNORED_CONSOLE)
     ]
-
-
-def wait_for(browser, script, timeout, *args):
-    """Poll a JavaScript expression until it returns something truthy; return it (or None)."""
-    try:
-        return WebDriverWait(browser, timeout, poll_frequency=0.05).until(
-            lambda b: b.execute_script(script, *args)
-        )
-    except TimeoutException:
-        return None
 
 
 def content_height(browser):
