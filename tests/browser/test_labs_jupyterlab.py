@@ -13,7 +13,8 @@ the notebook, runs all cells from the Run menu and checks what the page then sho
 * no progress bar ended red (unfinished), as a run that stopped because it solved once did;
 
 then it uses one widget of the lab (:data:`INTERACTIONS`: moves a slider, clicks a button)
-and sees its output change. Last, it opens one lab's student copy (made by nbgrader, as
+and sees its output change. It opens the Q-table lab in Jupyter Notebook 7 too, and checks
+that its explorer's plot is an image there as well. Last, it opens one lab's student copy (made by nbgrader, as
 ``make labs`` makes them), runs it, and checks that the first unanswered exercise says "not
 answered yet" rather than showing a traceback.
 
@@ -110,7 +111,9 @@ class LabServer:
         self.stop()
         pytest.fail(f"JupyterLab did not answer within {SERVER_START_S} s:\n{self.log()}")
 
-    def notebook_url(self, path):
+    def notebook_url(self, path, front_end="lab"):
+        if front_end == "notebook 7":
+            return f"{self.url}/notebooks/{path}?token={self.token}"
         # reset: a fresh workspace, not every notebook opened so far reopened beside it
         return f"{self.url}/lab/tree/{path}?reset&token={self.token}"
 
@@ -167,9 +170,9 @@ def code_cells_in(path):
     return sum(cell["cell_type"] == "code" for cell in json.loads(path.read_text())["cells"])
 
 
-def open_notebook(browser, server, path):
+def open_notebook(browser, server, path, front_end="lab"):
     """Open ``path`` (relative to the server's root) and wait for its kernel to be idle."""
-    browser.get(server.notebook_url(path))
+    browser.get(server.notebook_url(path, front_end))
     ready = wait_for(browser, """
         const panel = document.querySelector('.jp-NotebookPanel:not(.lm-mod-hidden)');
         const kernel = panel && panel.querySelector('.jp-KernelName, .jp-Toolbar-kernelName');
@@ -385,6 +388,20 @@ def test_lab_runs_and_its_widget_answers_in_jupyterlab(lab, server, browser):
     assert after != before
     seen = outputs(browser)
     assert not seen["errors"] and seen["widget_errors"] == 0 and not seen["figure_texts"]
+    server.shut_down_kernels()
+
+
+def test_the_schedule_explorer_draws_its_plot_as_an_image_in_notebook_7(server, browser):
+    # Jupyter Notebook 7, served by the same server: the lab where a plot once showed as text
+    [lab] = [lab for lab in LABS if topic(lab) == "qtable"]
+    open_notebook(browser, server, lab.name, front_end="notebook 7")
+    run_all_cells(browser)
+    wait_until_idle(browser, lab.name)
+    seen = outputs(browser)
+    assert not seen["errors"] and seen["widget_errors"] == 0
+    assert not seen["figure_texts"], seen["figure_texts"]
+    cell = widget_of_cell(browser, "explorer = ScheduleExplorer")
+    assert images_of(cell) and all(seen["images"])
     server.shut_down_kernels()
 
 
