@@ -130,6 +130,24 @@ def test_train_dqn(tmp_path, capsys):
     assert mean_return(text) == pytest.approx(expected, abs=0.051)  # printed to 1 decimal
 
 
+def test_train_dqn_on_another_environment_and_evaluate_it(tmp_path, capsys):
+    # any env with discrete actions and a flat observation: Acrobot's 6 numbers, 3 actions
+    out = tmp_path / "acrobot"
+    status, text, _ = run(capsys, "train", "dqn", "--env", "Acrobot-v1", "--max-steps", "600",
+                          "--out", out, "--no-progress")  # fmt: skip
+    assert status == 0
+    assert "DQN on Acrobot-v1, seed 0: 600 steps" in text and "not solved" in text
+    network, config, run_config = load_checkpoint(out / "checkpoint.pt")
+    assert network.architecture()["obs_dim"] == 6 and network.architecture()["n_actions"] == 3
+    assert run_config == TUNED_RUN.replace(env_id="Acrobot-v1", max_steps=600)
+    # evaluate reads the env back from the checkpoint and plays Acrobot's episodes
+    status, text, _ = run(capsys, "evaluate", out, "--episodes", "2", "--seed", "5")
+    assert status == 0 and "on Acrobot-v1" in text
+    assert mean_return(text) == pytest.approx(
+        evaluate(network, "Acrobot-v1", 2, 5).mean(), abs=0.051
+    )
+
+
 # The guide's recipe is for CartPole-v0, which Gymnasium flags as out of date.
 @pytest.mark.filterwarnings("ignore:.*CartPole-v0 is out of date:DeprecationWarning")
 def test_train_dqn_guide_recipe_on_its_cartpole(tmp_path, capsys):

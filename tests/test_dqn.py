@@ -19,6 +19,7 @@ import tutorial_lib.dqn as dqn
 from tutorial_lib import dqn_run, qtable
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn import (
+    DEFAULT_RUN,
     GUIDE,
     GUIDE_RUN,
     TUNED,
@@ -516,7 +517,7 @@ def test_step_budget_and_custom_env_instance():
     cfg = DQNConfig(hidden=(8,), learning_starts=8)
     run = _ANY_ENV.replace(max_episodes=None, max_steps=40)
     result = train_dqn(_Corridor(), cfg, seed=1, run=run, progress=False)
-    assert result.steps == 40 and result.run == run
+    assert result.steps == 40 and result.run == run and result.stopped_by == "budget"
     assert len(result.returns) == 6  # 6 full episodes of 6 steps; the 7th was cut at step 40
     assert len(result.losses) == 40 - 8 + 1  # one update per step from the 8th on
     assert result.solved_episode is None and not result.solved  # no threshold for this env
@@ -533,7 +534,7 @@ def test_a_run_that_solved_ends_its_progress_bar_as_done_and_says_why(monkeypatc
     stderr = io.StringIO()
     monkeypatch.setattr("sys.stderr", stderr)
     result = train_dqn(_Corridor(), cfg, seed=1, run=run)
-    assert result.solved_episode == 3 == len(result.returns)
+    assert result.solved_episode == 3 == len(result.returns) and result.stopped_by == "solved"
     last_line = stderr.getvalue().split("\r")[-1]
     assert "DQN: 100%" in last_line and "3/3" in last_line
     assert "solved at episode 3" in last_line
@@ -720,9 +721,16 @@ def test_train_is_reproducible_and_seed_dependent():
     assert a.config is GUIDE and a.run == run and a.seed == 3 and not a.interrupted
 
 
-def test_default_run_is_run_config():
-    result = train_dqn("CartPole-v1", GUIDE, seed=0, progress=False, callback=lambda e, r: e == 1)
-    assert result.run == RunConfig() and len(result.returns) == 2
+def test_no_run_means_the_default_protocol_of_any_environment():
+    # Acrobot, not CartPole: the default protocol names no environment (it once was
+    # CartPole-v1's, and refused every other id)
+    stop_after_two = lambda episode, returns: episode == 1  # noqa: E731
+    result = train_dqn("Acrobot-v1", GUIDE, seed=0, progress=False, callback=stop_after_two)
+    assert result.run == DEFAULT_RUN and DEFAULT_RUN.env_id is None
+    assert (DEFAULT_RUN.max_steps, DEFAULT_RUN.max_episodes) == (50_000, None)
+    assert not DEFAULT_RUN.stop_when_solved
+    assert len(result.returns) == 2 and result.stopped_by == "callback"
+    assert result.lengths.sum() == result.steps <= 1_000  # Acrobot's episodes: 500 steps at most
 
 
 def test_solved_by_training_mean_and_early_stop():
@@ -828,6 +836,7 @@ def test_callback_can_stop_and_ctrl_c_returns_what_was_learnt():
         "CartPole-v0", GUIDE, seed=0, run=GUIDE_RUN, progress=False, callback=interrupt
     )
     assert result.interrupted and len(result.returns) == 3 and len(result.losses) == 3
+    assert result.stopped_by == "interrupted"
     assert torch.get_num_threads() == 2
 
 
@@ -858,7 +867,7 @@ def test_checkpoint_round_trip(tmp_path):
     # without a run: the default RunConfig
     save_checkpoint(path, make_network(4, 2, GUIDE, seed=0), GUIDE)
     _, guide, default_run = load_checkpoint(path)
-    assert guide == GUIDE and default_run == RunConfig()
+    assert guide == GUIDE and default_run == DEFAULT_RUN
     # a network saved with another network's config would be a file that lies
     with pytest.raises(ArgumentError, match="network is not the network of config"):
         save_checkpoint(path, net, GUIDE)

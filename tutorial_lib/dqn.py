@@ -31,6 +31,7 @@ from tutorial_lib import dqn_run
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn_config import (
+    DEFAULT_RUN,
     GUIDE,
     GUIDE_RUN,
     TUNED,
@@ -59,6 +60,7 @@ from tutorial_lib.schedules import linear_schedule, log10_schedule
 
 __all__ = [
     "ACTIVATIONS",
+    "DEFAULT_RUN",
     "GUIDE",
     "GUIDE_RUN",
     "TUNED",
@@ -214,14 +216,16 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
             :data:`TUNED`.
         seed: integer seed of everything random in the run.
         run: a :class:`~tutorial_lib.dqn_config.RunConfig` (budget and solved rule), e.g.
-            :data:`TUNED_RUN`; ``None`` for ``RunConfig()``, 500 episodes.
+            :data:`TUNED_RUN`; ``None`` for :data:`~tutorial_lib.dqn_config.DEFAULT_RUN`,
+            any environment's default: 50 000 steps, no early stop.
         progress: show a tqdm progress bar.
         callback: called as ``callback(episode, returns)`` after each episode
             (``returns``: list of returns so far); returning True stops training.
 
     Returns:
         TrainResult: returns, lengths, epsilons, losses, when it was solved,
-        wall time and the trained network.
+        wall time and the network as training stopped; ``stopped_by`` says why
+        (``"solved"``: the network is the solved one; ``"budget"``: the last one).
     """
     run = check_configs(config, run)
     seed = check_positive_int("seed", seed, minimum=0)

@@ -26,6 +26,7 @@ from tutorial_lib.schedules import linear_schedule, log10_schedule
 
 __all__ = [
     "ACTIVATION_NAMES",
+    "DEFAULT_RUN",
     "GUIDE",
     "GUIDE_RUN",
     "TUNED",
@@ -298,11 +299,11 @@ def check_architecture(hidden, activation, output_activation):
 
 
 def check_configs(config, run):
-    """The :class:`RunConfig` to use (``RunConfig()`` for ``None``), after checking that
+    """The :class:`RunConfig` to use (:data:`DEFAULT_RUN` for ``None``), after checking that
     ``config`` is a :class:`DQNConfig` and ``run`` a :class:`RunConfig`."""
     if not isinstance(config, DQNConfig):
         raise ArgumentError(f"config must be a DQNConfig, got {type(config).__name__}")
-    run = RunConfig() if run is None else run
+    run = DEFAULT_RUN if run is None else run
     if not isinstance(run, RunConfig):
         raise ArgumentError(f"run must be a RunConfig or None, got {type(run).__name__}")
     return run
@@ -391,6 +392,15 @@ GUIDE = DQNConfig(
 GUIDE_RUN = RunConfig(
     env_id="CartPole-v0", max_episodes=2000, solved_by="train_mean", solved_window=100
 )
+
+#: The protocol of a run given no ``run``, for any environment: a budget of 50 000 steps,
+#: solved when the mean training return of 100 episodes reaches the environment's
+#: ``reward_threshold`` (recorded, never solved if it has none), no early stop: the
+#: network a run returns is the one at the end of its budget.
+DEFAULT_RUN = RunConfig(
+    env_id=None, max_episodes=None, max_steps=50_000, solved_by="train_mean",
+    stop_when_solved=False,
+)  # fmt: skip
 
 #: A tuned recipe for CartPole-v1: target network, Huber loss, a gradient step
 #: every 4 steps of experience, clipped gradients, 3-step returns, linear epsilon.

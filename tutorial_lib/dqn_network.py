@@ -204,7 +204,8 @@ def save_checkpoint(path, network, config, run=None):
         path: file to write.
         network: a :class:`QNetwork`.
         config: the :class:`~tutorial_lib.dqn_config.DQNConfig`.
-        run: the :class:`~tutorial_lib.dqn_config.RunConfig` (``None`` for ``RunConfig()``).
+        run: the :class:`~tutorial_lib.dqn_config.RunConfig` (``None`` for
+            :data:`~tutorial_lib.dqn_config.DEFAULT_RUN`).
     """
     if not isinstance(network, QNetwork):
         raise ArgumentError(f"network must be a QNetwork, got {type(network).__name__}")

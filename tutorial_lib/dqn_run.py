@@ -132,11 +132,15 @@ class TrainResult:
         wall_time_s: seconds of training.
         solved_wall_time_s: seconds of training when solved, or ``None``.
         steps: environment steps taken in all.
-        network: the trained :class:`~tutorial_lib.dqn_network.QNetwork`.
+        network: the :class:`~tutorial_lib.dqn_network.QNetwork` as training stopped:
+            the solved one if ``stopped_by == "solved"``, else the last one.
         config: the :class:`~tutorial_lib.dqn_config.DQNConfig` used.
         run: the :class:`~tutorial_lib.dqn_config.RunConfig` used.
         seed: the seed.
         interrupted: training was stopped by Ctrl-C.
+        stopped_by: why training stopped: ``"budget"`` (its steps or episodes ran out),
+            ``"solved"`` (the run's solved rule, with ``stop_when_solved``),
+            ``"callback"`` (the callback returned True) or ``"interrupted"`` (Ctrl-C).
         eval_returns: returns of the last greedy evaluation (``solved_by=
             "greedy_eval"``), or ``None`` if none ran. An evaluation that could
             no longer pass stops early (``stop_below`` of :func:`evaluate`).
@@ -158,6 +162,7 @@ class TrainResult:
     run: RunConfig
     seed: int
     interrupted: bool = False
+    stopped_by: str = "budget"
     eval_returns: np.ndarray | None = field(default=None, repr=False)
     eval_time_s: float = 0.0
 
@@ -279,6 +284,14 @@ class TrainLog:
     def stop(self):
         return self.solved_episode is not None and self.run.stop_when_solved
 
+    def stopped_by(self, steps):
+        """Why the loop ended after ``steps`` steps (:attr:`TrainResult.stopped_by`)."""
+        if self.interrupted:
+            return "interrupted"
+        if self.stop():
+            return "solved"
+        return "callback" if self.has_budget(steps) else "budget"
+
     def why_stopped(self):
         """What the progress bar says of a run that ended before its budget."""
         if self.stop():
@@ -301,6 +314,7 @@ class TrainLog:
             run=self.run,
             seed=seed,
             interrupted=self.interrupted,
+            stopped_by=self.stopped_by(steps),
             eval_returns=self.solved_check.eval_returns,
             eval_time_s=self.solved_check.eval_time,
         )

@@ -230,7 +230,12 @@ def report_dqn_run(kind, env_id, seed, result):
     tail = np.asarray(result.returns)[-100:]
     mean = f"{tail.mean():.1f}" if len(tail) else "n/a (no episode finished)"
     solved = f"solved at step {result.solved_step}" if result.solved else "not solved"
-    stopped = " (stopped by Ctrl-C)" if result.interrupted else ""
+    # which network the checkpoint holds: the one as training stopped
+    stopped = {
+        "interrupted": " (stopped by Ctrl-C)",
+        "solved": " (stopped at the solve: the network saved is the solved one)",
+        "callback": " (stopped early)",
+    }.get(result.stopped_by, "")
     print(
         f"{kind} on {env_id}, seed {seed}: {result.steps} steps, {len(result.returns)} episodes, "
         f"mean return of the last {len(tail)} {mean}, {solved}, "
