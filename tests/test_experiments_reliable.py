@@ -140,14 +140,12 @@ def test_ladder_numbers_lines_and_figure():
     assert numbers["reliable_ladder_2_seconds"] == 20.0
     assert numbers["reliable_ladder_target_ratio"] == math.inf  # 30 000 steps, then never
     assert numbers["reliable_tuned_n_step"] == TUNED.n_step
-    assert "reliable_ladder_n_step_ratio" not in numbers  # no TUNED stage in this ladder
+    # what the last fix did: the median of the stage before over its own
     with_tuned = dict(ladder, stages=["start", "+ target network", reliable.TUNED_STAGE])
     with_tuned["solved_step"] = np.array(
         [[9000, -1, 30000], [4000, 6000, 8000], [1000, 2000, 4000]]
     )
-    assert (
-        reliable.ladder_numbers(with_tuned)["reliable_ladder_n_step_ratio"] == 3.0
-    )  # 6 000 / 2 000
+    assert reliable.ladder_numbers(with_tuned)["reliable_ladder_2_ratio"] == 3.0  # 6 000 / 2 000
     lines = reliable.ladder_lines(ladder)
     assert lines[0] == (
         f"{'start':34s} solved 2/3; median steps to solve 30 000; per seed: 9.0k - 30.0k"

@@ -234,3 +234,8 @@ def test_the_searchs_best_solves_the_report_seeds_again_where_the_shipped_runs_d
     reruns = runs.tuned_runs([int(s) for s in data["seeds"][:RERUNS]], jobs=2, config=config)
     steps = [r.solved_step if r.solved else math.inf for r in reruns]
     assert low <= np.median(steps) <= high, (steps, shipped.tolist(), (low, high))
+
+
+def test_a_missing_held_out_file_names_the_command_that_writes_it(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"bench_tune\.py --heldout --save"):
+        tuning.load_heldout(tmp_path / "tune_heldout.npz")

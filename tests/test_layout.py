@@ -226,6 +226,7 @@ def test_the_chapters_are_the_table_of_contents_order():
     for number, name in enumerate(experiments.CHAPTERS, start=1):
         assert experiments.chapter_number(name) == number
         assert experiments.page_name(number) == name
+        assert experiments.chapter_number(number) == number  # a number names its chapter too
         assert f"tutorial_lib.experiments.{name}" in MODULES
     for name in experiments.APPENDICES:
         assert (REPO / "book" / f"{name}.md").is_file() and experiments.chapter_number(name) is None

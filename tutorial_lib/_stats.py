@@ -1,4 +1,4 @@
-"""A statistic shared by the training results of several chapters."""
+"""Statistics shared by the training results of several chapters."""
 
 import numpy as np
 
@@ -25,3 +25,8 @@ def running_mean(values, window=100):
     sums = np.cumsum(values)
     sums[window:] = sums[window:] - sums[:-window]
     return sums / np.minimum(np.arange(1, len(values) + 1), window)
+
+
+def median_or_nan(values):
+    """The median of ``values`` as a float, or ``nan`` when there are none (no run solved)."""
+    return float(np.median(values)) if len(values) else float("nan")

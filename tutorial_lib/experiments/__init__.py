@@ -107,7 +107,7 @@ def glue_numbers(numbers):
 
 def chapter_number(page):
     """The book's number of the chapter whose module is ``page`` (``None`` for an appendix)."""
-    page_name(page)
+    page = page_name(page)
     return CHAPTERS.index(page) + 1 if page in CHAPTERS else None
 
 

@@ -206,9 +206,8 @@ def ladder_numbers(ladder):
     ``ladder_k_median`` (the median steps to solve as text, ``"never"`` if half the seeds
     never solved), ``ladder_k_worst`` (the slowest seed's, ``"never"`` if one never solved)
     and ``ladder_k_seconds`` (median seconds of a run); ``ladder_target_ratio``, how many
-    times the median grew when the target network came in (stage 1 over stage 0), and
-    ``ladder_n_step_ratio``, how many times it shrank with multi-step returns (the stage
-    before :data:`TUNED_STAGE` over it); and per stage ``k`` from 1 what its fix did,
+    times the median grew when the target network came in (stage 1 over stage 0); and
+    per stage ``k`` from 1 what its fix did (the median of the stage before over its own),
     ``ladder_k_ratio`` with its 90% interval ``ladder_k_ratio_low`` and
     ``ladder_k_ratio_high`` (:func:`ladder_ratios`).
     """
@@ -237,9 +236,6 @@ def ladder_numbers(ladder):
         numbers[f"reliable_ladder_{k}_ratio_low"] = low
         numbers[f"reliable_ladder_{k}_ratio_high"] = high
     numbers["reliable_ladder_target_ratio"] = medians[1] / medians[0]
-    if TUNED_STAGE in ladder["stages"]:
-        k = ladder["stages"].index(TUNED_STAGE)
-        numbers["reliable_ladder_n_step_ratio"] = medians[k - 1] / medians[k]
     return numbers
 
 

@@ -23,6 +23,7 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
+from tutorial_lib._stats import median_or_nan
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.experiments import Item
 from tutorial_lib.experiments.dqn import GUIDE_STUDY_NAME, guide_study, load_study, study_numbers
@@ -89,18 +90,16 @@ def detection_numbers(shipped, every_episode):
         for a, b in both
     ]
     return {
-        "measuring_shipped_median_steps": _median([r.solved_step for r in shipped if r.solved]),
-        "measuring_every_median_steps": _median(steps),
+        "measuring_shipped_median_steps": median_or_nan(
+            [r.solved_step for r in shipped if r.solved]
+        ),
+        "measuring_every_median_steps": median_or_nan(steps),
         "measuring_every_earlier": sum(g > 0 for g in gains),
         "measuring_every_most_earlier": max(gains, default=0),
         "measuring_every_check_s": float(sum(r.eval_time_s for r in every_episode)),
         "measuring_shipped_check_s": float(sum(r.eval_time_s for r in shipped)),
         "measuring_every_saved_s": float(sum(saved)),
     }
-
-
-def _median(values):
-    return float(np.median(values)) if len(values) else float("nan")
 
 
 # ---------------------------------------------------------------------------

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import matplotlib.pyplot as plt
 import numpy as np
 
+from tutorial_lib._stats import median_or_nan
 from tutorial_lib.experiments import Item
 from tutorial_lib.experiments.gym_setup import cap_frames
 from tutorial_lib.gym_setup import Table, make_cartpole, random_policy
@@ -161,10 +162,6 @@ def training_study(seeds=range(5), episodes=250, chan_episodes=600):
     return TrainingStudy(seeds, runs, chan_runs)
 
 
-def _median(values):
-    return float(np.median(values)) if values else float("nan")
-
-
 def training_numbers(study):
     """The numbers the page quotes about the training runs.
 
@@ -191,12 +188,12 @@ def training_numbers(study):
     return {
         "qtables_n_seeds": len(runs),
         "qtables_n_solved": len(solved),
-        "qtables_median_solved": _median(solved),
+        "qtables_median_solved": median_or_nan(solved),
         "qtables_min_solved": min(solved) if solved else 0,
         "qtables_max_solved": max(solved) if solved else 0,
         "qtables_chan_n_solved": len(chan_solved),
-        "qtables_chan_median": _median(chan_solved),
-        "qtables_median_time": _median(time_to_solved),
+        "qtables_chan_median": median_or_nan(chan_solved),
+        "qtables_median_time": median_or_nan(time_to_solved),
         "qtables_failures": ", ".join(map(str, failed)) if failed else "none",
         "qtables_eps_floor_episode": int(at_floor[0]) if at_floor.size else None,
     }

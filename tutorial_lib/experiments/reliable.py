@@ -16,6 +16,7 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
+from tutorial_lib._stats import median_or_nan
 from tutorial_lib.dqn import TUNED_RUN, greedy_policy
 from tutorial_lib.experiments import Item
 from tutorial_lib.experiments.dqn import (
@@ -227,14 +228,12 @@ def tuned_numbers(runs, held_out):
         "reliable_tuned_seeds": len(runs),
         "reliable_tuned_first_seed": min(r.seed for r in runs),
         "reliable_tuned_last_seed": max(r.seed for r in runs),
-        "reliable_tuned_median_steps": float(np.median(solved_steps))
-        if solved_steps
-        else float("nan"),
+        "reliable_tuned_median_steps": median_or_nan(solved_steps),
         "reliable_tuned_max_steps": max(solved_steps) if solved_steps else 0,
         "reliable_tuned_heldout_min": min(scores, default=float("nan")),
-        "reliable_tuned_heldout_median": float(np.median(scores)) if scores else float("nan"),
+        "reliable_tuned_heldout_median": median_or_nan(scores),
         "reliable_tuned_heldout_pass": int(sum(score >= threshold for score in scores)),
-        "reliable_tuned_check_median": float(np.median(checks)) if checks else float("nan"),
+        "reliable_tuned_check_median": median_or_nan(checks),
     }
 
 

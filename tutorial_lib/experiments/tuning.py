@@ -21,7 +21,7 @@ import numpy as np
 
 from tutorial_lib.dqn import TUNED, TUNED_RUN
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
-from tutorial_lib.experiments.runs import held_out_means, tuned_runs
+from tutorial_lib.experiments.runs import held_out_means, load_shipped, tuned_runs
 
 __all__ = [
     "HELDOUT_FILE",
@@ -220,8 +220,8 @@ def save_heldout(data, path=HELDOUT_FILE):
 
 
 def load_heldout(path=HELDOUT_FILE):
-    """Read :func:`save_heldout`'s file."""
-    with np.load(path) as file:
+    """Read :func:`save_heldout`'s file (a missing one names the command that writes it)."""
+    with load_shipped(path, "bench_tune.py --heldout") as file:
         data = {key: file[key] for key in file.files}
     data["params"] = str(data["params"])
     return data
