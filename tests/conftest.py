@@ -1,6 +1,10 @@
-"""Fixtures shared by several test modules."""
+"""Fixtures shared by several test modules, and matplotlib's backend for all of them."""
 
+import matplotlib
 import pytest
+
+# No window ever opens: every figure a test draws is drawn off screen.
+matplotlib.use("Agg")
 
 
 @pytest.fixture(scope="session")

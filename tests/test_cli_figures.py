@@ -56,9 +56,6 @@ def without_times(text, out):
 
 def fake_page(page):
     """A module with the interface of a page of tutorial_lib.experiments: items(quick)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     def items(quick=False):

@@ -1,15 +1,11 @@
 """Tests of tutorial_lib.experiments.diagrams: the diagrams drawn by code."""
 
-import matplotlib
+import numpy as np
+from matplotlib.patches import FancyArrowPatch, Polygon
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-from matplotlib.patches import FancyArrowPatch, Polygon  # noqa: E402
-
-from tutorial_lib.experiments import diagrams  # noqa: E402
-from tutorial_lib.experiments.plots import figure_frame  # noqa: E402
-from tutorial_lib.swing import make_swing  # noqa: E402
+from tutorial_lib.experiments import diagrams
+from tutorial_lib.experiments.plots import figure_frame
+from tutorial_lib.swing import make_swing
 
 
 def arrows(fig):

@@ -2,18 +2,14 @@
 
 import math
 
-import matplotlib
+import numpy as np
+import pytest
+from fakes import fake_run, glued_names
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from fakes import fake_run, glued_names  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from tutorial_lib.dqn import GUIDE, TUNED, make_network, train_dqn  # noqa: E402
-from tutorial_lib.experiments import Item, dqn  # noqa: E402
-from tutorial_lib.gym_setup import solved_at  # noqa: E402
+from tutorial_lib.dqn import GUIDE, TUNED, make_network, train_dqn
+from tutorial_lib.experiments import Item, dqn
+from tutorial_lib.gym_setup import solved_at
 
 
 def test_network_numbers_counts_the_guides_weights():

@@ -1,16 +1,12 @@
 """Tests of tutorial_lib.experiments.measuring: the numbers of the appendix on measuring."""
 
-import matplotlib
+import numpy as np
+import pytest
+from fakes import fake_run, glued_names
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from fakes import fake_run, glued_names  # noqa: E402
-
-from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
-from tutorial_lib.errors import ArgumentError  # noqa: E402
-from tutorial_lib.experiments import Item, dqn, measuring  # noqa: E402
+from tutorial_lib.dqn import TUNED_RUN
+from tutorial_lib.errors import ArgumentError
+from tutorial_lib.experiments import Item, dqn, measuring
 
 
 def test_rerun_sample_on_the_tiny_study(tiny_study):

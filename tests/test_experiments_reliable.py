@@ -3,20 +3,16 @@
 import dataclasses
 import math
 
-import matplotlib
+import numpy as np
+import pytest
+from bands import median_band
+from fakes import fake_run, glued_names
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from bands import median_band  # noqa: E402
-from fakes import fake_run, glued_names  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, Episodes, Steps, make_network  # noqa: E402
-from tutorial_lib.experiments import Item, reliable, runs  # noqa: E402
-from tutorial_lib.experiments.dqn import GUIDE_STUDY_NAME  # noqa: E402
-from tutorial_lib.gym_setup import even_frames  # noqa: E402
+from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, Episodes, Steps, make_network
+from tutorial_lib.experiments import Item, reliable, runs
+from tutorial_lib.experiments.dqn import GUIDE_STUDY_NAME
+from tutorial_lib.gym_setup import even_frames
 
 
 def test_budgets_quick_and_full():

@@ -4,23 +4,20 @@ import re
 import shutil
 from pathlib import Path
 
-import matplotlib
 import numpy as np
 import pytest
-from fakes import sit_still, swing_episode  # noqa: E402
+from fakes import sit_still, swing_episode
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-from matplotlib.figure import Figure  # noqa: E402
-
-from tutorial_lib.experiments import CHECKPOINT_DIR, Item, swing, swing_dqn  # noqa: E402
-from tutorial_lib.swing import (  # noqa: E402
+from tutorial_lib.experiments import CHECKPOINT_DIR, Item, swing, swing_dqn
+from tutorial_lib.swing import (
     PumpingController,
     SwingEpisode,
     evaluate_swing,
     make_swing,
     run_swing_episode,
 )
-from tutorial_lib.swing_physics import compound_pendulum_period, pendulum_constants  # noqa: E402
+from tutorial_lib.swing_physics import compound_pendulum_period, pendulum_constants
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "book" / "06_swing.md"
@@ -60,7 +57,7 @@ def numbers(quick_items):
 def test_items_come_in_page_order_with_unique_names(quick_items):
     assert all(isinstance(item, Item) for item in quick_items)
     assert [item.name for item in quick_items] == NAMES
-    assert len(set(NAMES)) == len(NAMES)
+    assert len({item.name for item in quick_items}) == len(quick_items)
 
 
 def test_every_figure_has_axes_with_data(quick_items):

@@ -6,19 +6,15 @@ import re
 import tempfile
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import optuna
+import pytest
+from bands import median_band
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import optuna  # noqa: E402
-import pytest  # noqa: E402
-from bands import median_band  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from tutorial_lib import tune  # noqa: E402
-from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
-from tutorial_lib.experiments import runs, tuning  # noqa: E402
+from tutorial_lib import tune
+from tutorial_lib.dqn import TUNED_RUN
+from tutorial_lib.experiments import runs, tuning
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "07_tuning.md"
 

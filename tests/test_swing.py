@@ -38,6 +38,14 @@ CHECKPOINTS = Path(tutorial_lib.__file__).resolve().parent / "checkpoints"
 
 
 # ----------------------------------------------------------------- one module to import
+
+
+def shipped_runs():
+    """The shipped swing runs' arrays, read and the file closed again."""
+    with np.load(CHECKPOINTS / "swing_dqn_runs.npz") as file:
+        return {key: file[key] for key in file.files}
+
+
 def test_every_name_is_re_exported_from_its_own_module():
     """``from tutorial_lib.swing import ...`` finds the environment's and the controllers' names."""
     for name in swing.__all__:
@@ -197,7 +205,7 @@ def test_the_first_training_episode_of_the_shipped_seed_is_the_shipped_one():
     the last bits of float32 at these values): no kernel can flip a greedy action there. The physics is pymunk's, the same compiled code everywhere.
     **False-failure rate on another machine: zero**, while that margin holds (it is checked).
     """
-    runs = np.load(CHECKPOINTS / "swing_dqn_runs.npz")
+    runs = shipped_runs()
     seed = int(runs["checkpoint_seed"])
     row = list(runs["seeds"]).index(seed)
     assert TRAIN_EPISODE_STEPS < SWING.learning_starts  # the episode ends before learning
@@ -237,7 +245,7 @@ def test_the_shipped_network_scores_what_the_runs_file_says():
     """
     from tutorial_lib.swing import evaluate_swing, greedy_policy
 
-    runs = np.load(CHECKPOINTS / "swing_dqn_runs.npz")
+    runs = shipped_runs()
     row = list(runs["seeds"]).index(int(runs["checkpoint_seed"]))
     network, config, protocol = load_checkpoint(CHECKPOINTS / "swing_dqn.pt")
     assert config == SWING and protocol == SWING_RUN

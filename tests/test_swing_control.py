@@ -1,15 +1,12 @@
 """Tests of tutorial_lib.swing_control ("The pymunk swing"): controllers, episodes, measures."""
 
-import matplotlib
+import numpy as np
+import pytest
+from fakes import sit_still, swing_episode
 
-matplotlib.use("Agg")
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from fakes import sit_still, swing_episode  # noqa: E402
-
-from tutorial_lib.errors import ArgumentError  # noqa: E402
-from tutorial_lib.gym_setup import evaluate_policy  # noqa: E402
-from tutorial_lib.swing_control import (  # noqa: E402
+from tutorial_lib.errors import ArgumentError
+from tutorial_lib.gym_setup import evaluate_policy
+from tutorial_lib.swing_control import (
     COM_WINDOW_S,
     Jiggler,
     PumpingController,
@@ -22,7 +19,7 @@ from tutorial_lib.swing_control import (  # noqa: E402
     run_swing_episode,
     swing_phase,
 )
-from tutorial_lib.swing_env import ACTION_MEANINGS, make_swing  # noqa: E402
+from tutorial_lib.swing_env import ACTION_MEANINGS, make_swing
 
 
 def lean_with_the_swing(obs):
