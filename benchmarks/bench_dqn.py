@@ -20,8 +20,17 @@ Prints three measurements (nothing here is a unit test):
    CartPole-v0), each run the reader's ``train_dqn``, two processes at a time
    (``benchmarks/bench_study.py`` runs the same and can save it for the book).
 
+With ``--stability`` it measures instead whether the preset *stays* solved (the network a
+run ends with, not the one a check stopped at), over held-out seeds, two processes at a time:
+
+* after a fixed budget of ``--budget`` steps (50 000) with no early stop, is the final
+  network solved (greedy mean of 100 fresh episodes >= 475)?
+* trained on for ``--after`` more steps (50 000) after its first solve (the shipped
+  protocol's greedy check), is it still solved at the end?
+
 Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 20]
-[--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``
+[--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``;
+``python benchmarks/bench_dqn.py --stability [--seeds 20] [--first-seed 400] [--tau 1.0]``
 """
 
 import argparse
@@ -34,8 +43,9 @@ import warnings
 import numpy as np
 import torch
 
-from tutorial_lib.dqn import TUNED, TUNED_RUN, evaluate, train_dqn
+from tutorial_lib.dqn import TUNED, TUNED_RUN, Steps, evaluate, train_dqn
 from tutorial_lib.experiments import dqn as dqn_experiments
+from tutorial_lib.experiments.runs import map_in_processes
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
@@ -181,6 +191,61 @@ def bench_study():
     return elapsed
 
 
+# Fresh episodes of the stability figures, far from every training and check seed.
+STABILITY_EVAL_SEED = 2_000_000
+
+
+def stability_job(job):
+    """One seed's two stability figures: the final greedy means of both runs."""
+    config, seed, budget, after = job
+    eval_seed = STABILITY_EVAL_SEED + 1_000 * seed
+    # 1. a fixed budget, no early stop, no greedy check (the training mean only records)
+    fixed_run = TUNED_RUN.replace(max_steps=budget, solved_by="train_mean", stop_when_solved=False)
+    fixed = train_dqn("CartPole-v1", config, seed=seed, run=fixed_run, progress=False)
+    fixed_mean = float(evaluate(fixed.network, "CartPole-v1", 100, eval_seed).mean())
+    # 2. the shipped protocol up to its first solve, then `after` more steps: the same run
+    # (same seed, same process) as one that stops there, trained on
+    first = train_dqn("CartPole-v1", config, seed=seed, run=TUNED_RUN, progress=False)
+    if not first.solved:
+        return fixed_mean, None, float("nan")
+    longer = TUNED_RUN.replace(stop_when_solved=False, max_steps=first.solved_step + after)
+    on = train_dqn("CartPole-v1", config, seed=seed, run=longer, progress=False)
+    assert on.solved_step == first.solved_step, "the longer run left the first one's path"
+    return (
+        fixed_mean,
+        first.solved_step,
+        float(evaluate(on.network, "CartPole-v1", 100, eval_seed).mean()),
+    )
+
+
+def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2):
+    """Print, per seed and in all, whether ``config``'s final networks are solved."""
+    seeds = list(range(first_seed, first_seed + n_seeds))
+    print(f"== stability of the preset"
+          f" (tau {config.tau}), CartPole-v1, seeds {seeds[0]}-{seeds[-1]}, {jobs} processes: "
+          f"final greedy mean of 100 fresh episodes")  # fmt: skip
+    start = time.perf_counter()
+    work = [(config, seed, budget, after) for seed in seeds]
+    rows = list(map_in_processes(stability_job, work, jobs))
+    for seed, (fixed, solved_step, on) in zip(seeds, rows, strict=True):
+        first = "never solved" if solved_step is None else f"first solved at {solved_step} steps"
+        print(f"  seed {seed}: after {budget} steps {fixed:6.1f}; {first}, "
+              f"{after} steps later {on:6.1f}")  # fmt: skip
+    threshold = 475.0
+    fixed_ok = sum(f >= threshold for f, _, _ in rows)
+    solved = [r for r in rows if r[1] is not None]
+    on_ok = sum(o >= threshold for _, _, o in solved)
+    steps = [r[1] for r in solved]
+    print(
+        f"  the network after a fixed {budget}-step budget is solved on {fixed_ok}/{len(rows)} seeds"
+    )
+    print(f"  solved by the shipped protocol on {len(solved)}/{len(rows)}, median "
+          f"{np.median(steps) if steps else float('nan'):.0f} steps; still solved {after} steps "
+          f"after the first solve on {on_ok}/{len(rows)}")  # fmt: skip
+    print(f"  ({time.perf_counter() - start:.0f} s)")
+    return rows
+
+
 def ratios(sb3, ours, draws=10_000):
     """SB3's time over ours, of the medians and of the means, each with a 90 % interval.
 
@@ -212,7 +277,21 @@ def main():
     parser.add_argument("--skip-tuned", action="store_true")
     parser.add_argument("--skip-sb3", action="store_true")
     parser.add_argument("--skip-study", action="store_true")
+    parser.add_argument("--stability", action="store_true",
+                        help="measure whether the preset stays solved (see the docstring)")  # fmt: skip
+    parser.add_argument("--budget", type=int, default=50_000, help="--stability's fixed budget")
+    parser.add_argument("--after", type=int, default=50_000,
+                        help="--stability's steps trained after the first solve")  # fmt: skip
+    parser.add_argument("--tau", type=float, default=None,
+                        help="--stability: TUNED with this tau and a target update every step")  # fmt: skip
+    parser.add_argument("--jobs", type=int, default=2, help="--stability's processes")
     args = parser.parse_args()
+    if args.stability:
+        config = (
+            TUNED if args.tau is None else TUNED.replace(tau=args.tau, target_update_every=Steps(1))
+        )
+        bench_stability(config, args.seeds, args.first_seed, args.budget, args.after, args.jobs)
+        return
     torch.set_num_threads(1)  # the targets are for one core; the trainers set this too
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "
           f"load average {os.getloadavg()[0]:.2f}")  # fmt: skip
