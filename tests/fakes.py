@@ -50,7 +50,17 @@ def swing_episode(observations, actions):
 BOOK = Path(__file__).resolve().parents[1] / "book"
 
 
+#: A glue role in a page's prose: {glue}`name`, {glue:text}`name:.1f`, {glue:md}`name`, or a
+#: name pasted from another page, {glue:text}`05_reliable.md::name:.0f`. Its two groups are
+#: the page pasted from (or "") and the name.
+GLUE_ROLE = re.compile(r"\{glue(?::\w+)?\}`(?:([\w/.]+)::)?([A-Za-z_]\w*)")
+
+
 def glued_names(prefix):
     """Every glue name starting with ``<prefix>_`` that a page of the book quotes."""
-    pattern = re.compile(rf"\{{glue:(?:text|md)\}}`(?:[\w/.]+::)?({prefix}_\w+)")
-    return {name for page in BOOK.glob("*.md") for name in pattern.findall(page.read_text())}
+    return {
+        name
+        for page in BOOK.glob("*.md")
+        for _, name in GLUE_ROLE.findall(page.read_text(encoding="utf-8"))
+        if name.startswith(f"{prefix}_")
+    }

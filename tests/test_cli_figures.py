@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fakes import GLUE_ROLE, glued_names
 from PIL import Image
 from test_cli import assert_one_line_error, run
 
@@ -25,10 +26,6 @@ from tutorial_lib.cli import main
 from tutorial_lib.experiments import APPENDICES, CHAPTERS, PAGES, Item
 
 BOOK = Path(__file__).resolve().parents[1] / "book"
-
-# A glue role in the prose: {glue}`name`, {glue:text}`name:.1f`, {glue:md}`name`, and one
-# pasted from another page, {glue:text}`05_reliable::name:.0f`.
-GLUE_ROLE = re.compile(r"\{glue(?::\w+)?\}`(?:[\w/.]+::)?([A-Za-z_][A-Za-z0-9_]*)")
 
 
 def gif_frames(path):
@@ -208,19 +205,11 @@ def book_page(page):
     return BOOK / f"{page}.md"
 
 
-def quoted_names(page):
-    """The glue names of ``page`` (``<page>_...``) that the book's pages quote."""
-    names = set()
-    for path in BOOK.glob("*.md"):
-        names |= set(GLUE_ROLE.findall(path.read_text(encoding="utf-8")))
-    return {name for name in names if name.startswith(f"{page}_")}
-
-
 def test_every_page_has_its_book_page():
     assert PAGES == CHAPTERS + APPENDICES
     for page in PAGES:
         assert book_page(page).is_file(), book_page(page)
-        assert quoted_names(page), f"{book_page(page).name} quotes no {page}_ number"
+        assert glued_names(page), f"{book_page(page).name} quotes no {page}_ number"
 
 
 def test_the_glue_pattern():
@@ -228,7 +217,9 @@ def test_the_glue_pattern():
         "mean {glue:text}`dqn_mean:.1f` of {glue}`dqn_n` and {glue:md}`dqn_verdict`, `x`, "
         "{glue:text}`05_reliable.md::reliable_n:d`"
     )
-    assert set(GLUE_ROLE.findall(text)) == {"dqn_mean", "dqn_n", "dqn_verdict", "reliable_n"}
+    assert GLUE_ROLE.findall(text) == [
+        ("", "dqn_mean"), ("", "dqn_n"), ("", "dqn_verdict"), ("05_reliable.md", "reliable_n")
+    ]  # fmt: skip
 
 
 # Two pages that take seconds with --quick (the Q-tables training shrinks to 2 seeds of 60
@@ -241,7 +232,7 @@ def test_figures_of_a_real_page(chapter, page, tmp_path, capsys):
     assert out.startswith(f"== Chapter {number} ({page}), quick budgets")
 
     numbers = json.loads((tmp_path / "numbers.json").read_text())
-    missing = quoted_names(page) - set(numbers)
+    missing = glued_names(page) - set(numbers)
     assert not missing, f"the book quotes {sorted(missing)}, not in numbers.json"
     assert all(name.startswith(f"{page}_") for name in numbers), sorted(numbers)
     for name in numbers:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fakes import sit_still, swing_episode
+from fakes import glued_names, sit_still, swing_episode
 from matplotlib.figure import Figure
 
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item, swing, swing_dqn
@@ -78,8 +78,7 @@ def test_the_animation_is_rgb_frames_of_the_shipped_network(quick_items):
 
 
 def test_items_give_every_number_the_page_quotes(numbers):
-    page = PAGE.read_text() + APPENDIX.read_text()
-    quoted = set(re.findall(r"\{glue:(?:text|md)\}`(swing_\w+)", page))
+    quoted = glued_names("swing")  # the swing page's, and the measuring appendix's
     assert len(quoted) >= 25
     assert quoted <= set(numbers)
     assert all(name.startswith("swing_") for name in numbers)

@@ -2,7 +2,6 @@
 
 import json
 import math
-import re
 import tempfile
 from pathlib import Path
 
@@ -10,6 +9,7 @@ import numpy as np
 import optuna
 import pytest
 from bands import median_band
+from fakes import glued_names
 from matplotlib.figure import Figure
 
 from tutorial_lib import tune
@@ -197,7 +197,7 @@ def test_items_give_every_number_the_page_quotes():
     items = list(tuning.items(quick=True))
     numbers = {name for item in items for name in item.numbers}
     numbers |= {"tuning_page_time"}
-    quoted = set(re.findall(r"\{glue:(?:text|md)\}`(tuning_\w+)", PAGE.read_text()))
+    quoted = glued_names("tuning")
     assert len(quoted) >= 25
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [

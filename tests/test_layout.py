@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from fakes import GLUE_ROLE
 
 from tutorial_lib import experiments
 
@@ -234,14 +235,11 @@ def test_the_chapters_are_the_table_of_contents_order():
         experiments.page_name(len(experiments.CHAPTERS) + 1)
 
 
-GLUE = re.compile(r"\{glue:\w+\}`(?:([\w/.]+)::)?(\w+)")
-
-
 def test_every_glued_name_is_named_after_an_experiments_module():
     prefixes = tuple(f"{page}_" for page in experiments.PAGES) + ("repro_",)
     wrong = {}
     for page in sorted((REPO / "book").glob("*.md")):
-        for _, name in GLUE.findall(page.read_text()):
+        for _, name in GLUE_ROLE.findall(page.read_text()):
             if not name.startswith(prefixes):
                 wrong.setdefault(page.name, []).append(name)
     assert not wrong, f"glue names without a page module's prefix: {wrong}"
