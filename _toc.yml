@@ -7,10 +7,10 @@ parts:
       - file: book/01_gym_setup
       - file: book/02_qtables
       - file: book/03_bellman
-      - file: book/04_dqn
-      - file: book/05_reliable
-      - file: book/06_swing
-      - file: book/07_tuning
+      - file: book/05_dqn
+      - file: book/06_reliable
+      - file: book/07_swing
+      - file: book/08_tuning
   - caption: Reference
     chapters:
       - file: book/measuring

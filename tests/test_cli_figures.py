@@ -27,7 +27,7 @@ from tutorial_lib.experiments import APPENDICES, CHAPTERS, PAGES, Item
 BOOK = Path(__file__).resolve().parents[1] / "book"
 
 # A glue role in the prose: {glue}`name`, {glue:text}`name:.1f`, {glue:md}`name`, and one
-# pasted from another page, {glue:text}`05_reliable::name:.0f`.
+# pasted from another page, {glue:text}`06_reliable::name:.0f`.
 GLUE_ROLE = re.compile(r"\{glue(?::\w+)?\}`(?:[\w/.]+::)?([A-Za-z_][A-Za-z0-9_]*)")
 
 
@@ -205,9 +205,11 @@ def test_help_lists_the_chapters(capsys):
 
 
 def book_page(page):
-    """The book's Markdown file of ``page`` (``04_dqn.md``, ``measuring.md``)."""
+    """The book's Markdown file of ``page`` (``05_dqn.md``, ``measuring.md``)."""
     if page in CHAPTERS:
-        return BOOK / f"{CHAPTERS.index(page) + 1:02d}_{page}.md"
+        # The file's number only orders the files (CONTRIBUTING.md), so it is not derived here.
+        (path,) = BOOK.glob(f"[0-9][0-9]_{page}.md")
+        return path
     return BOOK / f"{page}.md"
 
 
@@ -229,7 +231,7 @@ def test_every_page_has_its_book_page():
 def test_the_glue_pattern():
     text = (
         "mean {glue:text}`dqn_mean:.1f` of {glue}`dqn_n` and {glue:md}`dqn_verdict`, `x`, "
-        "{glue:text}`05_reliable.md::reliable_n:d`"
+        "{glue:text}`06_reliable.md::reliable_n:d`"
     )
     assert set(GLUE_ROLE.findall(text)) == {"dqn_mean", "dqn_n", "dqn_verdict", "reliable_n"}
 

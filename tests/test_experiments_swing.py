@@ -23,7 +23,7 @@ from tutorial_lib.swing import (  # noqa: E402
 from tutorial_lib.swing_physics import compound_pendulum_period, pendulum_constants  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-PAGE = ROOT / "book" / "06_swing.md"
+PAGE = ROOT / "book" / "07_swing.md"
 # the measurement appendix quotes the swing's speed and training times
 APPENDIX = ROOT / "book" / "measuring.md"
 

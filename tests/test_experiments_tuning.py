@@ -20,7 +20,7 @@ from tutorial_lib import tune  # noqa: E402
 from tutorial_lib.dqn import TUNED_RUN  # noqa: E402
 from tutorial_lib.experiments import runs, tuning  # noqa: E402
 
-PAGE = Path(__file__).resolve().parents[1] / "book" / "07_tuning.md"
+PAGE = Path(__file__).resolve().parents[1] / "book" / "08_tuning.md"
 
 
 @pytest.fixture(scope="module")

@@ -215,7 +215,7 @@ def test_a_module_a_reader_can_hold(name):
 
 
 def toc_chapters():
-    """The numbered chapters of ``_toc.yml``, as the topics of their pages (``04_dqn`` -> dqn)."""
+    """The numbered chapters of ``_toc.yml``, as the topics of their pages (``05_dqn`` -> dqn)."""
     toc = yaml.safe_load((REPO / "_toc.yml").read_text())
     (part,) = [p for p in toc["parts"] if p.get("numbered")]
     return [re.sub(r"^\d\d_", "", Path(c["file"]).name) for c in part["chapters"]]

@@ -37,9 +37,9 @@ LAB_OF_CHAPTER = {
     "gym_setup": "01_gym_setup_lab.ipynb",
     "qtables": "02_qtable_lab.ipynb",
     "bellman": "03_bellman_lab.ipynb",
-    "dqn": "04_dqn_lab.ipynb",
-    "reliable": "04_dqn_lab.ipynb",
-    "swing": "05_swing_lab.ipynb",
+    "dqn": "05_dqn_lab.ipynb",
+    "reliable": "05_dqn_lab.ipynb",
+    "swing": "06_swing_lab.ipynb",
     "tuning": None,
 }
 

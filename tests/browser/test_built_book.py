@@ -26,7 +26,7 @@ followed until no new page turns up), never from a hard-coded list. For each pag
 
 Each page is saved whole, however tall, as a screenshot.
 
-The search test searches the DQN page's term ``replay`` and expects ``book/04_dqn`` among the
+The search test searches the DQN page's term ``replay`` and expects ``book/05_dqn`` among the
 results when that page is in the build; while it is not, it searches Gymnasium setup's ``terminated``
 and expects ``book/01_gym_setup``.
 
@@ -72,7 +72,7 @@ CHROMEDRIVER = "/usr/bin/chromedriver"
 INSTALL = "apt-get update && apt-get install -y chromium chromium-driver"
 
 # (page, term): the DQN page's search once it is built, Gymnasium setup's until then.
-SEARCHES = [("book/04_dqn", "replay"), ("book/01_gym_setup", "terminated")]
+SEARCHES = [("book/05_dqn", "replay"), ("book/01_gym_setup", "terminated")]
 
 # Console messages of level SEVERE that are not the book's fault, each with its reason. Anything
 # else fails the test.
@@ -597,8 +597,8 @@ def test_the_teaching_page_offers_each_labs_student_copy(site, driver):
 # of precomputed frames): (page, id of the section that holds it, what it is).
 DIAGRAMS = [
     ("book/01_gym_setup", "what-reinforcement-learning-is", "the agent-environment loop"),
-    ("book/04_dqn", "how-a-dqn-learns", "the DQN data flow"),
-    ("book/06_swing", "the-environment", "the swing's bodies"),
+    ("book/05_dqn", "how-a-dqn-learns", "the DQN data flow"),
+    ("book/07_swing", "the-environment", "the swing's bodies"),
 ]
 WIDGETS = [
     ("book/03_bellman", "bellman-stepper", "the Bellman step-through"),

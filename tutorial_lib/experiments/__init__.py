@@ -1,7 +1,7 @@
 """Each page's experiments: its runs over many seeds, shipped-data loaders, plots and numbers.
 
 One module per page, named after the page's topic, as the page's file is: the page
-``book/04_dqn.md`` calls :mod:`tutorial_lib.experiments.dqn`, ``book/06_swing.md``
+``book/05_dqn.md`` calls :mod:`tutorial_lib.experiments.dqn`, ``book/07_swing.md``
 :mod:`tutorial_lib.experiments.swing`, the appendix ``book/measuring.md``
 :mod:`tutorial_lib.experiments.measuring`. (A page whose experiments would not fit in
 one module a reader can hold has a second module beside it, which the first re-exports:

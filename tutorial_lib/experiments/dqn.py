@@ -1,6 +1,6 @@
 """The Deep Q-Network, the page: its experiments, figures and glued numbers.
 
-In page order (``book/04_dqn.md``): the size of the guide's network
+In page order (``book/05_dqn.md``): the size of the guide's network
 (:func:`network_numbers`), the looped and batched replay targets side by side
 (:func:`replay_targets_demo`), the maximisation bias (:func:`maximisation_bias`), the
 two epsilon schedules (:func:`plot_epsilon_schedules`), and the guide's activation study

@@ -1,6 +1,6 @@
 """Making DQN reliable, the page: its experiments, figures and glued numbers.
 
-In page order (``book/05_reliable.md``): why the guide's recipe is unreliable, read from
+In page order (``book/06_reliable.md``): why the guide's recipe is unreliable, read from
 the previous chapter's shipped study (:func:`diagnose_study`, :func:`plot_diagnosis`); the fixes
 added one at a time (:mod:`tutorial_lib.experiments.ladder`, re-exported here); the tuned preset on held-out seeds
 (:func:`tuned_numbers`, on :func:`~tutorial_lib.experiments.runs.tuned_runs`), and one

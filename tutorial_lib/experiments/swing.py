@@ -1,6 +1,6 @@
 """The pymunk swing, the page: its studies, figures and glued numbers.
 
-The page ``book/06_swing.md`` calls these functions and glues the numbers they return
+The page ``book/07_swing.md`` calls these functions and glues the numbers they return
 (prefix ``swing_``); :func:`items` calls the same functions in page order for
 ``tutorial-lib figures --chapter swing``. The studies of the first half
 (:func:`robot_postures`, :func:`exploit_table`, :func:`controller_study`,
