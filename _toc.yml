@@ -7,6 +7,7 @@ parts:
       - file: book/01_gym_setup
       - file: book/02_qtables
       - file: book/03_bellman
+      - file: book/04_tabular
       - file: book/05_dqn
       - file: book/06_reliable
       - file: book/07_swing
@@ -21,6 +22,7 @@ parts:
           - file: book/api/gym_setup
           - file: book/api/qtable
           - file: book/api/bellman
+          - file: book/api/tabular
           - file: book/api/dqn
           - file: book/api/swing
           - file: book/api/tune

@@ -81,13 +81,19 @@ def fake_pages(monkeypatch):
         monkeypatch.setitem(sys.modules, f"tutorial_lib.experiments.{page}", fake_page(page))
 
 
+def number_of(page):
+    """The chapter number of ``page``, as ``--chapter`` takes it (its place in CHAPTERS)."""
+    return str(CHAPTERS.index(page) + 1)
+
+
 def test_figures_of_one_chapter(fake_pages, tmp_path, capsys):
     out = tmp_path / "figs"
-    status, text, _ = run(capsys, "figures", "--chapter", "6", "--out", out)
+    swing = number_of("swing")
+    status, text, _ = run(capsys, "figures", "--chapter", swing, "--out", out)
     assert status == 0
-    assert text.startswith("== Chapter 6 (swing), the book's budgets\n")
+    assert text.startswith(f"== Chapter {swing} (swing), the book's budgets\n")
     assert "  swing_mean = 1.5\n" in text and "wrote swing_curve.png\n" in text
-    assert "Chapter 6 (swing): 2 files and 3 numbers in" in text
+    assert f"Chapter {swing} (swing): 2 files and 3 numbers in" in text
     assert sorted(p.name for p in out.iterdir()) == [
         "numbers.json",
         "swing_anim.gif",
@@ -102,7 +108,9 @@ def test_figures_of_one_chapter(fake_pages, tmp_path, capsys):
     }
 
 
-@pytest.mark.parametrize("number, page", [("1", "gym_setup"), ("4", "dqn"), ("7", "tuning")])
+@pytest.mark.parametrize(
+    "number, page", [(number_of(p), p) for p in ("gym_setup", "dqn", "tuning")]
+)
 def test_a_chapter_by_its_number_or_its_name(number, page, fake_pages, tmp_path, capsys):
     """``--chapter 4`` and ``--chapter dqn`` draw the same page."""
     status, by_number, _ = run(capsys, "figures", "--chapter", number, "--quick",
@@ -141,11 +149,13 @@ def test_figures_of_every_page_quick(fake_pages, tmp_path, capsys):
     assert headers == [f"Chapter {n} ({page})" for n, page in enumerate(CHAPTERS, start=1)] + [
         f"the appendix {page}" for page in APPENDICES
     ]
-    assert re.search(r"done: 16 files in .*, 24 numbers in .*numbers\.json \(8 pages, ", text)
+    n = len(PAGES)  # each fake page: a figure, an animation and three numbers
+    assert re.search(rf"done: {2 * n} files in .*, {3 * n} numbers in .*numbers\.json \({n} pages, ",
+                     text)  # fmt: skip
     numbers = json.loads((tmp_path / "numbers.json").read_text())
-    assert len(numbers) == 24
+    assert len(numbers) == 3 * n
     assert all(numbers[f"{page}_quick"] is True for page in PAGES)
-    assert len(list(tmp_path.glob("*.png"))) == len(list(tmp_path.glob("*.gif"))) == 8
+    assert len(list(tmp_path.glob("*.png"))) == len(list(tmp_path.glob("*.gif"))) == n
 
 
 def test_figures_of_a_page_that_needs_a_missing_module(fake_pages, monkeypatch, tmp_path,
@@ -157,10 +167,11 @@ def test_figures_of_a_page_that_needs_a_missing_module(fake_pages, monkeypatch, 
         yield
 
     monkeypatch.setattr(sys.modules["tutorial_lib.experiments.tuning"], "items", items)
-    status, _, err = run(capsys, "figures", "--chapter", "7", "--out", tmp_path / "figs")
+    tuning = number_of("tuning")
+    status, _, err = run(capsys, "figures", "--chapter", tuning, "--out", tmp_path / "figs")
     assert status == 2
     assert err == (
-        "tutorial-lib: error: the figures of Chapter 7 (tuning) need optuna, which is not "
+        f"tutorial-lib: error: the figures of Chapter {tuning} (tuning) need optuna, which is not "
         "installed (the 'tune' page needs the extra: pip install 'tutorial_lib[tune]')\n"
     )
     assert not (tmp_path / "figs").exists()
@@ -177,13 +188,13 @@ def test_figures_of_a_page_whose_own_module_is_broken_keep_the_traceback(
 
     monkeypatch.setattr(sys.modules["tutorial_lib.experiments.tuning"], "items", items)
     with pytest.raises(ModuleNotFoundError, match="tutorial_lib.nope"):
-        main(["figures", "--chapter", "7", "--out", str(tmp_path / "figs")])
+        main(["figures", "--chapter", number_of("tuning"), "--out", str(tmp_path / "figs")])
 
 
 # ---------------------------------------------------------------- --chapter
 
 
-@pytest.mark.parametrize("chapter", ["8", "0", "-1", "nope", "ch4", "Dqn"])
+@pytest.mark.parametrize("chapter", [str(len(CHAPTERS) + 1), "0", "-1", "nope", "ch4", "Dqn"])
 def test_an_unknown_chapter_fails_in_one_line(chapter, capsys, tmp_path, monkeypatch):
     """The message lists what is allowed; nothing is written."""
     monkeypatch.chdir(tmp_path)
@@ -197,7 +208,10 @@ def test_an_unknown_chapter_fails_in_one_line(chapter, capsys, tmp_path, monkeyp
 def test_help_lists_the_chapters(capsys):
     _, out, _ = run(capsys, "figures", "--help")
     listed = " ".join(out.split())
-    assert "1 gym_setup, 2 qtables, 3 bellman, 4 dqn, 5 reliable, 6 swing, 7 tuning" in listed
+    assert (
+        "1 gym_setup, 2 qtables, 3 bellman, 4 tabular, 5 dqn, 6 reliable, 7 swing, 8 tuning"
+        in listed
+    )
     assert "'measuring'" in listed and "<page>_<name>.png" in listed
 
 

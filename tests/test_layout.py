@@ -43,6 +43,10 @@ LIBRARY = {
     "tutorial_lib.schedules": "qtables",
     "tutorial_lib.qtable": "qtables",
     "tutorial_lib.bellman": "bellman",
+    "tutorial_lib.planning": "tabular",
+    "tutorial_lib.prediction": "tabular",
+    "tutorial_lib.control": "tabular",
+    "tutorial_lib.control_runs": "tabular",
     "tutorial_lib.replay": "dqn",
     "tutorial_lib.dqn_config": "dqn",
     "tutorial_lib.dqn_network": "dqn",
@@ -229,7 +233,7 @@ def test_the_chapters_are_the_table_of_contents_order():
         assert f"tutorial_lib.experiments.{name}" in MODULES
     for name in experiments.APPENDICES:
         assert (REPO / "book" / f"{name}.md").is_file() and experiments.chapter_number(name) is None
-    with pytest.raises(ValueError, match="chapter number 1 to 7"):
+    with pytest.raises(ValueError, match="chapter number 1 to 8"):
         experiments.page_name(len(experiments.CHAPTERS) + 1)
 
 

@@ -7,6 +7,8 @@ names its chapter:
 - :mod:`tutorial_lib.qtable`, :mod:`~tutorial_lib.discretize`, :mod:`~tutorial_lib.schedules`
   -- Q-tables
 - :mod:`tutorial_lib.bellman` -- the Bellman update
+- :mod:`tutorial_lib.planning`, :mod:`~tutorial_lib.prediction`, :mod:`~tutorial_lib.control`
+  (with :mod:`~tutorial_lib.control_runs`) -- tabular methods: planning, Monte Carlo and TD
 - :mod:`tutorial_lib.dqn` (with :mod:`~tutorial_lib.dqn_config`,
   :mod:`~tutorial_lib.dqn_network`, :mod:`~tutorial_lib.replay`, :mod:`~tutorial_lib.dqn_run`)
   -- the Deep Q-Network, and making it reliable

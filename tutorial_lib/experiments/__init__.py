@@ -39,7 +39,7 @@ from pathlib import Path
 
 #: The chapters' modules under ``tutorial_lib.experiments``, in the book's order:
 #: Chapter ``n`` is ``CHAPTERS[n - 1]``.
-CHAPTERS = ("gym_setup", "qtables", "bellman", "dqn", "reliable", "swing", "tuning")
+CHAPTERS = ("gym_setup", "qtables", "bellman", "tabular", "dqn", "reliable", "swing", "tuning")
 
 #: The pages outside the numbered chapters that compute numbers of their own.
 APPENDICES = ("measuring",)
