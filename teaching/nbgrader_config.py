@@ -9,6 +9,6 @@ c.CourseDirectory.course_id = "deep-q-swing"
 
 # Autograding runs every cell of a submission; a cell that runs longer than this (in seconds)
 # is interrupted and its test gets no points, so an endless loop cannot stall the grading.
-# The labs' slowest cells (the seed study of Lab 4, the swing checks of Lab 5) need about a
+# The labs' slowest cells (the seed study of Lab 5, the swing checks of Lab 6) need about a
 # minute on a laptop.
 c.Execute.timeout = 300

@@ -15,18 +15,19 @@ from tutorial_lib.exercises import (
     gym_setup,
     qtable,
     swing,
+    tabular,
 )
 
 CHECKS = [
     function
-    for module in (gym_setup, qtable, bellman, dqn, dqn_study, swing)
+    for module in (gym_setup, qtable, bellman, tabular, dqn, dqn_study, swing)
     for name, function in inspect.getmembers(module, inspect.isfunction)
     if name.startswith("check_") and function.__module__ == module.__name__
 ]
 
 
 def test_every_lab_check_is_found():
-    assert len(CHECKS) == 16
+    assert len(CHECKS) == 20
 
 
 @pytest.mark.parametrize("check", CHECKS, ids=lambda check: check.__name__)

@@ -37,7 +37,7 @@ LAB_OF_CHAPTER = {
     "gym_setup": "01_gym_setup_lab.ipynb",
     "qtables": "02_qtable_lab.ipynb",
     "bellman": "03_bellman_lab.ipynb",
-    "tabular": None,
+    "tabular": "04_tabular_lab.ipynb",
     "dqn": "05_dqn_lab.ipynb",
     "reliable": "05_dqn_lab.ipynb",
     "swing": "06_swing_lab.ipynb",
