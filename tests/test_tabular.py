@@ -219,7 +219,7 @@ def test_control_rejects_bad_arguments(cliff):
         sarsa_episode(env, np.zeros((16, 4)), 0.5, 1.0, 0.1, rng)
     with pytest.raises(
         ArgumentError,
-        match=r"env.observation_space must be gymnasium.spaces.Discrete for a Q-table, got Box",
+        match=r"env.observation_space must be gymnasium.spaces.Discrete for a table, got Box",
     ):
         sarsa_episode(gymnasium.make("MountainCarContinuous-v0"), q, 0.5, 1.0, 0.1, rng)
     with pytest.raises(ArgumentError, match="epsilon must be in"):
@@ -232,6 +232,10 @@ def test_control_rejects_bad_arguments(cliff):
         control_runs(cliff, "sarsa", CLIFF_START, exploration="ucb")
     with pytest.raises(ArgumentError, match="n_runs must be an integer >= 1"):
         control_runs(cliff, "sarsa", CLIFF_START, n_runs=0)
+    with pytest.raises(ArgumentError, match="start must be a state, 0 to 47"):
+        control_runs(cliff, "sarsa", 48)
+    with pytest.raises(ArgumentError, match="max_iterations must be an integer >= 1"):
+        policy_iteration(cliff, 0.9, max_iterations=0)
 
 
 @pytest.fixture(scope="module")

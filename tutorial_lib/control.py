@@ -22,6 +22,7 @@ import numpy as np
 from tutorial_lib._validate import check_range
 from tutorial_lib.bellman import bellman_target, q_update
 from tutorial_lib.errors import ArgumentError
+from tutorial_lib.planning import check_table_env
 from tutorial_lib.qtable import epsilon_greedy
 
 
@@ -129,19 +130,6 @@ def expected_sarsa_target(reward, next_q_values, next_probs, terminated, gamma):
     expected = np.sum(np.asarray(next_probs) * np.asarray(next_q_values), axis=-1)
     target = np.where(terminated, reward, reward + gamma * expected)
     return target if target.ndim else float(target)
-
-
-def check_table_env(env):
-    """Raise ``ArgumentError`` unless ``env`` has ``Discrete`` states and actions."""
-    from gymnasium.spaces import Discrete
-
-    for name in ("observation_space", "action_space"):
-        space = getattr(env, name, None)
-        if not isinstance(space, Discrete):
-            raise ArgumentError(
-                f"env.{name} must be gymnasium.spaces.Discrete for a Q-table, got {space}"
-            )
-    return env.observation_space.n, env.action_space.n
 
 
 def _check_episode(env, q, alpha, gamma, epsilon):

@@ -24,6 +24,7 @@ from tutorial_lib.control import (
     sarsa_target,
     softmax_probs,
 )
+from tutorial_lib.errors import ArgumentError
 from tutorial_lib.planning import check_model
 
 METHODS = ("sarsa", "q_learning", "expected_sarsa")
@@ -124,7 +125,7 @@ def control_runs(
     initial_q = check_range("initial_q", initial_q, -np.inf, np.inf)
     prob, next_states, rewards, ends = model_arrays(P)
     if not 0 <= start < len(P):
-        raise ValueError(f"start must be a state, 0 to {len(P) - 1}, got {start!r}")
+        raise ArgumentError(f"start must be a state, 0 to {len(P) - 1}, got {start!r}")
 
     def epsilon_of(episode):
         return glie_epsilon(episode, epsilon, glie_scale) if exploration == "glie" else epsilon

@@ -22,6 +22,21 @@ from tutorial_lib._validate import check_positive_int, check_range
 from tutorial_lib.errors import ArgumentError
 
 
+def check_table_env(env):
+    """Raise ``ArgumentError`` unless ``env`` has ``Discrete`` states and actions (a table's).
+
+    Returns:
+        ``(n_states, n_actions)``.
+    """
+    for name in ("observation_space", "action_space"):
+        space = getattr(env, name, None)
+        if not isinstance(space, gymnasium.spaces.Discrete):
+            raise ArgumentError(
+                f"env.{name} must be gymnasium.spaces.Discrete for a table, got {space}"
+            )
+    return int(env.observation_space.n), int(env.action_space.n)
+
+
 def model_of(env):
     """The model ``P[s][a] = [(prob, next_state, reward, terminated), ...]`` of a toy-text env.
 
@@ -35,12 +50,7 @@ def model_of(env):
     Raises:
         ArgumentError: if the spaces are not ``Discrete`` or there is no model.
     """
-    for name in ("observation_space", "action_space"):
-        space = getattr(env, name, None)
-        if not isinstance(space, gymnasium.spaces.Discrete):
-            raise ArgumentError(
-                f"env.{name} must be gymnasium.spaces.Discrete for a table, got {space}"
-            )
+    check_table_env(env)
     P = getattr(getattr(env, "unwrapped", env), "P", None)
     if not isinstance(P, dict):
         raise ArgumentError(
@@ -171,7 +181,9 @@ def policy_iteration(P, gamma, theta=1e-10, max_iterations=100):
         a :class:`PlanningResult`: ``v`` of the last policy, that policy, the sweeps of all
         the evaluations and their deltas, and the number of improvement steps.
     """
-    gamma, theta, max_iterations = _check_planning(P, gamma, theta, max_iterations)
+    gamma, theta, max_iterations = _check_planning(
+        P, gamma, theta, max_iterations, "max_iterations"
+    )
     n_states, n_actions = len(P), len(P[0])
     policy = np.full((n_states, n_actions), 1.0 / n_actions)
     deltas, iterations = [], 0
@@ -211,11 +223,11 @@ def value_iteration(P, gamma, theta=1e-10, max_sweeps=10_000):
     return PlanningResult(v, greedy(q_from_v(P, v, gamma)), len(deltas), np.array(deltas))
 
 
-def _check_planning(P, gamma, theta, budget):
+def _check_planning(P, gamma, theta, budget, budget_name="max_sweeps"):
     check_model(P)
     gamma = check_range("gamma", gamma, 0.0, 1.0)
     theta = check_range("theta", theta, 0.0, np.inf, low_open=True)
-    return gamma, theta, check_positive_int("max_sweeps / max_iterations", budget)
+    return gamma, theta, check_positive_int(budget_name, budget)
 
 
 def linear_solve_v(P, policy, gamma):
