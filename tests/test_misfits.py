@@ -12,11 +12,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from tutorial_lib import qtable
+from tutorial_lib import control, qtable
 from tutorial_lib.cli import main
 from tutorial_lib.dqn import GUIDE, TUNED, evaluate, greedy_policy, make_network, save_checkpoint
 from tutorial_lib.errors import ArgumentError
 from tutorial_lib.gym_setup import evaluate_policy, make_cartpole, run_episode
+from tutorial_lib.planning import model_of
 from tutorial_lib.swing import (
     PumpingController,
     action_table,
@@ -117,3 +118,29 @@ def test_a_training_result_is_not_a_network():
     with pytest.raises(ArgumentError, match=r"got TrainResult \(pass its .network\)"):
         evaluate(result, "CartPole-v1", 2, 0)
     assert len(evaluate(result.network, "CartPole-v1", 2, 0)) == 2
+
+
+@pytest.mark.parametrize(
+    "episode", [control.sarsa_episode, control.q_learning_episode, control.expected_sarsa_episode]
+)
+def test_a_lake_q_table_on_the_cliff_names_both_shapes_before_the_first_step(episode):
+    """The tabular chapter's episodes check the table and the spaces before they reset."""
+    cliff = StepCounter(gym.make("CliffWalking-v1"))
+    rng = np.random.default_rng(0)
+    with pytest.raises(ArgumentError, match=r"\(n_states, n_actions\) = \(48, 4\), got \(16, 4\)"):
+        episode(cliff, np.zeros((16, 4)), 0.5, 1.0, 0.1, rng)
+    with pytest.raises(ArgumentError, match="must be gymnasium.spaces.Discrete for a table"):
+        episode(make_cartpole(), np.zeros((48, 4)), 0.5, 1.0, 0.1, rng)
+    assert cliff.steps == 0
+
+
+class NoModel(gym.Env):
+    """Discrete states and actions, but no table of p(s', r | s, a)."""
+
+    observation_space = gym.spaces.Discrete(3)
+    action_space = gym.spaces.Discrete(2)
+
+
+def test_planning_without_a_model_says_what_it_needs():
+    with pytest.raises(ArgumentError, match="env must expose its model as env.unwrapped.P"):
+        model_of(NoModel())
