@@ -51,7 +51,7 @@ BOOK = Path(__file__).resolve().parents[1] / "book"
 
 
 #: A glue role in a page's prose: {glue}`name`, {glue:text}`name:.1f`, {glue:md}`name`, or a
-#: name pasted from another page, {glue:text}`05_reliable.md::name:.0f`. Its two groups are
+#: name pasted from another page, {glue:text}`06_reliable.md::name:.0f`. Its two groups are
 #: the page pasted from (or "") and the name.
 GLUE_ROLE = re.compile(r"\{glue(?::\w+)?\}`(?:([\w/.]+)::)?([A-Za-z_]\w*)")
 

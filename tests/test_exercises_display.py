@@ -25,6 +25,13 @@ CELLS = {
         "explorer.run()\n"
         "explorer"
     ),
+    "the cliff explorer": (
+        "from tutorial_lib.exercises.tabular import CliffExplorer\n"
+        "explorer = CliffExplorer(n_runs=5, episodes=100)\n"
+        "explorer.epsilon.value = 0.2\n"
+        "explorer.run()\n"
+        "explorer"
+    ),
     "the DQN training widget": (
         "from tutorial_lib.exercises.dqn_study import TrainingWidget\n"
         "widget = TrainingWidget(update_every=5)\n"

@@ -16,7 +16,7 @@ from tutorial_lib import tune
 from tutorial_lib.dqn import TUNED_RUN
 from tutorial_lib.experiments import runs, tuning
 
-PAGE = Path(__file__).resolve().parents[1] / "book" / "07_tuning.md"
+PAGE = Path(__file__).resolve().parents[1] / "book" / "08_tuning.md"
 
 
 @pytest.fixture(scope="module")

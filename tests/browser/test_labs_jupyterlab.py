@@ -349,13 +349,26 @@ def swing(browser):
     before = (readout(cell, "phase (deg)"), html_of(cell), images_of(cell))
     press_on_slider(cell, "phase (deg)", Keys.ARROW_RIGHT)
     button(cell, "Run 60 s").click()
-    return before, changed(browser, before,
-                           lambda: (readout(cell, "phase (deg)"), html_of(cell), images_of(cell)),
-                           "the controller explorer")  # fmt: skip
+    # the run's own result, not only the slider: its label and its plot
+    changed(browser, before[1], lambda: html_of(cell), "the controller explorer's result")
+    after = changed(browser, before[2], lambda: images_of(cell), "the swing's plot")
+    return before, (readout(cell, "phase (deg)"), html_of(cell), after)
+
+
+def tabular(browser):
+    """The cliff explorer: epsilon one step up, Run, and both methods learn and plot again."""
+    cell = widget_of_cell(browser, "explorer = CliffExplorer")
+    before = (readout(cell, "epsilon"), html_of(cell), images_of(cell))
+    press_on_slider(cell, "epsilon", Keys.ARROW_RIGHT)  # 0.10 -> 0.15
+    button(cell, "Run").click()
+    changed(browser, before[1], lambda: html_of(cell), "the cliff explorer's summary")
+    after = changed(browser, before[2], lambda: images_of(cell), "the cliff's plot")
+    assert readout(cell, "epsilon") == "0.15"
+    return before, (readout(cell, "epsilon"), html_of(cell), after)
 
 
 #: Each lab's widget and what using it should change, by the lab's topic.
-INTERACTIONS = {f.__name__: f for f in (gym_setup, qtable, bellman, dqn, swing)}
+INTERACTIONS = {f.__name__: f for f in (gym_setup, qtable, bellman, tabular, dqn, swing)}
 
 
 @pytest.mark.parametrize("lab", LABS, ids=topic)
