@@ -30,7 +30,7 @@ run ends with, not the one a check stopped at), over held-out seeds, two process
 
 Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 20]
 [--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``;
-``python benchmarks/bench_dqn.py --stability [--seeds 20] [--first-seed 400] [--tau 1.0]``
+``python benchmarks/bench_dqn.py --stability [--seeds 20] [--first-seed 400] [--target-every 100]``
 """
 
 import argparse
@@ -221,8 +221,8 @@ def stability_job(job):
 def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2):
     """Print, per seed and in all, whether ``config``'s final networks are solved."""
     seeds = list(range(first_seed, first_seed + n_seeds))
-    print(f"== stability of the preset"
-          f" (tau {config.tau}), CartPole-v1, seeds {seeds[0]}-{seeds[-1]}, {jobs} processes: "
+    print(f"== stability of TUNED, target copied every {config.target_update_every.n} steps,"
+          f" CartPole-v1, seeds {seeds[0]}-{seeds[-1]}, {jobs} processes: "
           f"final greedy mean of 100 fresh episodes")  # fmt: skip
     start = time.perf_counter()
     work = [(config, seed, budget, after) for seed in seeds]
@@ -282,14 +282,14 @@ def main():
     parser.add_argument("--budget", type=int, default=50_000, help="--stability's fixed budget")
     parser.add_argument("--after", type=int, default=50_000,
                         help="--stability's steps trained after the first solve")  # fmt: skip
-    parser.add_argument("--tau", type=float, default=None,
-                        help="--stability: TUNED with this tau and a target update every step")  # fmt: skip
+    parser.add_argument("--target-every", type=int, default=None,
+                        help="--stability: TUNED with its target copied every this many steps")  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="--stability's processes")
     args = parser.parse_args()
     if args.stability:
-        config = (
-            TUNED if args.tau is None else TUNED.replace(tau=args.tau, target_update_every=Steps(1))
-        )
+        config = TUNED
+        if args.target_every is not None:
+            config = TUNED.replace(target_update_every=Steps(args.target_every))
         bench_stability(config, args.seeds, args.first_seed, args.budget, args.after, args.jobs)
         return
     torch.set_num_threads(1)  # the targets are for one core; the trainers set this too

@@ -1019,36 +1019,3 @@ def test_every_public_name_is_importable_from_dqn():
         for name in set(module.__all__) & set(dqn.__all__):
             assert getattr(dqn, name) is getattr(module, name), name
     assert dqn.evaluate is dqn_run.evaluate and dqn.TrainResult is dqn_run.TrainResult
-
-
-# --- the target network's update -------------------------------------------------------
-
-
-def test_update_target_copies_with_tau_1_and_averages_otherwise():
-    online = make_network(4, 2, TUNED, seed=0)
-    target = make_network(4, 2, TUNED, seed=1)
-    before = [p.detach().clone() for p in target.parameters()]
-    online_before = [p.detach().clone() for p in online.parameters()]
-    dqn.update_target(target, online, tau=0.25)
-    for t, old, o in zip(target.parameters(), before, online.parameters(), strict=True):
-        torch.testing.assert_close(t, 0.25 * o + 0.75 * old)
-    assert _same(_params(online), online_before)  # the online network is only read
-    dqn.update_target(target, online)  # tau = 1: a copy, bit for bit
-    assert _same(_params(target), _params(online))
-
-
-def test_a_soft_target_trails_the_online_network(monkeypatch):
-    # Polyak averaging every step: the target ends near the online network, not equal to it
-    cfg = DQNConfig(hidden=(8,), learning_starts=8, target_update_every=Steps(1), tau=0.05)
-    seen = []
-    original = dqn.update_target
-
-    def spy(target_network, network, tau=1.0):
-        seen.append(tau)
-        original(target_network, network, tau)
-
-    monkeypatch.setattr(dqn, "update_target", spy)
-    run = _ANY_ENV.replace(max_episodes=None, max_steps=60)
-    result = train_dqn(_Corridor(), cfg, seed=0, run=run, progress=False)
-    assert seen == [0.05] * 60  # one soft update per environment step
-    assert result.steps == 60 and len(result.losses) == 60 - 8 + 1

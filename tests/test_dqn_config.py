@@ -305,25 +305,3 @@ def test_config_dicts_keep_each_unit():
     # the dict is checked like any config: a bare int period is refused
     with pytest.raises(ArgumentError, match=r"train_every must be Steps or Episodes"):
         config_from_dict(DQNConfig, {**data, "train_every": 3})
-
-
-@pytest.mark.parametrize("tau", [0.0, -0.1, 1.5, float("nan")])
-def test_tau_must_be_in_0_1(tau):
-    with pytest.raises(ArgumentError, match=r"tau must be"):
-        TUNED.replace(tau=tau)
-
-
-def test_a_soft_update_needs_a_target_network():
-    with pytest.raises(ArgumentError, match="tau=0.5 moves a target network, but there is none"):
-        GUIDE.replace(tau=0.5)  # the guide has no target network
-    assert TUNED.replace(tau=0.005).tau == 0.005
-    assert GUIDE.tau == TUNED.tau == 1.0  # the presets copy (hard updates)
-
-
-def test_a_config_without_tau_reads_as_a_hard_update():
-    # checkpoints written before tau existed have no "tau": they were hard updates
-    data = config_to_dict(TUNED)
-    del data["tau"]
-    assert config_from_dict(DQNConfig, data) == TUNED
-    soft = TUNED.replace(tau=0.01, target_update_every=Steps(1))
-    assert config_from_dict(DQNConfig, json.loads(json.dumps(config_to_dict(soft)))) == soft

@@ -90,7 +90,6 @@ __all__ = [
     "replay_step",
     "save_checkpoint",
     "train_dqn",
-    "update_target",
 ]
 
 
@@ -196,21 +195,6 @@ def replay_step(network, target_network, optimizer, batch, config):
     return loss.item()
 
 
-def update_target(target_network, network, tau=1.0):
-    """Move the target network a fraction ``tau`` of the way to the online network.
-
-    ``target = tau * online + (1 - tau) * target`` for every weight: Polyak averaging, a
-    "soft" update (CleanRL and Stable-Baselines3 call it ``tau``). With ``tau = 1`` it is a
-    copy, the hard update of the original DQN.
-    """
-    if tau == 1.0:
-        target_network.load_state_dict(network.state_dict())
-        return
-    with torch.no_grad():
-        for target, online in zip(target_network.parameters(), network.parameters(), strict=True):
-            target.mul_(1.0 - tau).add_(online, alpha=tau)
-
-
 # ---------------------------------------------------------------------------
 # Training
 # ---------------------------------------------------------------------------
@@ -299,9 +283,9 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
                     loss = replay_step(network, target_network, optimizer, batch, config)
                     log.losses.append(loss)
                     scheduler.step()
-                # ALGO: every target_update_every steps, the target network follows the online one
+                # ALGO: every target_update_every steps, copy the online network into the target
                 if has_target and config.target_update_every.due(step):
-                    update_target(target_network, network, config.tau)
+                    target_network.load_state_dict(network.state_dict())
                 if log.bar_unit == "step":
                     bar.update(1)
             if not done:

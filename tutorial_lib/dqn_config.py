@@ -171,9 +171,6 @@ class DQNConfig:
             environment step) or :class:`GuideEpsilon` (the guide's, per episode).
         truncation_is_terminal: treat a time-limit truncation as the end of the
             future (what the guide's code did); the correct choice is False.
-        tau: how far each target update moves the target network towards the
-            online one, in (0, 1]: ``target = tau * online + (1 - tau) * target``
-            (Polyak averaging, a "soft" update); 1 copies it (the hard update).
     """
 
     hidden: tuple[int, ...] = (24, 48)
@@ -193,7 +190,6 @@ class DQNConfig:
     max_grad_norm: float | None = None
     epsilon: LinearEpsilon | GuideEpsilon = LinearEpsilon()
     truncation_is_terminal: bool = False
-    tau: float = 1.0
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(self.hidden))
@@ -214,12 +210,6 @@ class DQNConfig:
         if self.target_update_every is not None:
             hint = "Steps(n): every n environment steps, or None for no target network"
             _check_kind("target_update_every", self.target_update_every, (Steps,), hint)
-        check_range("tau", self.tau, 0.0, 1.0, low_open=True)
-        if self.target_update_every is None and self.tau != 1.0:
-            raise ArgumentError(
-                f"tau={self.tau} moves a target network, but there is none: "
-                "set target_update_every (e.g. Steps(1) with tau=0.005), or keep tau=1"
-            )
         check_positive_int("n_step", self.n_step)
         if self.max_grad_norm is not None:
             check_range("max_grad_norm", self.max_grad_norm, 0.0, math.inf, low_open=True)
