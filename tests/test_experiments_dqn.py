@@ -113,6 +113,8 @@ def test_study_file_round_trip_and_missing_file(tiny_study, tmp_path):
     assert dqn.GUIDE_STUDY_NAME == dqn.TANH_LINEAR and dqn.study_configs()[dqn.TANH_LINEAR] == GUIDE
 
 
+# The guide's recipe is for CartPole-v0, which Gymnasium flags as out of date.
+@pytest.mark.filterwarnings("ignore:.*CartPole-v0 is out of date:DeprecationWarning")
 def test_study_runs_are_train_dqn_runs(tiny_study):
     """A study run is the reader's train_dqn with the guide's recipe, whatever the process."""
     from tutorial_lib.dqn import GUIDE_RUN
