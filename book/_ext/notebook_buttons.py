@@ -30,9 +30,10 @@ PRIORITY = 600
 
 CHAPTER_PAGE = re.compile(r"^book/\d\d_([^/]+)$")
 
-#: The lab of each chapter, by the topic of its page (``book/NN_<topic>.md``), so that adding a
-#: chapter (and renumbering the pages) changes nothing here. "Making DQN reliable" practises with
-#: the DQN's lab; "Tuning the DQN" has no lab (``None``): its page gets no Colab button.
+#: The lab of each chapter, by the topic of its page (``book/NN_<topic>.md``), not its number: a
+#: new chapter adds its line, and renumbered labs change only their file names here (the browser
+#: test opens every chapter's Colab link, so a stale name fails it). "Making DQN reliable"
+#: practises with the DQN's lab; "Tuning the DQN" has no lab (``None``): no Colab button.
 LAB_OF_CHAPTER = {
     "gym_setup": "01_gym_setup_lab.ipynb",
     "qtables": "02_qtable_lab.ipynb",
