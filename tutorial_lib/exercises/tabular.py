@@ -70,6 +70,14 @@ def _diagnose(got, mistakes):
     return f" It looks like {hint}." if hint else ""
 
 
+def _check_shape(got, expected, where, one):
+    """Raise ``ExerciseFailed`` unless ``got`` has ``expected``'s shape (``one``: of what)."""
+    if got.shape != expected.shape:
+        raise ExerciseFailed(
+            f"{where}: expected one {one}, shape {expected.shape}, got shape {got.shape}"
+        )
+
+
 def _call(student_fn, name, what, *args):
     try:
         got = student_fn(*args)
@@ -91,11 +99,7 @@ def check_policy_evaluation(student_fn):
     for what, P, policy, gamma in _cases():
         expected = linear_solve_v(P, policy, gamma)
         got = _call(student_fn, "policy_evaluation", what, P, policy.copy(), gamma)
-        if got.shape != expected.shape:
-            raise ExerciseFailed(
-                f"on {what}: expected one value per state, shape {expected.shape}, "
-                f"got shape {got.shape}"
-            )
+        _check_shape(got, expected, f"on {what}", "value per state")
         if np.allclose(got, expected, atol=1e-6):
             continue
         mistakes = {
@@ -129,11 +133,7 @@ def check_value_iteration(student_fn):
     for what, P, _, gamma in [*cases[:2], ("FrozenLake-v1", cases[1][1], None, 0.99)]:
         expected = value_iteration(P, gamma, theta=1e-12).v
         got = _call(student_fn, "value_iteration", what, P, gamma)
-        if got.shape != expected.shape:
-            raise ExerciseFailed(
-                f"on {what}: expected one value per state, shape {expected.shape}, "
-                f"got shape {got.shape}"
-            )
+        _check_shape(got, expected, f"on {what}", "value per state")
         if np.allclose(got, expected, atol=1e-6):
             continue
         uniform = uniform_policy(P)
@@ -218,11 +218,7 @@ def check_discounted_returns(student_fn):
         expected = discounted_returns(rewards, gamma)
         what = f"rewards={rewards}, gamma={gamma}"
         got = _call(student_fn, "discounted_returns", what, list(rewards), gamma)
-        if got.shape != expected.shape:
-            raise ExerciseFailed(
-                f"for {what}: expected one return per step, shape {expected.shape}, "
-                f"got shape {got.shape}"
-            )
+        _check_shape(got, expected, f"for {what}", "return per step")
         if np.allclose(got, expected, atol=1e-9):
             continue
         forwards, g = [], 0.0
