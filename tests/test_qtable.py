@@ -148,19 +148,27 @@ def test_solved_at_counts_the_window():
 
 
 @pytest.fixture(scope="module")
-def trained_v0():
+def trained_v0_and_bar():
+    """One training run for the module's tests, with the text its progress bar drew."""
     env = make_cartpole("v0")
-    return env, train_q_learning(env, episodes=400, seed=0, progress=False)
-
-
-def test_a_run_that_solved_ends_its_progress_bar_as_done_and_says_why():
-    # the terminal's bar (tqdm writes to stderr); tests/test_progress.py has the notebook's
-    stderr = io.StringIO()
+    stderr = io.StringIO()  # the terminal's bar: tqdm writes to stderr
     with contextlib.redirect_stderr(stderr):
-        result = train_q_learning(make_cartpole("v0"), episodes=400, seed=0)
+        result = train_q_learning(env, episodes=400, seed=0)
+    return env, result, stderr.getvalue()
+
+
+@pytest.fixture(scope="module")
+def trained_v0(trained_v0_and_bar):
+    env, result, _ = trained_v0_and_bar
+    return env, result
+
+
+def test_a_run_that_solved_ends_its_progress_bar_as_done_and_says_why(trained_v0_and_bar):
+    # tests/test_progress.py has the notebook's bar
+    _, result, bar_text = trained_v0_and_bar
     n = result.solved_episode
     assert n is not None and n < 400
-    last_line = stderr.getvalue().split("\r")[-1]
+    last_line = bar_text.split("\r")[-1]
     assert "100%" in last_line and f"{n}/{n}" in last_line
     assert f"solved at episode {n}" in last_line
 
