@@ -41,7 +41,7 @@ LAB_OF_CHAPTER = {
     "tabular": "04_tabular_lab.ipynb",
     "dqn": "05_dqn_lab.ipynb",
     "reliable": "05_dqn_lab.ipynb",
-    "swing": "06_swing_lab.ipynb",
+    "swing": "07_swing_lab.ipynb",
     "tuning": None,
 }
 

@@ -1,4 +1,4 @@
-"""Check functions for the swing lab (``notebooks/06_swing_lab.ipynb``, the chapter "The pymunk swing").
+"""Check functions for the swing lab (``notebooks/07_swing_lab.ipynb``, the chapter "The pymunk swing").
 
 Exercise 1 asks for a pumping controller that beats a given amplitude;
 exercise 2 for a reward that makes pumping, not jiggling, the behaviour an
