@@ -56,8 +56,10 @@ sphinx:
   local_extensions:
     offline_mathjax: book/_ext
     notebook_buttons: book/_ext
+    quiz: book/_ext
   extra_extensions:
     - sphinx.ext.autodoc
+    - sphinx_exercise
     - sphinx.ext.napoleon
     - sphinxcontrib.bibtex
   config:
