@@ -17,6 +17,7 @@ parts:
       - file: book/measuring
       - file: book/reproducing
       - file: book/teaching
+      - file: book/glossary
       - file: book/api/index
         sections:
           - file: book/api/gym_setup

@@ -87,6 +87,27 @@ def student_copy_problems(path):
     return problems
 
 
+def points(lab):
+    """A lab's graded cells, read from its nbgrader metadata: how many, and their points.
+
+    Returns ``{"checks": n, "check_points": p, "written": n, "written_points": p}``: the
+    autograded check cells, and the written answers graded by hand.
+    """
+    graded = [
+        cell["metadata"]["nbgrader"]
+        for cell in json.loads(Path(lab).read_text())["cells"]
+        if cell["metadata"].get("nbgrader", {}).get("grade")
+    ]
+    checks = [cell for cell in graded if not cell["solution"]]
+    written = [cell for cell in graded if cell["solution"]]
+    return {
+        "checks": len(checks),
+        "check_points": sum(cell["points"] for cell in checks),
+        "written": len(written),
+        "written_points": sum(cell["points"] for cell in written),
+    }
+
+
 def release(out, labs=LABS):
     """Write the course directory and every lab's student copy; return the copies' paths."""
     course = write_course(out, labs)

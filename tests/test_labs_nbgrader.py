@@ -174,18 +174,25 @@ def test_the_library_never_imports_nbgrader():
     assert shutil.which("nbgrader", path=str(Path(sys.executable).parent))
 
 
-def test_the_teaching_page_lists_every_lab_with_its_checks_and_points():
-    page = (REPO / "book" / "teaching.md").read_text()
-    for number, lab in enumerate(release_labs.LABS, start=1):
-        graded = [c["metadata"]["nbgrader"] for c in json.loads(lab.read_text())["cells"]
-                  if c["metadata"].get("nbgrader", {}).get("grade")]  # fmt: skip
-        checks = [c for c in graded if not c["solution"]]
-        written = [c for c in graded if c["solution"]]
-        row = next(line for line in page.splitlines() if line.startswith(f"| Lab {number} |"))
-        for kind in (checks, written):
-            assert f"| {len(kind)} ({sum(c['points'] for c in kind):g}) |" in row, row
-        assert f"release/{lab.stem}/{lab.name}>" in row, row
-        assert all(c["points"] == (2 if c["grade_id"] == "check_seed_study" else 1) for c in graded)
+def test_the_points_the_teaching_page_lists_are_the_labs_own():
+    # The page's table is made by release_labs.points when the page is built; the browser test
+    # checks that it links every student copy.
+    assert "release_labs.points(lab)" in (REPO / "book" / "teaching.md").read_text()
+    total = 0
+    for lab in release_labs.LABS:
+        cells = [c["metadata"].get("nbgrader", {}) for c in json.loads(lab.read_text())["cells"]]
+        checks = [c["points"] for c in cells if c.get("grade") and not c.get("solution")]
+        written = [c["points"] for c in cells if c.get("grade") and c.get("solution")]
+        assert release_labs.points(lab) == {
+            "checks": len(checks),
+            "check_points": sum(checks),
+            "written": len(written),
+            "written_points": sum(written),
+        }, lab.name
+        assert checks and all(p >= 1 for p in checks + written), lab.name
+        total += sum(checks)
+    # A student who does every lab can earn at least 30 autograded points.
+    assert total >= 30, f"{total} autograded points in all"
 
 
 def test_every_lab_cell_has_an_id():
