@@ -23,6 +23,10 @@ In HTML a choice is a button. A small script (``quiz_static/quiz.js``, no librar
 fetched) marks the clicked choice right or wrong, shows its explanation and says "Correct." or
 "Not quite: try another answer." under the question. Other builders (LaTeX) print the choices and
 their explanations as plain blocks.
+
+The extension also ships ``solution_links.js`` for the exercises' solutions (sphinx-exercise in
+sphinx-togglebutton's dropdowns): a click on the link to the exercise in a solution's title
+follows the link instead of reaching the dropdown's handler, which throws on it.
 """
 
 import shutil
@@ -33,7 +37,7 @@ from docutils.parsers.rst import directives
 from sphinx.util.docutils import SphinxDirective
 
 STATIC = Path(__file__).parent / "quiz_static"
-FILES = ("quiz.js", "quiz.css")
+FILES = ("quiz.js", "quiz.css", "solution_links.js")
 
 
 class quiz(nodes.container):  # noqa: N801 (docutils names nodes in lower case)
@@ -126,6 +130,7 @@ def setup(app):
     app.add_directive("quiz", QuizDirective)
     app.add_directive("choice", ChoiceDirective)
     app.add_js_file("quiz.js")
+    app.add_js_file("solution_links.js")
     app.add_css_file("quiz.css")
     app.connect("build-finished", _copy_static)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

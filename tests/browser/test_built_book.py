@@ -608,3 +608,85 @@ def test_kernel_free_widget_follows_its_slider(doc, anchor, what, site, driver):
     assert last["src"] != first["src"], f"{what}: moving the slider did not change the picture"
     assert again["src"] == first["src"], f"{what}: the slider's first frame is not stable"
     assert severe_console(driver) == []
+
+
+# ------------------------------------------------- the chapters' quizzes and hidden solutions
+
+CHAPTER = re.compile(r"book/\d\d_")
+
+QUIZ_STATE = """
+const quiz = arguments[0];
+const choices = Array.from(quiz.querySelectorAll("div.quiz-choice"));
+return {verdict: quiz.querySelector("p.quiz-verdict").textContent,
+        right: choices.map(c => c.classList.contains("quiz-right")),
+        wrong: choices.map(c => c.classList.contains("quiz-wrong")),
+        shown: choices.map(c => c.querySelector("div.quiz-feedback").offsetHeight > 0)};
+"""
+
+
+def click(driver, element):
+    driver.execute_script("arguments[0].scrollIntoView({block: 'center'})", element)
+    element.click()  # a real click at the element's centre, as a reader's
+
+
+def test_every_quiz_answers_a_wrong_choice_and_the_right_one(page, site, driver):
+    """Each question, answered wrongly then rightly, says so and shows only that choice's reason."""
+    if page.startswith("no built book"):
+        pytest.fail(page, pytrace=False)
+    driver.get(site + page + ".html")
+    quizzes = driver.find_elements("css selector", "div.quiz")
+    if CHAPTER.match(page):
+        assert len(quizzes) >= 4, f"{page}: {len(quizzes)} quiz questions, at least 4 wanted"
+    for k, quiz in enumerate(quizzes):
+        choices = quiz.find_elements("css selector", "div.quiz-choice")
+        flags = [c.get_attribute("data-correct") for c in choices]
+        assert flags.count("true") == 1, f"{page} quiz {k}: correct flags {flags}"
+        right, wrong = flags.index("true"), flags.index("false")
+        before = driver.execute_script(QUIZ_STATE, quiz)
+        assert before["verdict"] == "" and not any(before["shown"]), (
+            f"{page} quiz {k} answered already"
+        )
+        click(driver, choices[wrong])
+        state = driver.execute_script(QUIZ_STATE, quiz)
+        assert state["verdict"].startswith("Not quite"), f"{page} quiz {k}: {state['verdict']!r}"
+        assert state["wrong"][wrong] and not any(state["right"]), f"{page} quiz {k}: {state}"
+        assert [i for i, s in enumerate(state["shown"]) if s] == [wrong], (
+            f"{page} quiz {k}: {state}"
+        )
+        click(driver, choices[right])
+        state = driver.execute_script(QUIZ_STATE, quiz)
+        assert state["verdict"] == "Correct.", f"{page} quiz {k}: {state['verdict']!r}"
+        assert state["right"][right] and not any(state["wrong"]), f"{page} quiz {k}: {state}"
+        assert [i for i, s in enumerate(state["shown"]) if s] == [right], (
+            f"{page} quiz {k}: {state}"
+        )
+    assert severe_console(driver) == []
+
+
+SOLUTION_SHOWN = """
+const body = arguments[0].querySelector("section, p:not(.admonition-title)");
+return body !== null && body.offsetHeight > 0;
+"""
+
+
+def test_every_solution_is_hidden_until_asked_for(page, site, driver):
+    """A chapter's exercises have solutions; each is hidden, and shows when its title is clicked."""
+    if page.startswith("no built book"):
+        pytest.fail(page, pytrace=False)
+    driver.get(site + page + ".html")
+    wait_for(driver, "return document.querySelector('button.toggle-button') !== null"
+             " || document.querySelector('div.solution') === null", 10)  # fmt: skip
+    solutions = driver.find_elements("css selector", "div.solution")
+    if CHAPTER.match(page):
+        assert len(solutions) >= 5, f"{page}: {len(solutions)} solutions, at least 5 wanted"
+    for k, solution in enumerate(solutions):
+        assert not driver.execute_script(SOLUTION_SHOWN, solution), f"{page}: solution {k} is shown"
+        click(driver, solution.find_element("css selector", "button.toggle-button"))
+        assert wait_for(driver, SOLUTION_SHOWN, 5, solution), f"{page}: solution {k} did not open"
+    if solutions:
+        # The link to its exercise in a solution's title jumps there, with no script error.
+        link = solutions[0].find_element("css selector", ".admonition-title a")
+        target = link.get_attribute("href").split("#")[1]
+        click(driver, link)
+        assert driver.execute_script("return location.hash") == f"#{target}"
+    assert severe_console(driver) == []
