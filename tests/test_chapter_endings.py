@@ -26,11 +26,12 @@ ENDING = [
 EXERCISE = re.compile(r"^```\{exercise\} (?P<title>.+)\n:label: (?P<label>\S+)\n", re.MULTILINE)
 SOLUTION = re.compile(r"^```\{solution\} (?P<label>\S+)\n(?P<options>(?::\S+:.*\n)*)", re.MULTILINE)
 QUIZ = re.compile(
-    r"^(?P<fence>`{4,})\{quiz\} (?P<question>.+)\n(?P<body>.*?)^(?P=fence)$",
+    r"^(?P<fence>`{4,})\{quiz\} (?P<question>[^\n]+)\n(?P<body>.*?)^(?P=fence)$",
     re.MULTILINE | re.DOTALL,
 )
 CHOICE = re.compile(
-    r"^```\{choice\} .+\n(?P<options>(?::\S+:.*\n)*)(?P<body>.*?)^```$", re.MULTILINE | re.DOTALL
+    r"^```\{choice\} [^\n]+\n(?P<options>(?::\S+:[^\n]*\n)*)(?P<body>.*?)^```$",
+    re.MULTILINE | re.DOTALL,
 )
 
 
