@@ -7,7 +7,7 @@ import pytest
 from fakes import fake_run, glued_names
 from matplotlib.figure import Figure
 
-from tutorial_lib.dqn import GUIDE, TUNED, make_network, train_dqn
+from tutorial_lib.dqn import GUIDE, TUNED, GuideEpsilon, ReplayBuffer, make_network, train_dqn
 from tutorial_lib.experiments import Item, dqn
 from tutorial_lib.gym_setup import solved_at
 
@@ -32,12 +32,29 @@ def test_epsilon_floor_and_figure():
     assert dqn.epsilon_floor_episode() == 9
     assert dqn.epsilon_floor_episode(episodes=5) is None
     assert dqn.epsilon_numbers() == {"dqn_eps_floor_episode": 9}
+    slower = GuideEpsilon(decay=0.5)  # 1 - log10(0.5 (e + 1)) <= 0.01 from e = 19 on
+    assert dqn.epsilon_floor_episode(schedule=slower) == 19
+    assert slower(18, 0) > slower.end == slower(19, 0)
     fig = dqn.plot_epsilon_schedules()
     left, right = fig.axes
     assert left.lines[0].get_ydata()[0] == 1.0
     assert len(left.lines[0].get_xdata()) == 30
     tuned_eps = right.lines[0].get_ydata()
     assert tuned_eps[0] == 1.0 and tuned_eps[-1] == TUNED.epsilon.end
+
+
+def test_exercise_numbers_are_what_sampling_and_the_schedule_give():
+    numbers = dqn.exercise_numbers()
+    assert numbers["dqn_ex_distinct"] == pytest.approx(57.72, abs=0.01)
+    assert numbers["dqn_ex_distinct"] + numbers["dqn_ex_duplicates"] == pytest.approx(64)
+    assert numbers["dqn_ex_floor_episode"] == 19
+    # the replay memory's own sampling: 300 numbered transitions, batches of 64
+    memory = ReplayBuffer(300, 1)
+    for i in range(300):
+        memory.add([i], 0, 0.0, [i], False)
+    rng = np.random.default_rng(0)
+    distinct = [len(np.unique(memory.sample(64, rng).obs)) for _ in range(4000)]
+    assert np.mean(distinct) == pytest.approx(numbers["dqn_ex_distinct"], abs=0.15)
 
 
 def test_maximisation_bias_is_the_expected_max_of_gaussians_and_double_removes_it():
@@ -151,6 +168,7 @@ def test_items_cover_every_figure_and_glued_number():
         "max_bias",
         "epsilon_schedules",
         "guide_study",
+        "exercises",
     ]
     figures = [item.figure for item in items if item.figure is not None]
     assert len(figures) == 2 and all(isinstance(fig, Figure) for fig in figures)

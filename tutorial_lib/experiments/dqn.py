@@ -5,7 +5,8 @@ In page order (``book/05_dqn.md``): the size of the guide's network
 (:func:`replay_targets_demo`), the maximisation bias (:func:`maximisation_bias`), the
 two epsilon schedules (:func:`plot_epsilon_schedules`), and the guide's activation study
 over ten seeds (:func:`guide_study`, shipped and read back by :func:`load_study`, drawn
-by :func:`plot_guide_study`). "Making DQN reliable" and the measurement appendix read the same study.
+by :func:`plot_guide_study`), then the exercises' answers (:func:`exercise_numbers`).
+"Making DQN reliable" and the measurement appendix read the same study.
 
 Each ``*_numbers`` function returns the numbers the page glues, keyed by their glue names
 (prefix ``dqn_``). :func:`items` yields all of it, as ``tutorial-lib figures`` wants.
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import timeit
 import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -68,23 +70,12 @@ def _quiet_v0():
         yield
 
 
-# ---------------------------------------------------------------------------
-# The network and one replay
-# ---------------------------------------------------------------------------
+# The network and one replay ------------------------------------------------------------
 
 
 def network_numbers(network):
     """``dqn_n_params``: the number of weights and biases of ``network``."""
     return {"dqn_n_params": sum(p.numel() for p in network.parameters())}
-
-
-def _best_time(f, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def replay_targets_demo(repeat=20):
@@ -120,8 +111,9 @@ def replay_targets_demo(repeat=20):
         batch = memory.sample(64, np.random.default_rng(1))
         looped = guide_replay_targets(network, batch, gamma=1.0)
         batched = dqn_targets(batch, network, gamma=1.0)
-        loop_s = _best_time(lambda: guide_replay_targets(network, batch, gamma=1.0), repeat)
-        batch_s = _best_time(lambda: dqn_targets(batch, network, gamma=1.0), repeat)
+        timing = {"number": 1, "repeat": repeat}  # the best of `repeat` single calls
+        loop_s = min(timeit.repeat(lambda: guide_replay_targets(network, batch, 1.0), **timing))
+        batch_s = min(timeit.repeat(lambda: dqn_targets(batch, network, 1.0), **timing))
     finally:
         torch.set_num_threads(threads)
     return {
@@ -150,22 +142,22 @@ def target_numbers(demo):
     }
 
 
-# ---------------------------------------------------------------------------
-# Exploration, and the maximisation bias
-# ---------------------------------------------------------------------------
+# Exploration, and the maximisation bias ------------------------------------------------
 
 
-def epsilon_floor_episode(episodes=30):
+def epsilon_floor_episode(episodes=30, schedule=None):
     """The first episode (0-based) at which the guide's epsilon is at its floor.
 
     Args:
         episodes: how many episodes to look through.
+        schedule: a :class:`~tutorial_lib.dqn.GuideEpsilon` (None: the guide's own).
 
     Returns:
         int: the episode, or None if the floor is not reached in ``episodes``.
     """
+    schedule = GUIDE.epsilon if schedule is None else schedule
     for episode in range(episodes):
-        if GUIDE.epsilon(episode, 0) <= GUIDE.epsilon.end:
+        if schedule(episode, 0) <= schedule.end:
             return episode
     return None
 
@@ -227,9 +219,7 @@ def bias_numbers(bias):
     }
 
 
-# ---------------------------------------------------------------------------
-# The guide's study (its Figures 8 to 10)
-# ---------------------------------------------------------------------------
+# The guide's study (its Figures 8 to 10) -----------------------------------------------
 
 
 def study_configs():
@@ -475,9 +465,21 @@ def plot_guide_study(study):
     return fig
 
 
-# ---------------------------------------------------------------------------
-# Everything, in page order
-# ---------------------------------------------------------------------------
+# Everything, in page order -------------------------------------------------------------
+
+
+def exercise_numbers(batch_size=64, stored=300, decay=0.5):
+    """The exercises' numbers: ``dqn_ex_distinct`` and ``dqn_ex_duplicates``, the expected
+    distinct and repeated transitions of a batch of ``batch_size`` drawn with replacement from
+    ``stored``; ``dqn_ex_floor_episode``, the episode at which the guide's epsilon with
+    ``decay`` instead of 0.995 is at its floor."""
+    distinct = stored * (1 - (1 - 1 / stored) ** batch_size)
+    schedule = dataclasses.replace(GUIDE.epsilon, decay=decay)
+    return {
+        "dqn_ex_distinct": distinct,
+        "dqn_ex_duplicates": batch_size - distinct,
+        "dqn_ex_floor_episode": epsilon_floor_episode(schedule=schedule),
+    }
 
 
 def items(quick=False):
@@ -492,3 +494,4 @@ def items(quick=False):
     yield Item("epsilon_schedules", figure=plot_epsilon_schedules(), numbers=epsilon_numbers())
     study = load_study()  # shipped: see benchmarks/bench_study.py
     yield Item("guide_study", figure=plot_guide_study(study), numbers=study_numbers(study))
+    yield Item("exercises", numbers=exercise_numbers())
