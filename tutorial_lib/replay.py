@@ -97,9 +97,10 @@ class ReplayBuffer:
 class NStepQueue:
     """Turns the one-step transitions of an episode into ``n``-step ones.
 
-    The ``n``-step transition of step ``t`` keeps ``obs_t`` and ``action_t``
-    but carries ``n`` rewards, ``r_t + gamma r_(t+1) + ... + gamma^(n-1)
-    r_(t+n-1)``, and the observation ``n`` steps later, so its target
+    The ``n``-step transition of step ``t`` keeps :math:`S_t` and :math:`A_t`
+    but carries ``n`` rewards, :math:`R_{t+1} + \\gamma R_{t+2} + \\dots + \\gamma^{n-1} R_{t+n}`
+    (the reward of the step from :math:`S_t` is :math:`R_{t+1}`), and the observation
+    :math:`S_{t+n}`, so its target
     bootstraps with ``gamma ** n`` (:func:`tutorial_lib.dqn.replay_step`). A reward then
     reaches the value of a state ``n`` steps back in one update instead of
     ``n``. With ``n = 1`` the transitions come out unchanged.
