@@ -42,7 +42,7 @@ LAB_OF_CHAPTER = {
     "dqn": "05_dqn_lab.ipynb",
     "reliable": "05_dqn_lab.ipynb",
     "swing": "07_swing_lab.ipynb",
-    "tuning": None,
+    "tuning": "08_tuning_lab.ipynb",
 }
 
 

@@ -367,8 +367,20 @@ def tabular(browser):
     return before, (readout(cell, "epsilon"), html_of(cell), after)
 
 
+def tuning(browser):
+    """The winner's-curse explorer: more trials, Run, and the simulated searches change."""
+    cell = widget_of_cell(browser, "explorer = WinnersCurseExplorer")
+    before = (readout(cell, "trials"), html_of(cell), images_of(cell))
+    press_on_slider(cell, "trials", Keys.ARROW_RIGHT)  # 40 -> 42 (the slider's step is 2)
+    button(cell, "Run").click()
+    changed(browser, before[1], lambda: html_of(cell), "the explorer's summary")
+    after = changed(browser, before[2], lambda: images_of(cell), "the explorer's plot")
+    assert readout(cell, "trials") == "42"
+    return before, (readout(cell, "trials"), html_of(cell), after)
+
+
 #: Each lab's widget and what using it should change, by the lab's topic.
-INTERACTIONS = {f.__name__: f for f in (gym_setup, qtable, bellman, tabular, dqn, swing)}
+INTERACTIONS = {f.__name__: f for f in (gym_setup, qtable, bellman, tabular, dqn, swing, tuning)}
 
 
 @pytest.mark.parametrize("lab", LABS, ids=topic)
