@@ -136,8 +136,9 @@ def objective(trial, seeds, max_steps=DEFAULT_MAX_STEPS):
     """One trial: train the drawn config on each seed in turn; the median steps to solve.
 
     After each seed the median so far is reported to Optuna, and the trial stops early
-    (``optuna.TrialPruned``) if the pruner finds it worse than the trials before it at the same
-    point. Each seed's steps are kept in the trial's ``steps`` attribute.
+    (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) finds its best value so far
+    worse than the complete trials at the same seed. Each seed's steps are kept in the trial's
+    ``steps`` attribute.
 
     Args:
         trial: the ``optuna.Trial``.
@@ -167,9 +168,12 @@ def make_sampler(seed=None):
 
 
 def make_pruner():
-    """The pruner: stop a trial whose median after a seed is worse than the median trial's.
+    """The pruner: Optuna's median stopping rule, checked after every seed.
 
-    It prunes nothing before 5 trials have finished.
+    After seed ``i`` it stops the trial if the best value the trial has reported so far (the
+    lowest of its medians after seeds 0 .. i) is worse than the median of the values the
+    complete trials reported after their seed ``i``. It prunes nothing until 5 trials are
+    complete.
     """
     return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
 
