@@ -9,7 +9,8 @@ import numpy as np
 import optuna
 import pytest
 from bands import median_band
-from fakes import glued_names
+from fakes import GLUE_ROLE, glued_names
+from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 
 from tutorial_lib import tune
@@ -143,7 +144,6 @@ def test_scaling_numbers_and_the_shipped_measurement():
     numbers = tuning.scaling_numbers(scaling)
     assert numbers["tuning_per_hour_1"] == 720.0 and numbers["tuning_per_hour_max"] == 1309.0
     assert numbers["tuning_scaling_speedup"] == pytest.approx(1309 / 720)
-    assert isinstance(tuning.plot_scaling(scaling), Figure)
     measured = tuning.load_scaling()
     assert [r["workers"] for r in measured["runs"]][:2] == [1, 2]
     for row in measured["runs"]:
@@ -162,10 +162,6 @@ def test_optunas_plots_of_a_study():
         "train_every",
     }  # fmt: skip
     assert labels[-1] == "lr"  # the value was made to depend on lr only: it comes out on top
-    sliced = tuning.plot_slice(study)
-    assert {a.get_xlabel() for a in sliced.axes} - {""} == {  # (the colour bar has none)
-        "lr", "target_update_every", "n_step", "train_every"
-    }  # fmt: skip
 
 
 def test_plot_heldout_draws_every_seed():
@@ -201,8 +197,13 @@ def test_items_give_every_number_the_page_quotes():
     assert len(quoted) >= 25
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [
-        "history", "importances", "slice", "heldout", "scaling"
+        "history", "noise", "heldout", "importances"
     ]  # fmt: skip
+
+
+def test_the_page_quotes_at_most_about_thirty_glued_numbers():
+    quoted = GLUE_ROLE.findall(PAGE.read_text(encoding="utf-8"))
+    assert 20 <= len(quoted) <= 32, len(quoted)
 
 
 #: Report seeds of the search's best trained again, and the false-failure rate of the band.
@@ -235,3 +236,94 @@ def test_the_searchs_best_solves_the_report_seeds_again_where_the_shipped_runs_d
 def test_a_missing_held_out_file_names_the_command_that_writes_it(tmp_path):
     with pytest.raises(FileNotFoundError, match=r"bench_tune\.py --heldout --save"):
         tuning.load_heldout(tmp_path / "tune_heldout.npz")
+
+
+# ---------------------------------------------------------------- what a trial's score is
+
+
+def study_of(steps_by_trial, budget=20_000, seeds=3):
+    """A study of complete trials with the given steps per seed, reported as the objective does."""
+    study = optuna.create_study(direction="minimize")
+    study.set_user_attr("max_steps", budget)
+    study.set_user_attr("seeds", seeds)
+    for steps in steps_by_trial:
+        medians = {i: float(np.median(steps[: i + 1])) for i in range(len(steps))}
+        study.add_trial(optuna.trial.create_trial(
+            value=medians[len(steps) - 1], intermediate_values=medians,
+            user_attrs={"steps": list(steps)},
+        ))  # fmt: skip
+    return study
+
+
+def test_the_winner_depends_on_the_statistic():
+    # trial 0 wins by the median, trial 1 by the mean and the worst seed (exercise 1's numbers)
+    study = study_of([[2_715, 5_362, 2_866], [3_045, 3_617, 3_725], [20_000, 2_000, 20_000]])
+    numbers = tuning.objective_numbers(study)
+    assert study.best_trial.number == 0
+    assert numbers["tuning_best_by_mean"] == 1 and numbers["tuning_best_by_worst"] == 1
+    assert (
+        numbers["tuning_noisy_trials"] == 1
+    )  # trial 2: its slowest seed took 10 times its quickest
+    assert numbers["tuning_failing_trials"] == 1
+
+
+def test_the_shipped_study_picks_other_winners_under_the_mean_and_the_worst_seed(shipped):
+    numbers = tuning.objective_numbers(shipped)
+    steps = tuning.complete_steps(shipped)
+    assert steps[numbers["tuning_best_by_mean"]].mean() == min(s.mean() for s in steps.values())
+    assert steps[numbers["tuning_best_by_worst"]].max() == min(s.max() for s in steps.values())
+    assert 0 < numbers["tuning_failing_trials"] < numbers["tuning_noisy_trials"] < len(steps)
+
+
+def test_the_median_pruner_judges_the_trials_best_value_so_far():
+    """The rule the page states (Optuna's pruners/_percentile.py), on exercise 3's numbers."""
+    study = optuna.create_study(direction="minimize", pruner=tune.make_pruner())
+    for first, second in [(3_000, 3_500), (4_000, 4_500), (5_000, 5_000), (6_000, 7_000),
+                          (20_000, 20_000)]:  # fmt: skip
+        study.add_trial(optuna.trial.create_trial(
+            value=second, intermediate_values={0: first, 1: second}
+        ))  # fmt: skip
+    spared = study.ask()
+    spared.report(2_500.0, 0)
+    assert not spared.should_prune()
+    spared.report(5_750.0, 1)  # worse than the median at step 1 (5 000), but its best is 2 500
+    assert not spared.should_prune()
+    pruned = study.ask()
+    pruned.report(5_500.0, 0)  # its best, 5 500, is worse than the median at step 0 (5 000)
+    assert pruned.should_prune()
+    # a running trial does not enter the median: with the first still running, the same holds
+    late = study.ask()
+    late.report(4_900.0, 0)
+    assert not late.should_prune()
+
+
+def test_the_lenient_trial_of_the_shipped_study(shipped):
+    spared = tuning.lenient_trial(shipped)
+    trial = shipped.trials[spared["number"]]
+    assert trial.state == optuna.trial.TrialState.COMPLETE
+    assert spared["first"] == trial.intermediate_values[0] == trial.user_attrs["steps"][0]
+    assert spared["value"] == trial.value > 2 * spared["first"]
+    numbers = tuning.pruning_numbers(shipped)
+    trained = sum(len(t.user_attrs["steps"]) for t in shipped.trials)
+    assert numbers["tuning_seed_share"] == trained / (3 * len(shipped.trials))
+    assert 1 / 3 < numbers["tuning_seed_share"] < 1
+
+
+def test_plot_trial_noise_draws_every_seed_and_the_held_out_column():
+    study = study_of([[2_715, 5_362, 2_866], [3_045, 3_617, 3_725]])
+    data = heldout([10_000, 9_000], [5_000, -1])
+    figure = tuning.plot_trial_noise(study, data)
+    dots = np.concatenate([c.get_offsets()[:, 1] for c in figure.axes[0].collections
+                           if isinstance(c, PathCollection)])  # fmt: skip
+    assert sorted(dots) == sorted([2_715, 5_362, 2_866, 3_045, 3_617, 3_725, 5_000,
+                                   TUNED_RUN.max_steps])  # fmt: skip
+    labels = [t.get_text() for t in figure.axes[0].get_xticklabels()]
+    assert labels == ["0", "1", "best,\nheld out"]
+
+
+def test_the_curse_numbers_count_held_out_seeds_over_the_search_budget():
+    study = study_of([[2_000, 3_000, 4_000]], budget=20_000)
+    data = heldout([10_000, 9_000, 8_000], [6_000, 25_000, -1])
+    numbers = tuning.curse_numbers(study, data)
+    assert numbers["tuning_curse_ratio"] == 25_000 / 3_000
+    assert numbers["tuning_heldout_over_budget"] == 2  # 25 000 and the unsolved one

@@ -29,17 +29,20 @@ __all__ = [
     "STUDY_FILE",
     "STUDY_NAME",
     "compare_on_held_out",
+    "complete_steps",
     "curse_numbers",
     "heldout_numbers",
     "items",
     "load_heldout",
     "load_scaling",
+    "lenient_trial",
     "load_study",
+    "objective_numbers",
+    "pruning_numbers",
     "plot_heldout",
     "plot_history",
     "plot_importances",
-    "plot_scaling",
-    "plot_slice",
+    "plot_trial_noise",
     "rerun_numbers",
     "rerun_seed",
     "save_heldout",
@@ -165,15 +168,107 @@ def plot_importances(study):
     return figure
 
 
-def plot_slice(study, params=("lr", "target_update_every", "n_step", "train_every")):
-    """Optuna's slice plot: the value of every trial against each hyperparameter."""
-    import optuna.visualization.matplotlib as plots
+# ---------------------------------------------------------------------------
+# What a trial's score is: the statistic, the noise, the pruner
+# ---------------------------------------------------------------------------
 
-    figure = _optuna_plot(plots.plot_slice, study, params=list(params))
-    figure.set_size_inches(12, 3.5)
-    for axis in figure.axes[: len(params)]:
-        axis.set_ylabel("")
-    figure.axes[0].set_ylabel("median steps to solve")
+
+def complete_steps(study):
+    """``{trial number: steps to solve on each tuning seed}`` of the trials that ran every seed."""
+    import optuna
+
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    return {t.number: np.array(t.user_attrs["steps"], dtype=float) for t in complete}
+
+
+def objective_numbers(study):
+    """Which trial wins under the median (the objective), the mean and the worst seed; the noise.
+
+    ``tuning_noisy_trials`` counts the complete trials whose slowest seed took at least twice the
+    steps of their quickest; ``tuning_failing_trials`` those with a seed unsolved within the
+    budget (counted at the budget).
+    """
+    steps = complete_steps(study)
+    budget = int(study.user_attrs["max_steps"])
+
+    def winner(statistic):
+        return min(steps, key=lambda number: (statistic(steps[number]), number))
+
+    return {
+        "tuning_best_by_mean": winner(np.mean),
+        "tuning_best_by_worst": winner(np.max),
+        "tuning_noisy_trials": sum(bool(s.max() >= 2 * s.min()) for s in steps.values()),
+        "tuning_failing_trials": sum(bool((s >= budget).any()) for s in steps.values()),
+    }
+
+
+def lenient_trial(study):
+    """The complete trial the median pruner spared most clearly because it judges the best value.
+
+    Optuna's ``MedianPruner`` compares a trial's *best* intermediate value so far with the
+    median of the completed trials' values at the same step. Among the complete trials that
+    started once the pruner was active (5 complete trials before them), this is the one whose
+    final value rose furthest above its best intermediate value.
+
+    Returns:
+        dict: ``number``, ``first`` (its value after the first seed, the best it reported) and
+        ``value`` (its final median).
+    """
+    import optuna
+
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    ends = sorted(t.datetime_complete for t in complete)
+    active_from = ends[4] if len(ends) >= 5 else None
+    candidates = [t for t in complete if active_from and t.datetime_start > active_from]
+    if not candidates:
+        raise ValueError("no complete trial started after the pruner's 5 startup trials")
+    chosen = max(candidates, key=lambda t: t.value - min(t.intermediate_values.values()))
+    return {
+        "number": chosen.number,
+        "first": float(min(chosen.intermediate_values.values())),
+        "value": float(chosen.value),
+    }
+
+
+def pruning_numbers(study):
+    """How many seeds the search trained against all of them; the trial the pruner spared."""
+    n_seeds = int(study.user_attrs["seeds"])
+    trained = sum(len(t.user_attrs.get("steps", [])) for t in study.trials)
+    spared = lenient_trial(study)
+    return {
+        "tuning_seed_share": trained / (n_seeds * len(study.trials)),
+        "tuning_lenient_trial": spared["number"],
+        "tuning_lenient_first": spared["first"],
+        "tuning_lenient_value": spared["value"],
+    }
+
+
+def plot_trial_noise(study, data):
+    """Each complete trial's seeds (dots) and median (bar), best first; the winner's held-out seeds.
+
+    The rightmost column is the best trial's configuration trained again on the report seeds:
+    where its median lands against the median that chose it is the winner's curse.
+    """
+    import matplotlib.pyplot as plt
+
+    steps = complete_steps(study)
+    order = sorted(steps, key=lambda number: (np.median(steps[number]), number))
+    budget = int(study.user_attrs["max_steps"])
+    figure, axis = plt.subplots(figsize=(10, 3.8))
+    for x, number in enumerate(order):
+        axis.scatter(np.full(len(steps[number]), x), steps[number], s=14, color="C0")
+        axis.hlines(np.median(steps[number]), x - 0.35, x + 0.35, color="k")
+    held_out = _steps(data, "searched")
+    x = len(order) + 1
+    axis.scatter(np.full(len(held_out), x), held_out, s=14, color="C3")
+    axis.hlines(np.median(held_out), x - 0.35, x + 0.35, color="C3")
+    axis.axhline(budget, color="grey", ls=":", label=f"search budget ({budget:,} steps)")
+    axis.set_xticks([*range(len(order)), x], [*map(str, order), "best,\nheld out"], fontsize=7)
+    axis.set_xlabel("complete trials, best median first (number of the trial)")
+    axis.set_ylabel("steps until solved")
+    axis.set_title("Every seed of every complete trial; the winner again on the report seeds")
+    axis.legend(loc="upper left")
+    figure.tight_layout()
     return figure
 
 
@@ -269,9 +364,14 @@ def curse_numbers(study, data):
 
     ``tuning_curse_ratio`` is held-out median steps / tuning-seed median steps: above 1 when the
     best of many trials was partly luck on the seeds that chose it.
+    ``tuning_heldout_over_budget`` counts the held-out seeds that took more steps than the
+    search's budget per seed (the search would have counted them as failures).
     """
-    held_out = float(np.median(_steps(data, "searched")))
-    return {"tuning_curse_ratio": held_out / float(study.best_value)}
+    steps = _steps(data, "searched")
+    return {
+        "tuning_curse_ratio": float(np.median(steps)) / float(study.best_value),
+        "tuning_heldout_over_budget": int((steps > int(study.user_attrs["max_steps"])).sum()),
+    }
 
 
 def plot_heldout(data):
@@ -358,41 +458,21 @@ def scaling_numbers(scaling):
     return numbers
 
 
-def plot_scaling(scaling):
-    """Trials per hour against the number of workers, with perfect scaling for reference."""
-    import matplotlib.pyplot as plt
-
-    rows = scaling["runs"]
-    workers = [r["workers"] for r in rows]
-    per_hour = [r["trials_per_hour"] for r in rows]
-    figure, axis = plt.subplots(figsize=(5, 3.5))
-    axis.plot(workers, per_hour, "o-", label="measured")
-    axis.plot(workers, [per_hour[0] * w for w in workers], "k:", label="perfect scaling")
-    axis.axvline(scaling["cores"], color="grey", ls="--", label=f"{scaling['cores']} cores")
-    axis.set_xticks(workers)
-    axis.set_xlabel("workers")
-    axis.set_ylabel("trials per hour")
-    axis.set_title(f"The same {rows[0]['trials']} trials, {scaling['storage']}")
-    axis.legend()
-    figure.tight_layout()
-    return figure
-
-
 def items(quick=False):
     """Yield the chapter's figures and numbers, in page order, as Item objects."""
     t0 = time.perf_counter()
     study = load_study()
+    data = load_heldout()
     yield Item("study", numbers=study_numbers(study))
     yield Item("history", figure=plot_history(study))
-    yield Item("importances", figure=plot_importances(study))
-    yield Item("slice", figure=plot_slice(study))
-    data = load_heldout()
+    yield Item("noise", figure=plot_trial_noise(study, data), numbers=objective_numbers(study))
+    yield Item("pruning", numbers=pruning_numbers(study))
     yield Item(
         "heldout",
         figure=plot_heldout(data),
         numbers=heldout_numbers(data) | curse_numbers(study, data),
     )
     yield Item("rerun", numbers=rerun_numbers(data, rerun_seed(data)))  # a few seconds
-    scaling = load_scaling()
-    yield Item("scaling", figure=plot_scaling(scaling), numbers=scaling_numbers(scaling))
+    yield Item("importances", figure=plot_importances(study))
+    yield Item("scaling", numbers=scaling_numbers(load_scaling()))
     yield Item("page_time", numbers={"tuning_page_time": time.perf_counter() - t0})
