@@ -384,12 +384,12 @@ def greedy_numbers(returns, episode):
     }
 
 
-#: The finer bins of the page's exercise 2: four times as many angular-velocity bins.
+#: The finer bins of the page's finer-bins exercise: four times as many angular-velocity bins.
 FINE_BINS = (1, 1, 6, 12)
 
 
 def finer_bins_numbers(seeds=range(5), episodes=300):
-    """Exercise 2: the book's recipe with :data:`FINE_BINS`, how many seeds solve.
+    """The finer-bins exercise: the book's recipe with :data:`FINE_BINS`, how many seeds solve.
 
     Args:
         seeds: the training seeds.
