@@ -23,14 +23,16 @@ ENDING = [
     "## Exercises",
     "## Check yourself",
 ]
-EXERCISE = re.compile(r"^```\{exercise\} (?P<title>.+)\n:label: (?P<label>\S+)\n", re.MULTILINE)
-SOLUTION = re.compile(r"^```\{solution\} (?P<label>\S+)\n(?P<options>(?::\S+:.*\n)*)", re.MULTILINE)
+EXERCISE = re.compile(r"^`{3,}\{exercise\} (?P<title>.+)\n:label: (?P<label>\S+)\n", re.MULTILINE)
+SOLUTION = re.compile(
+    r"^`{3,}\{solution\} (?P<label>\S+)\n(?P<options>(?::\S+:.*\n)*)", re.MULTILINE
+)
 QUIZ = re.compile(
     r"^(?P<fence>`{4,})\{quiz\} (?P<question>[^\n]+)\n(?P<body>.*?)^(?P=fence)$",
     re.MULTILINE | re.DOTALL,
 )
 CHOICE = re.compile(
-    r"^```\{choice\} [^\n]+\n(?P<options>(?::\S+:[^\n]*\n)*)(?P<body>.*?)^```$",
+    r"^(?P<fence>`{3,})\{choice\} [^\n]+\n(?P<options>(?::\S+:[^\n]*\n)*)(?P<body>.*?)^(?P=fence)$",
     re.MULTILINE | re.DOTALL,
 )
 
