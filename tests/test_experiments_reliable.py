@@ -99,60 +99,13 @@ def synthetic_ladder():
     }
 
 
+# The ladder's intervals, verdicts, lines and figures: tests/test_experiments_ladder.py.
+
+
 def test_ladder_median_counts_unsolved_runs_as_never():
     assert reliable.ladder_median_steps([9000, -1, 30000]) == 30000.0
     assert reliable.ladder_median_steps([-1, -1, 5000]) == math.inf
     assert reliable.ladder_median_steps([4000, 1000, 2000, -1]) == 3000.0
-
-
-def test_ladder_ratios_resample_the_never_solved_runs_too():
-    # seeds' steps per stage: start 9 000, never, 30 000; + target never, never, 5 000;
-    # last 1 000, 2 000, 4 000. A resample gives stage 1 a finite median only when it
-    # draws the third seed twice (7 in 27), and then the start's median is 30 000.
-    (r1, low1, high1), (r2, low2, high2) = reliable.ladder_ratios(synthetic_ladder())
-    assert (r1, low1, high1) == (0.0, 0.0, 6.0)  # 30 000 / never; at best 30 000 / 5 000
-    # never / 2 000; at worst 5 000 / 4 000, and the top end is never, not nan
-    assert (r2, low2, high2) == (math.inf, 1.25, math.inf)
-
-
-def test_ladder_numbers_lines_and_figure():
-    ladder = synthetic_ladder()
-    numbers = reliable.ladder_numbers(ladder)
-    assert numbers["reliable_ladder_seeds"] == 3
-    assert numbers["reliable_ladder_budget"] == "60 000"
-    assert numbers["reliable_ladder_cpu_min"] == 3.0  # 9 runs of 20 s
-    assert numbers["reliable_explore_steps"] == TUNED.epsilon.steps == 3_000
-    assert numbers["reliable_start_train_every"] == 2 * TUNED.train_every.n == 8
-    assert numbers["reliable_tuned_train_every"] == TUNED.train_every.n == 4
-    assert numbers["reliable_tuned_target_every"] == TUNED.target_update_every.n == 100
-    assert numbers["reliable_ladder_target_updates"] == 12.5  # gradient steps between copies
-    assert [numbers[f"reliable_ladder_{k}_median"] for k in range(3)] == [
-        "30 000",
-        "never",
-        "2 000",
-    ]
-    assert [numbers[f"reliable_ladder_{k}_solved"] for k in range(3)] == [2, 1, 3]
-    assert [numbers[f"reliable_ladder_{k}_worst"] for k in range(3)] == ["never", "never", "4 000"]
-    assert numbers["reliable_ladder_2_seconds"] == 20.0
-    assert numbers["reliable_ladder_target_ratio"] == math.inf  # 30 000 steps, then never
-    assert numbers["reliable_tuned_n_step"] == TUNED.n_step
-    # what the last fix did: the median of the stage before over its own
-    with_tuned = dict(ladder, stages=["start", "+ target network", reliable.TUNED_STAGE])
-    with_tuned["solved_step"] = np.array(
-        [[9000, -1, 30000], [4000, 6000, 8000], [1000, 2000, 4000]]
-    )
-    assert reliable.ladder_numbers(with_tuned)["reliable_ladder_2_ratio"] == 3.0  # 6 000 / 2 000
-    lines = reliable.ladder_lines(ladder)
-    assert lines[0] == (
-        f"{'start':34s} solved 2/3; median steps to solve 30 000; per seed: 9.0k - 30.0k"
-    )
-    assert lines[1].endswith("solved 1/3; median steps to solve never; per seed: - - 5.0k")
-    fig = reliable.plot_ladder(ladder)
-    (ax,) = fig.axes
-    # per stage a scatter of the solved seeds and one of the others; a median bar
-    # where it is finite (not for the stage that mostly never solved)
-    assert len(ax.collections) == 3 * 2 + 2
-    assert [t.get_text() for t in ax.get_xticklabels()] == ladder["stages"]
 
 
 def test_ladder_file_round_trip_and_missing_file(tmp_path):

@@ -12,6 +12,8 @@ names its chapter:
 - :mod:`tutorial_lib.dqn` (with :mod:`~tutorial_lib.dqn_config`,
   :mod:`~tutorial_lib.dqn_network`, :mod:`~tutorial_lib.replay`, :mod:`~tutorial_lib.dqn_run`)
   -- the Deep Q-Network, and making it reliable
+- :mod:`tutorial_lib.statistics` -- how sure a result over seeds is: bootstrap confidence
+  intervals, the interquartile mean and performance profiles (making DQN reliable)
 - :mod:`tutorial_lib.swing` (with :mod:`~tutorial_lib.swing_env`,
   :mod:`~tutorial_lib.swing_physics`, :mod:`~tutorial_lib.swing_control`) -- the pymunk swing
 - :mod:`tutorial_lib.tune` (with :mod:`~tutorial_lib.tune_search`,

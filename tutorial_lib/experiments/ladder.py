@@ -4,8 +4,12 @@ The second module of the page's experiments (:mod:`tutorial_lib.experiments.reli
 re-exports every name): the stages (:func:`ladder_configs`), one run of a stage
 (:func:`ladder_run`), every stage on every seed (:func:`run_ladder`, shipped by
 ``benchmarks/bench_ladder.py --save`` and read back by :func:`load_ladder`), the page's
-numbers (:func:`ladder_numbers`, with each fix's effect as a ratio of medians and its 90%
-bootstrap interval, :func:`ladder_ratios`) and its figure (:func:`plot_ladder`).
+numbers (:func:`ladder_numbers`: each fix's effect as a ratio of interquartile means with its
+95% paired bootstrap interval, :func:`ladder_ratios`, and the verdict that interval gives,
+:func:`ladder_verdict`), how often a study of a few seeds would have judged a fix wrongly
+(:func:`ladder_few_seeds`), and its figures (:func:`plot_ladder`, every seed with each
+stage's interval; :func:`plot_ladder_profiles`, the stages' performance profiles). The
+statistics themselves are the library's, :mod:`tutorial_lib.statistics`.
 """
 
 from __future__ import annotations
@@ -19,6 +23,12 @@ import numpy as np
 from tutorial_lib.dqn import GUIDE, GUIDE_RUN, TUNED, TUNED_RUN, Steps, train_dqn
 from tutorial_lib.experiments import CHECKPOINT_DIR
 from tutorial_lib.experiments.runs import load_shipped, map_in_processes
+from tutorial_lib.statistics import (
+    bootstrap_interval,
+    interquartile_mean,
+    performance_profile,
+    ratio_interval,
+)
 
 #: The shipped results of the fixes ladder (written by ``benchmarks/bench_ladder.py --save``),
 #: ``tutorial_lib/checkpoints/dqn_ladder_runs.npz``.
@@ -29,6 +39,13 @@ LADDER_FILE = CHECKPOINT_DIR / "dqn_ladder_runs.npz"
 
 #: The name of the ladder's stage that is :data:`~tutorial_lib.dqn.TUNED` itself.
 TUNED_STAGE = "+ 3-step returns (= TUNED)"
+
+#: The confidence of the page's intervals, and how many bootstrap resamples make each.
+CONFIDENCE, RESAMPLES = 0.95, 10_000
+
+#: What an interval of a fix's ratio (the stage before over the stage's) says: above 1, below
+#: 1, or holding 1.
+VERDICTS = {"faster": "fewer steps", "slower": "more steps", "unclear": "no measurable change"}
 
 
 def ladder_configs():
@@ -182,16 +199,92 @@ def _steps_text(steps):
     return "never" if not np.isfinite(steps) else f"{steps:,.0f}".replace(",", " ")
 
 
+def ladder_steps(ladder):
+    """The ladder's steps to solve as floats, shape ``(stages, seeds)``, never solved: ``inf``."""
+    solved = np.asarray(ladder["solved_step"])
+    return np.where(solved < 0, np.inf, solved).astype(float)
+
+
+def ladder_intervals(ladder, statistic=interquartile_mean, seed=0):
+    """Each stage's ``statistic`` of its steps to solve with its 95% bootstrap interval.
+
+    Returns:
+        list: per stage, ``(value, low, high)`` (``inf``: never, as a median of runs that
+        mostly never solved).
+    """
+    result = []
+    for row in ladder_steps(ladder):
+        low, high = bootstrap_interval(row, statistic, CONFIDENCE, RESAMPLES, seed=seed)
+        result.append((float(statistic(row)), low, high))
+    return result
+
+
 def ladder_lines(ladder):
-    """One line of text per stage: runs solved, median steps to solve and every seed's."""
+    """One line of text per stage: runs solved, the IQM of the steps to solve with its 95%
+    interval, and every seed's steps."""
     lines = []
-    for stage, row in zip(ladder["stages"], ladder["solved_step"], strict=True):
+    intervals = ladder_intervals(ladder)
+    for stage, row, (iqm, low, high) in zip(
+        ladder["stages"], ladder["solved_step"], intervals, strict=True
+    ):
         per_seed = ["-" if s < 0 else f"{s / 1000:.1f}k" for s in row]
         lines.append(
-            f"{stage:34s} solved {int(np.sum(row >= 0))}/{len(row)}; median steps to solve "
-            f"{_steps_text(ladder_median_steps(row))}; per seed: {' '.join(per_seed)}"
+            f"{stage:34s} solved {int(np.sum(row >= 0))}/{len(row)}; IQM of the steps to solve "
+            f"{_steps_text(iqm)} (95% interval {_steps_text(low)} to {_steps_text(high)}); "
+            f"per seed: {' '.join(per_seed)}"
         )
     return lines
+
+
+def ladder_verdict(low, high):
+    """What the interval of a fix's ratio says: ``VERDICTS["faster"]`` if it lies above 1
+    (the fix solved in fewer steps), ``"slower"``'s if below 1, ``"unclear"``'s if it holds 1."""
+    if low > 1:
+        return VERDICTS["faster"]
+    if high < 1:
+        return VERDICTS["slower"]
+    return VERDICTS["unclear"]
+
+
+def ladder_few_seeds(ladder, n_seeds=5, draws=10_000, seed=0):
+    """How often a study of only ``n_seeds`` seeds, judged by its medians, sees a fix cost steps.
+
+    Draws ``draws`` sets of ``n_seeds`` of the ladder's seeds (without replacement, the same
+    set for both stages) and compares the median steps of each stage with the stage before's.
+
+    Returns:
+        list: for stages 1 to the last, the fraction of the draws in which the stage's median
+        is above the stage before's (the fix looks as if it cost steps).
+    """
+    steps = ladder_steps(ladder)
+    rng = np.random.default_rng(seed)
+    picks = np.array([rng.choice(steps.shape[1], n_seeds, replace=False) for _ in range(draws)])
+    medians = np.median(steps[:, picks], axis=2)  # (stages, draws)
+    return [float(np.mean(medians[k] > medians[k - 1])) for k in range(1, len(steps))]
+
+
+def ladder_table(ladder):
+    """The fixes judged: per stage from 1, its fix's ratio of IQMs, its 95% interval, the verdict.
+
+    Returns:
+        A :class:`tutorial_lib.gym_setup.Table` of (stage, IQM steps to solve, 95% interval,
+        ratio to the stage before, its 95% interval, verdict).
+    """
+    from tutorial_lib.gym_setup import Table
+
+    rows = []
+    intervals, ratios = ladder_intervals(ladder), [None, *ladder_ratios(ladder)]
+    for stage, (iqm, low, high), ratio in zip(ladder["stages"], intervals, ratios, strict=True):
+        row = [stage, _steps_text(iqm), f"{_steps_text(low)} to {_steps_text(high)}"]
+        if ratio is None:
+            row += ["", "", ""]
+        else:
+            r, r_low, r_high = ratio
+            row += [f"{r:.2f}", f"{r_low:.2f} to {r_high:.2f}", ladder_verdict(r_low, r_high)]
+        rows.append(tuple(row))
+    headers = ("stage", "IQM steps", "95% interval", "ratio to the stage before", "95% interval",
+               "verdict")  # fmt: skip
+    return Table(headers, rows)
 
 
 def ladder_numbers(ladder):
@@ -206,10 +299,13 @@ def ladder_numbers(ladder):
     ``ladder_k_median`` (the median steps to solve as text, ``"never"`` if half the seeds
     never solved), ``ladder_k_worst`` (the slowest seed's, ``"never"`` if one never solved)
     and ``ladder_k_seconds`` (median seconds of a run); ``ladder_target_ratio``, how many
-    times the median grew when the target network came in (stage 1 over stage 0); and
-    per stage ``k`` from 1 what its fix did (the median of the stage before over its own),
-    ``ladder_k_ratio`` with its 90% interval ``ladder_k_ratio_low`` and
-    ``ladder_k_ratio_high`` (:func:`ladder_ratios`).
+    times the median grew when the target network came in (stage 1 over stage 0). Per stage
+    ``k`` from 1, what its fix did (:func:`ladder_ratios`: the IQM of the stage before over
+    its own) ``ladder_k_ratio`` with its 95% interval ``ladder_k_ratio_low`` and
+    ``ladder_k_ratio_high``, and ``ladder_k_verdict``, the words :func:`ladder_verdict` gives;
+    ``ladder_n_measurable``, how many fixes have an interval that excludes 1; and
+    ``ladder_five_seed_wrong``, the percentage of 5-seed studies whose medians would show
+    the last fix of the tuned preset (3-step returns) costing steps (:func:`ladder_few_seeds`).
     """
     start = ladder_configs()["start"]
     numbers = {
@@ -231,62 +327,90 @@ def ladder_numbers(ladder):
             np.inf if (row < 0).any() else row.max()
         )
         numbers[f"reliable_ladder_{k}_seconds"] = float(np.median(wall))
+    measurable = 0
     for k, (ratio, low, high) in enumerate(ladder_ratios(ladder), start=1):
         numbers[f"reliable_ladder_{k}_ratio"] = ratio
         numbers[f"reliable_ladder_{k}_ratio_low"] = low
         numbers[f"reliable_ladder_{k}_ratio_high"] = high
+        numbers[f"reliable_ladder_{k}_verdict"] = ladder_verdict(low, high)
+        measurable += ladder_verdict(low, high) != VERDICTS["unclear"]
+    numbers["reliable_ladder_n_measurable"] = int(measurable)
     numbers["reliable_ladder_target_ratio"] = medians[1] / medians[0]
+    if TUNED_STAGE in ladder["stages"]:
+        k = ladder["stages"].index(TUNED_STAGE)
+        wrong = ladder_few_seeds(ladder, n_seeds=min(5, len(ladder["seeds"])))[k - 1]
+        numbers["reliable_ladder_five_seed_wrong"] = round(100 * wrong, 1)
     return numbers
 
 
+def _never_y(budget):
+    return 1.08 * budget
+
+
 def plot_ladder(ladder):
-    """Each stage's steps to solve, one dot per seed (a cross: never), with the median."""
+    """Each stage's steps to solve, one dot per seed (a cross: never), with the IQM (bar) and
+    its 95% bootstrap interval (shaded box)."""
     budget = ladder["budget"]
     fig, ax = plt.subplots(figsize=(9, 3.8))
-    never_y = 1.08 * budget
+    never_y = _never_y(budget)
+    intervals = ladder_intervals(ladder)
     for k, row in enumerate(ladder["solved_step"]):
         x = np.full(len(row), k) + np.linspace(-0.2, 0.2, len(row))
         solved = row >= 0
         ax.scatter(x[solved], row[solved], s=18, color=f"C{k}")
         ax.scatter(x[~solved], np.full((~solved).sum(), never_y), marker="x", s=22, color=f"C{k}")
-        median = ladder_median_steps(row)
-        if np.isfinite(median):
-            ax.hlines(median, k - 0.3, k + 0.3, color="k")
+        iqm, low, high = (min(v, never_y) for v in intervals[k])  # never: drawn at the crosses
+        ax.add_patch(
+            plt.Rectangle((k - 0.3, low), 0.6, high - low, color=f"C{k}", alpha=0.25, lw=0)
+        )
+        if np.isfinite(intervals[k][0]):
+            ax.plot([k - 0.3, k + 0.3], [iqm, iqm], color="k")
     ax.axhline(budget, color="0.5", ls="--", lw=1)
     ax.text(len(ladder["stages"]) - 0.5, never_y, "never solved", ha="right", va="center")
     ax.set_xticks(range(len(ladder["stages"])), ladder["stages"], rotation=20, fontsize=8)
     ax.set_ylim(0, 1.15 * budget)
     ax.set(
         ylabel="environment steps to solve",
-        title=f"each dot a seed (budget {_steps_text(budget)} steps, dashed); bar: median",
+        title=f"each dot a seed (budget {_steps_text(budget)} steps, dashed); "
+        "bar: IQM; box: its 95% interval",
     )
     fig.tight_layout()
     return fig
 
 
-def ladder_ratios(ladder, resamples=10_000, seed=0):
-    """What each fix did: the median steps of the stage before over the stage's, per stage.
+def plot_ladder_profiles(ladder, points=200):
+    """The stages' performance profiles: the fraction of seeds solved within each step count."""
+    budget = ladder["budget"]
+    taus = np.linspace(0, budget, points)
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    for k, (stage, row) in enumerate(zip(ladder["stages"], ladder_steps(ladder), strict=True)):
+        profile = performance_profile(row, taus, lower_is_better=True)
+        ax.plot(taus, profile, color=f"C{k}", label=stage, drawstyle="steps-post")
+    ax.set(
+        xlabel="environment steps, tau",
+        ylabel="fraction of seeds solved\nwithin tau steps",
+        xlim=(0, budget),
+        ylim=(-0.02, 1.02),
+        title="performance profiles: higher and further left is better",
+    )
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    return fig
 
-    Above 1, the fix solved in fewer steps. The interval is a paired bootstrap over the seeds
-    (every stage ran the same seeds, so they are resampled together), 90% (5th to 95th
-    percentile of ``resamples`` resamples, drawn with ``seed``; each end taken at a resample,
-    not between two, so that an end among the never-solved resamples is ``inf``, not
-    ``nan``). An unsolved run counts as never (infinitely many steps); a resample in which
-    neither stage solved has no ratio and is left out.
+
+def ladder_ratios(ladder, resamples=RESAMPLES, seed=0):
+    """What each fix did: the IQM of the steps of the stage before over the stage's.
+
+    Above 1, the fix solved in fewer steps. The interval is the 95% paired bootstrap
+    interval of :func:`~tutorial_lib.statistics.ratio_interval` (every stage ran the same
+    seeds, so they are resampled together), from ``resamples`` resamples drawn with
+    ``seed``. An unsolved run counts as never (infinitely many steps).
 
     Returns:
         list: for stages 1 to the last, ``(ratio, low, high)``.
     """
-    steps = np.where(ladder["solved_step"] < 0, np.inf, ladder["solved_step"]).astype(float)
-    rng = np.random.default_rng(seed)
-    picks = rng.integers(0, steps.shape[1], size=(resamples, steps.shape[1]))
-    medians = np.median(steps[:, picks], axis=2)  # (stages, resamples)
-    result = []
-    for k in range(1, len(steps)):
-        with np.errstate(invalid="ignore"):  # never / never
-            boot = medians[k - 1] / medians[k]
-        low = np.nanpercentile(boot, 5, method="lower")
-        high = np.nanpercentile(boot, 95, method="higher")
-        ratio = ladder_median_steps(steps[k - 1]) / ladder_median_steps(steps[k])
-        result.append((float(ratio), float(low), float(high)))
-    return result
+    steps = ladder_steps(ladder)
+    return [
+        ratio_interval(steps[k - 1], steps[k], interquartile_mean, CONFIDENCE, resamples, seed)
+        for k in range(1, len(steps))
+    ]
