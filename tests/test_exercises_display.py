@@ -32,6 +32,13 @@ CELLS = {
         "explorer.run()\n"
         "explorer"
     ),
+    "the interval explorer": (
+        "import numpy as np\n"
+        "from tutorial_lib.exercises.reliable import IntervalExplorer\n"
+        "explorer = IntervalExplorer(np.arange(1.0, 41.0).reshape(2, 20), ['a', 'b'])\n"
+        "explorer.seeds.value = 5  # one redraw from a control\n"
+        "explorer"
+    ),
     "the DQN training widget": (
         "from tutorial_lib.exercises.dqn_study import TrainingWidget\n"
         "widget = TrainingWidget(update_every=5)\n"

@@ -32,15 +32,15 @@ CHAPTER_PAGE = re.compile(r"^book/\d\d_([^/]+)$")
 
 #: The lab of each chapter, by the topic of its page (``book/NN_<topic>.md``), not its number: a
 #: new chapter adds its line, and renumbered labs change only their file names here (the browser
-#: test opens every chapter's Colab link, so a stale name fails it). "Making DQN reliable"
-#: practises with the DQN's lab; "Tuning the DQN" has no lab (``None``): no Colab button.
+#: test opens every chapter's Colab link, so a stale name fails it). "Tuning the DQN" has no
+#: lab (``None``): no Colab button.
 LAB_OF_CHAPTER = {
     "gym_setup": "01_gym_setup_lab.ipynb",
     "qtables": "02_qtable_lab.ipynb",
     "bellman": "03_bellman_lab.ipynb",
     "tabular": "04_tabular_lab.ipynb",
     "dqn": "05_dqn_lab.ipynb",
-    "reliable": "05_dqn_lab.ipynb",
+    "reliable": "06_reliable_lab.ipynb",
     "swing": "07_swing_lab.ipynb",
     "tuning": None,
 }

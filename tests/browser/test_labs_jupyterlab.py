@@ -367,8 +367,20 @@ def tabular(browser):
     return before, (readout(cell, "epsilon"), html_of(cell), after)
 
 
+def reliable(browser):
+    """The interval explorer: one seed fewer redraws the runs and the interval's summary."""
+    cell = widget_of_cell(browser, "explorer = IntervalExplorer")
+    before = (readout(cell, "seeds"), html_of(cell), images_of(cell))
+    press_on_slider(cell, "seeds", Keys.ARROW_LEFT)  # 20 -> 19 (the slider's step is 1)
+    changed(browser, before[1], lambda: html_of(cell), "the interval explorer's summary")
+    after = changed(browser, before[2], lambda: images_of(cell), "the interval's plot")
+    assert readout(cell, "seeds") == str(int(before[0]) - 1)
+    assert any("of 19 seeds" in html for html in html_of(cell)), html_of(cell)
+    return before, (readout(cell, "seeds"), html_of(cell), after)
+
+
 #: Each lab's widget and what using it should change, by the lab's topic.
-INTERACTIONS = {f.__name__: f for f in (gym_setup, qtable, bellman, tabular, dqn, swing)}
+INTERACTIONS = {f.__name__: f for f in (gym_setup, qtable, bellman, tabular, dqn, reliable, swing)}
 
 
 @pytest.mark.parametrize("lab", LABS, ids=topic)
