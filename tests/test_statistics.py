@@ -120,6 +120,15 @@ def test_ratio_interval_with_runs_that_never_solved():
     assert ratio == math.inf and high == math.inf and low == pytest.approx(2.0)
 
 
+def test_ratio_interval_when_both_never_solve_in_a_resample():
+    # the IQM of four drops one run at each end; a resample that draws the never-solved
+    # seed twice or more has an infinite IQM in both (1 - (3/4)^4 - (3/4)^3 = 26% of them):
+    # neither solved, a ratio of 1, not nan
+    before = [10.0, 20.0, 30.0, math.inf]
+    after = [20.0, 40.0, 60.0, math.inf]
+    assert ratio_interval(before, after) == (0.5, 0.5, 1.0)
+
+
 def test_performance_profile_by_hand():
     scores = [100.0, 200.0, 300.0, 400.0]
     np.testing.assert_array_equal(

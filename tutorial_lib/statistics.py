@@ -115,7 +115,8 @@ def ratio_interval(
     and each drawn seed brings both of its runs (a *paired* bootstrap). The question is
     answered by where this one interval lies, not by whether the two experiments'
     intervals overlap: above 1, ``after`` is better; below 1, worse; holding 1, the runs
-    cannot tell the two apart.
+    cannot tell the two apart. (A resample in which both statistics are infinite, neither
+    experiment ever solving, counts as a ratio of 1.)
 
     Args:
         before, after: one result per seed each, the same seeds in the same order.
@@ -133,7 +134,8 @@ def ratio_interval(
     _check_interval_args(confidence, resamples)
 
     def ratio(b, a, axis=-1):
-        return statistic(b, axis=axis) / statistic(a, axis=axis)
+        r = statistic(b, axis=axis) / statistic(a, axis=axis)
+        return np.where(np.isnan(r), 1.0, r)  # inf / inf: neither ever solved, no difference
 
     with np.errstate(invalid="ignore", divide="ignore"):
         result = stats.bootstrap(
