@@ -53,6 +53,7 @@ LIBRARY = {
     "tutorial_lib.dqn_network": "dqn",
     "tutorial_lib.dqn_run": "dqn",
     "tutorial_lib.dqn": "dqn",
+    "tutorial_lib.dqn_fixes": "reliable",
     "tutorial_lib.swing_env": "swing",
     "tutorial_lib.swing_physics": "swing",
     "tutorial_lib.swing_control": "swing",

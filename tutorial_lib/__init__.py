@@ -11,7 +11,8 @@ names its chapter:
   (with :mod:`~tutorial_lib.control_runs`) -- tabular methods: planning, Monte Carlo and TD
 - :mod:`tutorial_lib.dqn` (with :mod:`~tutorial_lib.dqn_config`,
   :mod:`~tutorial_lib.dqn_network`, :mod:`~tutorial_lib.replay`, :mod:`~tutorial_lib.dqn_run`)
-  -- the Deep Q-Network, and making it reliable
+  -- the Deep Q-Network, and making it reliable (with :mod:`~tutorial_lib.dqn_fixes`, the fixes'
+  maths spelt out)
 - :mod:`tutorial_lib.swing` (with :mod:`~tutorial_lib.swing_env`,
   :mod:`~tutorial_lib.swing_physics`, :mod:`~tutorial_lib.swing_control`) -- the pymunk swing
 - :mod:`tutorial_lib.tune` (with :mod:`~tutorial_lib.tune_search`,
