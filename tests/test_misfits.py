@@ -15,6 +15,7 @@ import pytest
 from tutorial_lib import control, qtable
 from tutorial_lib.cli import main
 from tutorial_lib.dqn import GUIDE, TUNED, evaluate, greedy_policy, make_network, save_checkpoint
+from tutorial_lib.dqn_fixes import start_state_values
 from tutorial_lib.errors import ArgumentError
 from tutorial_lib.gym_setup import evaluate_policy, make_cartpole, run_episode
 from tutorial_lib.planning import model_of
@@ -63,6 +64,8 @@ def test_a_swing_network_on_cartpole_names_both_shapes_before_the_first_step():
         run_episode(env, greedy_policy(SWING_NET), seed=0)
     with pytest.raises(ArgumentError, match=expected):
         evaluate_policy(greedy_policy(SWING_NET), env, episodes=3, seed=0)
+    with pytest.raises(ArgumentError, match=expected):
+        start_state_values(SWING_NET, env, episodes=3, seed=0, gamma=0.99)
     assert env.steps == 0
 
 
