@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from bands import median_band
+from bands import median_band, t_quantile
 from fakes import fake_run, glued_names
 from matplotlib.figure import Figure
 
@@ -43,7 +43,10 @@ def test_diagnosis_on_a_tiny_study(tiny_study):
         "reliable_n_collapsed",
         "reliable_q_ratio_median",
         "reliable_dead_relu",
+        "reliable_lr_factor",
     }
+    # the guide's rate lr / (1 + 0.01 k) after the 20 updates of each tiny run
+    assert numbers["reliable_lr_factor"] == pytest.approx(1 + 0.01 * 20)
     assert 0 <= numbers["reliable_n_collapsed"] <= numbers["reliable_n_peaked"] <= 6
     assert 0 <= numbers["reliable_dead_relu"] <= 2
     assert np.all(diagnosis["greedy_return"] >= 8)  # a CartPole episode lasts 8 steps at least
@@ -227,21 +230,16 @@ def test_tuned_numbers_and_lines():
     assert numbers == {
         "reliable_tuned_solved": 2,
         "reliable_tuned_seeds": 3,
-        "reliable_tuned_first_seed": 100,
-        "reliable_tuned_last_seed": 102,
         "reliable_tuned_median_steps": 2000.0,
-        "reliable_tuned_max_steps": 3000,
         "reliable_tuned_heldout_min": 470.0,
         "reliable_tuned_heldout_median": 480.0,
-        "reliable_tuned_heldout_pass": 1,
         "reliable_tuned_check_median": 490.0,
     }
     none = reliable.tuned_numbers(runs[2:], held_out[2:])
-    assert none["reliable_tuned_solved"] == 0 and none["reliable_tuned_max_steps"] == 0
+    assert none["reliable_tuned_solved"] == 0
     assert math.isnan(none["reliable_tuned_median_steps"]) and math.isnan(
         none["reliable_tuned_heldout_min"]
     )
-    assert none["reliable_tuned_heldout_pass"] == 0
     with pytest.raises(ValueError, match="one score per run"):
         reliable.tuned_numbers(runs, held_out[:2])
     assert reliable.tuned_lines(runs, held_out) == [
@@ -286,12 +284,15 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
     assert all(isinstance(item, Item) for item in items)
     assert [item.name for item in items] == [
         "why_unreliable",
+        "huber",
+        "baird",
+        "overestimation",
         "fixes_ladder",
         "tuned",
         "tuned_agent",
     ]
     figures = [item.figure for item in items if item.figure is not None]
-    assert len(figures) == 2
+    assert len(figures) == 5
     for fig in figures:
         assert isinstance(fig, Figure)
         assert all(ax.has_data() for ax in fig.axes)
@@ -307,3 +308,97 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
     assert not bad, f"not plain numbers (glue would show numpy's repr): {bad}"
     assert numbers["reliable_ladder_budget"] == "60 000"  # the shipped ladder, whatever the budgets
     assert numbers["reliable_tuned_seeds"] == 10 and numbers["reliable_ladder_seeds"] >= 10
+
+
+def test_huber_and_baird_figures():
+    fig = reliable.plot_huber()
+    left, right = fig.axes
+    assert len(left.lines) == len(right.lines) == 2
+    slope = right.lines[1].get_ydata()
+    assert slope.min() == -1.0 and slope.max() == 1.0  # the Huber slope, clipped
+    curves = reliable.baird_curves(updates=3000)
+    assert list(curves) == list(reliable.BAIRD_VARIANTS)
+    free, hard, soft = curves.values()
+    assert free[-1] > 1e20 and hard.max() < 24 and soft.max() < 24  # the start is 12
+    assert len(reliable.plot_baird(curves).axes[0].lines) == 3
+
+
+def synthetic_overestimation():
+    # 2 variants, 3 seeds, 2 start states: DQN predicts 5 above what it gets, Double 1 above
+    obtained = np.array([[[90.0, 94.0], [80.0, 80.0], [99.0, 99.0]]] * 2)
+    predicted = obtained + np.array([5.0, 1.0])[:, None, None]
+    predicted[0, 2] = 104.5  # one DQN network above 1 / (1 - gamma) = 100
+    return {
+        "variants": ["DQN", "Double DQN"],
+        "seeds": np.array([300, 301, 302]),
+        "budget": 20_000,
+        "predicted": predicted,
+        "obtained": obtained,
+    }
+
+
+def test_overestimation_numbers_figure_and_file(tmp_path):
+    data = synthetic_overestimation()
+    numbers = reliable.overestimation_numbers(data)
+    assert numbers == {
+        "reliable_over_dqn": 5.0,  # per seed 5, 5, 5.5
+        "reliable_over_double": 1.0,
+        "reliable_over_above_max": 1,
+        "reliable_over_ceiling": pytest.approx(100.0),
+        "reliable_over_seeds": 3,
+    }
+    (ax,) = reliable.plot_overestimation(data).axes
+    assert [len(c.get_offsets()) for c in ax.collections] == [3, 3]
+    back = reliable.load_overestimation(
+        reliable.save_overestimation(data, tmp_path / "sub" / "over.npz")
+    )
+    assert back["variants"] == data["variants"] and back["budget"] == 20_000
+    for key in ("seeds", "predicted", "obtained"):
+        np.testing.assert_array_equal(back[key], data[key])
+    with pytest.raises(FileNotFoundError, match="bench_overestimation.py --save"):
+        reliable.load_overestimation(tmp_path / "nothing.npz")
+
+
+def test_run_overestimation_shapes_and_bad_variant():
+    data = reliable.run_overestimation([7], budget=300, jobs=1)
+    assert data["variants"] == ["DQN", "Double DQN"] and data["seeds"].tolist() == [7]
+    assert data["predicted"].shape == data["obtained"].shape == (2, 1, 20)
+    # 300 steps learn nothing: the greedy episodes are short, their returns small
+    assert (data["obtained"] >= 7.5).all() and (data["obtained"] < 1 / (1 - TUNED.gamma)).all()
+    with pytest.raises(ValueError, match="variant must be one of"):
+        reliable.overestimation_run("Dueling DQN", seed=0)
+
+
+def test_shipped_overestimation_is_this_codes_and_uses_held_out_seeds():
+    data = reliable.load_overestimation()
+    assert data["variants"] == list(reliable.OVERESTIMATION_VARIANTS)
+    assert data["seeds"].tolist() == list(reliable.OVERESTIMATION_SEEDS)
+    assert not set(data["seeds"].tolist()) & {0, 1}  # the budget was chosen on seeds 0 and 1
+    assert data["budget"] == reliable.OVERESTIMATION_BUDGET
+    shape = (2, len(reliable.OVERESTIMATION_SEEDS), reliable.OVERESTIMATION_STARTS)
+    assert data["predicted"].shape == data["obtained"].shape == shape
+    assert (data["obtained"] <= 1 / (1 - TUNED.gamma)).all()  # no return beats the ceiling
+
+
+def test_shipped_overestimation_matches_the_code():
+    """One seed of each variant, trained again, lands where the shipped seeds did.
+
+    On the machine that wrote the file a re-run repeats its numbers to the last bit; on
+    another processor torch picks other CPU kernels, and twenty thousand steps of training
+    make the re-run a fresh draw of the recipe. So each re-run's mean overestimate
+    (predicted minus obtained, over its start states) is compared with the band in which
+    one fresh draw from the shipped seeds' normal distribution falls with probability
+    0.9995, ``mean +- t(n - 1, 0.99975) * sd * sqrt(1 + 1 / n)``: with the two variants,
+    **this test fails on at most one machine in 1 000** whose kernels differ from ours, if
+    the overestimate is normal across seeds.
+    """
+    data = reliable.load_overestimation()
+    gaps = (data["predicted"] - data["obtained"]).mean(axis=2)
+    seed = int(data["seeds"][0])
+    n = gaps.shape[1]
+    t = t_quantile(1 - 0.0005 / 2, n - 1)
+    for k, variant in enumerate(data["variants"]):
+        predicted, obtained = reliable.overestimation_run(variant, seed)
+        gap = float((predicted - obtained).mean())
+        half = t * gaps[k].std(ddof=1) * math.sqrt(1 + 1 / n)
+        assert abs(gap - gaps[k].mean()) <= half, (variant, gap, gaps[k].tolist())

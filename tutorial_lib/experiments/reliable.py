@@ -1,8 +1,10 @@
 """Making DQN reliable, the page: its experiments, figures and glued numbers.
 
 In page order (``book/06_reliable.md``): why the guide's recipe is unreliable, read from
-the previous chapter's shipped study (:func:`diagnose_study`, :func:`plot_diagnosis`); the fixes
-added one at a time (:mod:`tutorial_lib.experiments.ladder`, re-exported here); the tuned preset on held-out seeds
+the previous chapter's shipped study (:func:`diagnose_study`, :func:`plot_diagnosis`); what
+each fix does (:func:`plot_huber`; Baird's counterexample, :func:`baird_curves`; overestimation
+on CartPole, :func:`run_overestimation`, shipped by ``benchmarks/bench_overestimation.py`` and
+read by :func:`load_overestimation`); the fixes added one at a time (:mod:`tutorial_lib.experiments.ladder`, re-exported here); the tuned preset on held-out seeds
 (:func:`tuned_numbers`, on :func:`~tutorial_lib.experiments.runs.tuned_runs`), and one
 episode of the tuned agent (:func:`greedy_episode`).
 
@@ -12,13 +14,16 @@ Each ``*_numbers`` function returns the numbers the page glues, keyed by their g
 
 from __future__ import annotations
 
-import gymnasium as gym
+from pathlib import Path
+
 import matplotlib.pyplot as plt
 import numpy as np
 
 from tutorial_lib._stats import median_or_nan
-from tutorial_lib.dqn import TUNED_RUN, greedy_policy
-from tutorial_lib.experiments import Item
+from tutorial_lib._validate import check_choice, check_positive_int
+from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, RunConfig, greedy_policy, train_dqn
+from tutorial_lib.dqn_fixes import baird_td, huber_gradient, huber_loss, start_state_values
+from tutorial_lib.experiments import CHECKPOINT_DIR, Item
 from tutorial_lib.experiments.dqn import (
     GUIDE_STUDY_NAME,
     RELU_RELU,
@@ -41,7 +46,10 @@ from tutorial_lib.experiments.ladder import (  # re-exported: the page's fixes l
     save_ladder,
 )
 from tutorial_lib.experiments.runs import (
+    HELD_OUT_EVAL_SEED,
     held_out_means,
+    load_shipped,
+    map_in_processes,
     tuned_runs,
 )
 from tutorial_lib.gym_setup import even_frames, make_cartpole, run_episode, use_headless_rendering
@@ -49,9 +57,16 @@ from tutorial_lib.gym_setup import even_frames, make_cartpole, run_episode, use_
 __all__ = [
     "ANIMATION_FPS",
     "ANIMATION_FRAMES",
+    "BAIRD_VARIANTS",
     "LADDER_FILE",
+    "OVERESTIMATION_BUDGET",
+    "OVERESTIMATION_FILE",
+    "OVERESTIMATION_SEEDS",
+    "OVERESTIMATION_STARTS",
+    "OVERESTIMATION_VARIANTS",
     "TUNED_SEEDS",
     "TUNED_STAGE",
+    "baird_curves",
     "budgets",
     "count_collapses",
     "diagnose_study",
@@ -66,10 +81,18 @@ __all__ = [
     "ladder_ratios",
     "ladder_run",
     "load_ladder",
+    "load_overestimation",
+    "overestimation_numbers",
+    "overestimation_run",
+    "plot_baird",
     "plot_diagnosis",
+    "plot_huber",
     "plot_ladder",
+    "plot_overestimation",
     "run_ladder",
+    "run_overestimation",
     "save_ladder",
+    "save_overestimation",
     "tuned_lines",
     "tuned_numbers",
 ]
@@ -134,7 +157,7 @@ def diagnose_study(study, floor_episode=None):
         number of steps before epsilon reaches its floor), ``n_peaked`` and
         ``n_collapsed`` (:func:`count_collapses` over all runs), ``dead_relu``
         (relu/relu runs where some action's Q-value is exactly 0 on every
-        start state).
+        start state), ``updates`` (median gradient steps of a tanh/linear run).
     """
     if floor_episode is None:
         floor_episode = epsilon_floor_episode()
@@ -153,6 +176,7 @@ def diagnose_study(study, floor_episode=None):
         "n_peaked": peaked,
         "n_collapsed": collapsed,
         "dead_relu": int(sum(r.dead_output for r in rr)),
+        "updates": float(np.median(updates_per_run)),
     }
 
 
@@ -161,7 +185,9 @@ def diagnosis_numbers(diagnosis):
 
     ``reliable_steps_per_update``, ``reliable_random_steps``, ``reliable_n_peaked``,
     ``reliable_n_collapsed``, ``reliable_q_ratio_median`` (median over the tanh/linear
-    runs of predicted start Q / greedy return) and ``reliable_dead_relu``.
+    runs of predicted start Q / greedy return), ``reliable_dead_relu`` and
+    ``reliable_lr_factor`` (how many times smaller the guide's decayed learning rate
+    ``lr / (1 + lr_decay * k)`` is after a run's median ``k`` updates).
     """
     ratio = diagnosis["q_start"] / diagnosis["greedy_return"]
     return {
@@ -171,6 +197,7 @@ def diagnosis_numbers(diagnosis):
         "reliable_n_collapsed": diagnosis["n_collapsed"],
         "reliable_q_ratio_median": float(np.median(ratio)),
         "reliable_dead_relu": diagnosis["dead_relu"],
+        "reliable_lr_factor": 1.0 + GUIDE.lr_decay * diagnosis["updates"],
     }
 
 
@@ -198,6 +225,172 @@ def plot_diagnosis(diagnosis):
 
 
 # ---------------------------------------------------------------------------
+# What each fix does: the Huber loss, Baird's counterexample
+# ---------------------------------------------------------------------------
+
+
+def plot_huber(delta=1.0):
+    """Left: the squared error and the Huber loss of a TD error; right: their slopes."""
+    error = np.linspace(-4, 4, 401)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3))
+    axes[0].plot(error, 0.5 * error**2, label=r"squared: $\frac{1}{2}x^2$")
+    axes[0].plot(error, huber_loss(error, delta), label="Huber")
+    axes[1].plot(error, error, label="squared: $x$")
+    axes[1].plot(error, huber_gradient(error, delta), label=r"Huber: $x$ clipped to $\pm 1$")
+    for ax, name in zip(axes, ["loss", "slope (the size of the gradient step)"], strict=True):
+        ax.set(xlabel="TD error $x$", ylabel=name)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+#: The variants of :func:`~tutorial_lib.dqn_fixes.baird_td` on the page.
+BAIRD_VARIANTS = {
+    "no target network": {},
+    "target copied every 100 updates": {"target_every": 100},
+    r"Polyak average, $\tau$ = 0.01": {"tau": 0.01},
+}
+
+
+def baird_curves(updates=5_000):
+    """The largest ``|v(s)|`` after each update of every :data:`BAIRD_VARIANTS`."""
+    return {name: baird_td(updates, **kwargs) for name, kwargs in BAIRD_VARIANTS.items()}
+
+
+def plot_baird(curves):
+    """The curves of :func:`baird_curves` on a log scale."""
+    fig, ax = plt.subplots(figsize=(6.5, 3.4))
+    for name, curve in curves.items():
+        ax.semilogy(np.arange(1, len(curve) + 1), curve, label=name)
+    ax.set(
+        xlabel="update",
+        ylabel=r"largest $|v(s)|$ (every true value is 0)",
+        title="Baird's counterexample: semi-gradient TD, off-policy",
+    )
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# Overestimation, measured (shipped: benchmarks/bench_overestimation.py)
+# ---------------------------------------------------------------------------
+
+#: Seeds of the shipped overestimation runs; the budget was chosen on seeds 0 and 1.
+OVERESTIMATION_SEEDS = range(300, 304)
+#: Steps of each overestimation run (no early stop), and start states scored per network.
+OVERESTIMATION_BUDGET, OVERESTIMATION_STARTS = 20_000, 20
+OVERESTIMATION_FILE = CHECKPOINT_DIR / "reliable_overestimation.npz"
+#: The two recipes compared: TUNED as it is, and with Double DQN targets.
+OVERESTIMATION_VARIANTS = {"DQN": TUNED, "Double DQN": TUNED.replace(double_dqn=True)}
+
+
+def overestimation_run(variant, seed, budget=OVERESTIMATION_BUDGET):
+    """Train ``variant`` for ``budget`` steps of CartPole-v1, then score its start states.
+
+    Returns:
+        tuple: ``(predicted, obtained)`` of
+        :func:`~tutorial_lib.dqn_fixes.start_state_values` on
+        :data:`OVERESTIMATION_STARTS` start states (reset seeds from
+        :data:`~tutorial_lib.experiments.runs.HELD_OUT_EVAL_SEED`).
+    """
+    config = OVERESTIMATION_VARIANTS[check_choice("variant", variant, OVERESTIMATION_VARIANTS)]
+    run = RunConfig(env_id="CartPole-v1", max_episodes=None, max_steps=budget)
+    result = train_dqn("CartPole-v1", config, seed=seed, run=run, progress=False)
+    env = make_cartpole("v1")
+    try:
+        return start_state_values(
+            result.network, env, OVERESTIMATION_STARTS, HELD_OUT_EVAL_SEED, config.gamma
+        )
+    finally:
+        env.close()
+
+
+def _overestimation_job(job):
+    return overestimation_run(*job)
+
+
+def run_overestimation(seeds=OVERESTIMATION_SEEDS, budget=OVERESTIMATION_BUDGET, jobs=2):
+    """:func:`overestimation_run` of both variants on every seed, ``jobs`` at a time.
+
+    Returns:
+        dict: ``variants`` (names), ``seeds``, ``budget``, ``predicted`` and ``obtained``
+        (arrays ``(variant, seed, start state)``).
+    """
+    seeds = [check_positive_int("seeds", s, minimum=0) for s in seeds]
+    work = [(v, s, budget) for v in OVERESTIMATION_VARIANTS for s in seeds]
+    pairs = list(map_in_processes(_overestimation_job, work, jobs))
+    shape = (len(OVERESTIMATION_VARIANTS), len(seeds), -1)
+    return {
+        "variants": list(OVERESTIMATION_VARIANTS),
+        "seeds": np.array(seeds),
+        "budget": budget,
+        "predicted": np.array([p for p, _ in pairs]).reshape(shape),
+        "obtained": np.array([o for _, o in pairs]).reshape(shape),
+    }
+
+
+def save_overestimation(data, path=OVERESTIMATION_FILE):
+    """Write :func:`run_overestimation`'s result to ``path`` (npz); returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, **{k: np.asarray(v) for k, v in data.items()})
+    return path
+
+
+def load_overestimation(path=OVERESTIMATION_FILE):
+    """Read a file of :func:`save_overestimation` (the shipped one by default)."""
+    with load_shipped(path, "bench_overestimation.py") as f:
+        return {
+            "variants": [str(v) for v in f["variants"]],
+            "seeds": f["seeds"],
+            "budget": int(f["budget"]),
+            "predicted": f["predicted"],
+            "obtained": f["obtained"],
+        }
+
+
+def overestimation_numbers(data):
+    """``reliable_over_dqn`` and ``reliable_over_double`` (median over seeds of the mean
+    overestimate, predicted minus obtained, of each network's start states),
+    ``reliable_over_above_max`` (DQN networks whose mean prediction exceeds the largest
+    value a return can have, ``reliable_over_ceiling = 1 / (1 - gamma)``) and
+    ``reliable_over_seeds``."""
+    gap = (data["predicted"] - data["obtained"]).mean(axis=2)
+    ceiling = 1.0 / (1.0 - TUNED.gamma)
+    dqn = data["variants"].index("DQN")
+    return {
+        "reliable_over_dqn": float(np.median(gap[dqn])),
+        "reliable_over_double": float(np.median(gap[data["variants"].index("Double DQN")])),
+        "reliable_over_above_max": int((data["predicted"][dqn].mean(axis=1) > ceiling).sum()),
+        "reliable_over_ceiling": ceiling,
+        "reliable_over_seeds": len(data["seeds"]),
+    }
+
+
+def plot_overestimation(data):
+    """Per network: its mean predicted start value against the mean discounted return."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    ceiling = 1.0 / (1.0 - TUNED.gamma)
+    for k, (name, marker) in enumerate(zip(data["variants"], "os", strict=False)):
+        ax.scatter(
+            data["obtained"][k].mean(axis=1), data["predicted"][k].mean(axis=1),
+            marker=marker, label=name, alpha=0.8,
+        )  # fmt: skip
+    low = min(data["obtained"].mean(axis=2).min(), data["predicted"].mean(axis=2).min()) - 2
+    ax.plot([low, ceiling + 2], [low, ceiling + 2], "k--", lw=0.8, label="predicted = obtained")
+    ax.axhline(ceiling, color="grey", lw=0.8, ls=":", label=r"$1/(1-\gamma)$, the largest value")
+    ax.set(
+        xlabel="discounted return the greedy policy obtains",
+        ylabel=r"predicted $\max_a Q(s_0, a)$",
+        title=f"start states, after {data['budget']:,} steps".replace(",", " "),
+    )
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------------
 # The tuned preset on held-out seeds
 # ---------------------------------------------------------------------------
 
@@ -207,14 +400,11 @@ def tuned_numbers(runs, held_out):
     :func:`~tutorial_lib.experiments.runs.held_out_means`.
 
     ``reliable_tuned_solved`` (runs solved), ``reliable_tuned_seeds`` (runs),
-    ``reliable_tuned_first_seed`` and ``reliable_tuned_last_seed``,
-    ``reliable_tuned_median_steps`` and ``reliable_tuned_max_steps`` (median and largest
-    environment steps to solve, NaN and 0 if none solved), and of the held-out
-    scores of the solved runs: ``reliable_tuned_heldout_min``, ``reliable_tuned_heldout_median``
-    (NaN if none solved) and ``reliable_tuned_heldout_pass`` (how many still reach 475), and
+    ``reliable_tuned_median_steps`` (median environment steps to solve, NaN if none solved),
+    and of the held-out scores of the solved runs ``reliable_tuned_heldout_min`` and
+    ``reliable_tuned_heldout_median`` (NaN if none solved), and
     ``reliable_tuned_check_median``, the median score of the checks that stopped them.
     """
-    threshold = gym.spec("CartPole-v1").reward_threshold
     held_out = np.asarray(held_out, dtype=float)
     if held_out.shape != (len(runs),):
         raise ValueError(
@@ -226,13 +416,9 @@ def tuned_numbers(runs, held_out):
     return {
         "reliable_tuned_solved": sum(r.solved for r in runs),
         "reliable_tuned_seeds": len(runs),
-        "reliable_tuned_first_seed": min(r.seed for r in runs),
-        "reliable_tuned_last_seed": max(r.seed for r in runs),
         "reliable_tuned_median_steps": median_or_nan(solved_steps),
-        "reliable_tuned_max_steps": max(solved_steps) if solved_steps else 0,
         "reliable_tuned_heldout_min": min(scores, default=float("nan")),
         "reliable_tuned_heldout_median": median_or_nan(scores),
-        "reliable_tuned_heldout_pass": int(sum(score >= threshold for score in scores)),
         "reliable_tuned_check_median": median_or_nan(checks),
     }
 
@@ -276,6 +462,12 @@ def items(quick=False):
     diagnosis = diagnose_study(load_study())  # the previous chapter's shipped study
     yield Item(
         "why_unreliable", figure=plot_diagnosis(diagnosis), numbers=diagnosis_numbers(diagnosis)
+    )
+    yield Item("huber", figure=plot_huber())
+    yield Item("baird", figure=plot_baird(baird_curves()))
+    over = load_overestimation()  # shipped: see benchmarks/bench_overestimation.py
+    yield Item(
+        "overestimation", figure=plot_overestimation(over), numbers=overestimation_numbers(over)
     )
     ladder = load_ladder()  # shipped: see benchmarks/bench_ladder.py
     yield Item("fixes_ladder", figure=plot_ladder(ladder), numbers=ladder_numbers(ladder))
