@@ -157,9 +157,10 @@ SWING = DQNConfig(
     activation="relu",
     loss="huber",
     lr=5e-4,
-    # A 0.98 discount looks about 50 steps (1.7 s, half a swing) ahead: far
-    # enough to see what a posture change does to the next apex. (With 0.99
-    # some seeds never learnt to start the swing from rest.)
+    # A 0.98 discount looks about 1 / (1 - 0.98) = 50 steps ahead: 1.7 s at 30 Hz,
+    # 0.6 of the swing's 2.75 s period, a little more than half a back-and-forth, so
+    # far enough to see what a turn at one apex does at the next. (The shipped runs
+    # all use 0.98; other discounts were not compared in them.)
     gamma=0.98,
     batch_size=64,
     buffer_capacity=100_000,
@@ -199,9 +200,9 @@ class SwingTraining:
         return float(self.episode_end_s[reached[0]]) if len(reached) else None
 
 
-#: Length of a training episode, in steps (20 s). Evaluation episodes last the
-#: registered 60 s. With 60 s training episodes the agent learnt to swing higher
-#: but, from some starts near rest, got stuck holding one posture (see the chapter).
+#: Length of a training episode, in steps (20 s): three times as many starts from near
+#: rest as 60 s episodes in the same budget. Evaluation episodes last the registered 60 s.
+#: (Training on 60 s episodes, ``episode_steps=1800``, is not among the shipped runs.)
 TRAIN_EPISODE_STEPS = 600
 
 
