@@ -9,7 +9,10 @@ that does, every Q-value is multiplied by ``1 + relative * N(0, 1)`` (a new draw
 step) and the evaluation repeated; ``1e-6`` is about what torch's CPU kernels differ by on a
 network this size, ``1e-5`` and ``1e-4`` ten and a hundred times that.
 
-Usage: ``python benchmarks/bench_rounding.py [--trials 150]`` (about 4 minutes per level)
+Usage: ``python benchmarks/bench_rounding.py [--trials 150]`` (about 4 minutes per level).
+``--start 20000 --seeds 0 1 2 3`` does the same for every seed's shipped network
+(``swing_dqn_seed_<seed>.pt``) on the first five held-out starts, the replay of
+``tests/test_swing.py::test_every_seeds_network_replays_its_held_out_scores``.
 """
 
 import argparse
@@ -20,6 +23,7 @@ from torch import nn
 
 from tutorial_lib.dqn import greedy_policy, load_checkpoint
 from tutorial_lib.experiments import CHECKPOINT_DIR
+from tutorial_lib.experiments.swing_dqn import SEED_NETWORK_FILE
 from tutorial_lib.swing import evaluate_swing
 
 
@@ -40,17 +44,33 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=150)
     parser.add_argument("--levels", type=float, nargs="+", default=[1e-6, 1e-5, 1e-4])
+    parser.add_argument("--start", type=int, default=1000, help="the first of the five starts")
+    parser.add_argument(
+        "--seeds", type=int, nargs="*", help="every seed's network instead of swing_dqn.pt"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
-    network, _, _ = load_checkpoint(CHECKPOINT_DIR / "swing_dqn.pt")
-    base = evaluate_swing(greedy_policy(network), 5, 1000)["peak_rope_deg"]
-    print(f"unperturbed: mean peak rope angle {base.mean():.3f} deg, per start {base.round(2)}")
-    for relative in args.levels:
+    files = (
+        ["swing_dqn.pt"]
+        if args.seeds is None
+        else [SEED_NETWORK_FILE.format(seed=seed) for seed in args.seeds]
+    )
+    for name in files:
+        network, _, _ = load_checkpoint(CHECKPOINT_DIR / name)
+        report(name, network, args.start, args.trials, args.levels)
+
+
+def report(name, network, start, trials, levels):
+    """Print how far Q-value noise moves ``network``'s mean over five starts from ``start``."""
+    base = evaluate_swing(greedy_policy(network), 5, start)["peak_rope_deg"]
+    print(f"{name}, unperturbed: mean peak rope angle {base.mean():.3f} deg, per start "
+          f"{base.round(2)}")  # fmt: skip
+    for relative in levels:
         scores = np.array([
-            evaluate_swing(greedy_policy(NoisyQ(network, relative, 1000 + k)), 5, 1000)[
+            evaluate_swing(greedy_policy(NoisyQ(network, relative, 1000 + k)), 5, start)[
                 "peak_rope_deg"
             ]
-            for k in range(args.trials)
+            for k in range(trials)
         ])  # fmt: skip
         means = scores.mean(axis=1)
         print(

@@ -12,14 +12,26 @@ Prints the figures quoted in the chapter's closing note:
   ``--jobs`` above 1 the seeds train side by side and share the cores, so
   their wall times are longer than one seed's alone.
 
-``--save`` also writes the chapter's checkpoint and learning curves::
+Every final network is scored twice: on the five evaluation starts (reset seeds 1000 to
+1004), which choose the network that is shipped, and on the twenty held-out starts of
+``tutorial_lib.experiments.swing_dqn.HELD_OUT_SEEDS`` (20 000 to 20 019), by both measures
+(the peak rope angle and the centre-of-mass amplitude), beside the controller on the same
+starts. The chapter reports only the held-out scores.
+
+``--save`` also writes the chapter's checkpoints and learning curves::
 
     python benchmarks/bench_swing.py --seeds 0 1 2 3 --save --jobs 2
 
 (``tutorial_lib/checkpoints/swing_dqn.pt``: the network of the seed with the best greedy
-amplitude; ``tutorial_lib/checkpoints/swing_dqn_runs.npz``: every seed's curves). The
-chapter reads these files, and ``tests/test_swing.py`` re-trains the first
-episodes and re-scores the network, within a stated band.
+amplitude on the evaluation starts; ``swing_dqn_seed_<seed>.pt``: every seed's final
+network; ``swing_dqn_runs.npz``: every seed's curves and scores). ``--rescore`` scores the
+shipped per-seed networks on the held-out starts again and rewrites only those arrays of the
+runs file (no training; about a minute)::
+
+    python benchmarks/bench_swing.py --rescore
+
+The chapter reads these files, and ``tests/test_swing.py`` re-trains the first
+episodes and re-scores the networks, within a stated band.
 """
 
 import argparse
@@ -31,8 +43,9 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import torch
 
-from tutorial_lib.dqn import save_checkpoint
+from tutorial_lib.dqn import load_checkpoint, save_checkpoint
 from tutorial_lib.experiments import CHECKPOINT_DIR
+from tutorial_lib.experiments.swing_dqn import HELD_OUT_SEEDS, SEED_NETWORK_FILE
 from tutorial_lib.swing import (
     SWING,
     SWING_RUN,
@@ -44,10 +57,44 @@ from tutorial_lib.swing import (
     train_swing_dqn,
 )
 
-#: The starts every final network (and the controller) is scored on: 5 episodes from seed
-#: 1000, by the book's seeding rule (episode i from reset(seed=1000 + i)).
+#: The starts that choose the shipped network: every final network (and the controller) is
+#: scored on 5 episodes from seed 1000, by the book's seeding rule (episode i from
+#: reset(seed=1000 + i)), and the best one is shipped. The chapter reports none of these scores.
 EVAL_EPISODES, EVAL_SEED = 5, 1000
 EVAL_SEEDS = list(range(EVAL_SEED, EVAL_SEED + EVAL_EPISODES))
+assert not set(EVAL_SEEDS) & set(HELD_OUT_SEEDS)  # the held-out starts chose nothing
+
+
+def held_out_arrays(policies):
+    """Every policy and the controller on the held-out starts, as the runs file's arrays."""
+    first, n = HELD_OUT_SEEDS[0], len(HELD_OUT_SEEDS)
+    scores = [evaluate_swing(policy, n, first) for policy in policies]
+    controller = evaluate_swing(PumpingController.for_env(make_swing()), n, first)
+    return {
+        "heldout_seeds": np.array(HELD_OUT_SEEDS),
+        "heldout_rope_deg": np.array([s["peak_rope_deg"] for s in scores]),
+        "heldout_com_deg": np.array([s["com_deg"] for s in scores]),
+        "controller_heldout_rope_deg": controller["peak_rope_deg"],
+        "controller_heldout_com_deg": controller["com_deg"],
+    }
+
+
+def rescore():
+    """Score the shipped per-seed networks on the held-out starts; rewrite only those arrays."""
+    path = CHECKPOINT_DIR / "swing_dqn_runs.npz"
+    with np.load(path) as file:
+        runs = {key: file[key] for key in file.files}
+    networks = [
+        load_checkpoint(CHECKPOINT_DIR / SEED_NETWORK_FILE.format(seed=int(seed)))[0]
+        for seed in runs["seeds"]
+    ]
+    runs.update(held_out_arrays([greedy_policy(network) for network in networks]))
+    np.savez_compressed(path, **runs)
+    for seed, rope, com in zip(
+        runs["seeds"], runs["heldout_rope_deg"], runs["heldout_com_deg"], strict=True
+    ):
+        print(f"seed {seed}: held-out peak rope angle {rope.mean():.1f}, com {com.mean():.1f} deg")
+    print(f"rewrote the held-out arrays of {path}")
 
 
 def steps_per_second(env, steps=50_000):
@@ -72,8 +119,14 @@ def main():
     parser.add_argument("--save", action="store_true", help="write the checkpoint and curves")
     parser.add_argument("--jobs", type=int, default=1, help="seeds trained at the same time")
     parser.add_argument("--no-train", action="store_true", help="speed and controller only")
+    parser.add_argument(
+        "--rescore", action="store_true", help="re-score the shipped networks on held-out starts"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.rescore:
+        rescore()
+        return
 
     (bare, bare_cpu), (wrapped, wrapped_cpu) = (
         steps_per_second(SwingEnv()),
@@ -114,6 +167,10 @@ def main():
     if args.save:
         seed, run, greedy = best
         save_checkpoint(CHECKPOINT_DIR / "swing_dqn.pt", run.result.network, SWING, SWING_RUN)
+        for s, r, _ in runs:
+            path = CHECKPOINT_DIR / SEED_NETWORK_FILE.format(seed=s)
+            save_checkpoint(path, r.result.network, SWING, SWING_RUN)
+        held_out = held_out_arrays([greedy_policy(r.result.network) for _, r, _ in runs])
         np.savez_compressed(
             CHECKPOINT_DIR / "swing_dqn_runs.npz",
             seeds=np.array([s for s, _, _ in runs]),
@@ -124,6 +181,7 @@ def main():
             eval_seeds=np.array(EVAL_SEEDS),
             controller_deg=pump,
             checkpoint_seed=seed,
+            **held_out,
             info=json.dumps(
                 {
                     "steps_per_s_bare": bare,
@@ -136,7 +194,10 @@ def main():
                 }
             ),
         )
-        print(f"saved swing_dqn.pt (seed {seed}) and swing_dqn_runs.npz in {CHECKPOINT_DIR}")
+        print(
+            f"saved swing_dqn.pt (seed {seed}), every seed's network and swing_dqn_runs.npz "
+            f"in {CHECKPOINT_DIR}"
+        )
 
 
 def _train(seed):

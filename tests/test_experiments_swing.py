@@ -27,6 +27,7 @@ APPENDIX = ROOT / "book" / "measuring.md"
 NAMES = [
     "pendulum",
     "robot",
+    "apex_turns",
     "exploit",
     "controller",
     "phase_sweep",
@@ -102,6 +103,20 @@ def test_quick_numbers_are_plausible(numbers):
     # The controller pumps to tens of degrees; the torso does most of the work.
     assert numbers["swing_controller_deg"] > 35
     assert numbers["swing_controller_min"] <= numbers["swing_controller_deg"]
+    assert 30 < numbers["swing_controller_com_deg"] < numbers["swing_controller_deg"]
+    assert numbers["swing_controller_n"] == 3  # quick mode: three held-out starts
+    # on the same held-out starts, the controller's study and its score beside the DQN agree
+    assert numbers["swing_controller_deg"] == numbers["swing_ctrl_heldout_deg"]
+    # gamma 0.98 at 30 Hz: 50 steps, 1.7 s, a little more than half the period
+    assert numbers["swing_horizon_steps"] == pytest.approx(50)
+    assert numbers["swing_horizon_s"] == pytest.approx(50 / 30)
+    assert 0.5 < numbers["swing_horizon_periods"] < 0.7
+    assert numbers["swing_horizon_periods"] == pytest.approx(
+        numbers["swing_horizon_s"] / numbers["swing_period"]
+    )
+    # a turn at an apex that moves the centre of mass outward gains, the other one loses
+    assert numbers["swing_apex_back_lean_back"] > 0 > numbers["swing_apex_back_sit_up"]
+    assert numbers["swing_apex_front_sit_up"] > 0 > numbers["swing_apex_front_lean_back"]
     legs, torso = numbers["swing_legs_only"], numbers["swing_torso_only"]
     assert legs < torso < numbers["swing_controller_deg"]
     assert 0 <= numbers["swing_best_phase"] <= 90
@@ -109,20 +124,26 @@ def test_quick_numbers_are_plausible(numbers):
     assert 0 <= numbers["swing_nothing_pct"] <= 100
     assert numbers["swing_torso_switches"] > numbers["swing_pump_switches"] > 0
     assert numbers["swing_torso_forward"] > numbers["swing_torso_back"]
-    assert "seeds reach 20 degrees" in numbers["swing_verdict"]
+    assert numbers["swing_verdict"].startswith("by the peak rope angle, ")
+    assert "by the centre-of-mass amplitude" in numbers["swing_verdict"]
 
 
 def test_numbers_from_the_runs_file_match_the_file(numbers):
-    """The per-seed numbers do not depend on quick mode: they are read from the shipped file."""
+    """The per-seed numbers do not depend on quick mode: they are the file's held-out scores."""
     with np.load(CHECKPOINT_DIR / swing_dqn.RUNS_FILE) as runs:
-        greedy, controller, seeds = runs["greedy_deg"], runs["controller_deg"], runs["seeds"]
-    per_seed = greedy.mean(axis=1)
+        rope, com, seeds = runs["heldout_rope_deg"], runs["heldout_com_deg"], runs["seeds"]
+        controller = runs["controller_heldout_rope_deg"]
+        controller_com = runs["controller_heldout_com_deg"]
+    per_seed, per_seed_com = rope.mean(axis=1), com.mean(axis=1)
     assert numbers["swing_dqn_seeds"] == len(seeds)
     assert numbers["swing_dqn_mean"] == pytest.approx(per_seed.mean())
     assert numbers["swing_dqn_best"] == pytest.approx(per_seed.max())
-    assert numbers["swing_eval_episodes"] == greedy.size
+    assert numbers["swing_dqn_com_mean"] == pytest.approx(per_seed_com.mean())
+    assert numbers["swing_eval_episodes"] == rope.size == len(seeds) * len(swing.HELD_OUT_SEEDS)
     # every seed counts, not the best one
     assert numbers["swing_dqn_ratio"] == pytest.approx(100 * per_seed.mean() / controller.mean())
+    ratio = 100 * per_seed_com.mean() / controller_com.mean()
+    assert numbers["swing_dqn_com_ratio"] == pytest.approx(ratio)
 
 
 # ---------------------------------------------------------- the studies
@@ -170,8 +191,46 @@ def test_controller_study_plays_the_three_controllers_on_the_seeds():
     assert list(study) == ["whole body", "torso only", "legs only"]
     env = make_swing()
     legs = run_swing_episode(env, PumpingController.for_env(env, use_torso=False), seed=0)
-    np.testing.assert_array_equal(study["legs only"], [legs.max_amplitude_deg])
-    assert study["legs only"][0] < study["torso only"][0] < study["whole body"][0]
+    np.testing.assert_array_equal(study["legs only"]["peak_rope_deg"], [legs.max_amplitude_deg])
+    np.testing.assert_array_equal(study["legs only"]["com_deg"], [legs.com_amplitude_deg])
+    peak = {name: score["peak_rope_deg"][0] for name, score in study.items()}
+    assert peak["legs only"] < peak["torso only"] < peak["whole body"]
+    assert list(swing.controller_study.__defaults__[0]) == list(swing.HELD_OUT_SEEDS)
+    with pytest.raises(ValueError, match="seeds must be a non-empty range"):
+        swing.controller_study([0, 1])
+
+
+def test_apex_turns_gain_when_the_centre_of_mass_turns_outward():
+    """Leaning back turns the centre of mass backward: outward at the back apex only."""
+    gains = swing.apex_turns(angle_deg=20)
+    assert list(gains) == [
+        ("back", "lean back"), ("back", "sit up"), ("front", "lean back"), ("front", "sit up")
+    ]  # fmt: skip
+    assert gains["back", "lean back"] > 0.05 and gains["front", "sit up"] > 0.1
+    assert gains["back", "sit up"] < -0.1 and gains["front", "lean back"] < -0.5
+    # against doing nothing from the same start: the gain is the difference of amplitudes
+    env = make_swing()
+    env.reset(options={"angle_deg": -20})
+    for action in [2] + [4] * 14:
+        env.step(action)
+    leaned = env.unwrapped.swing_amplitude_deg()
+    env.reset(options={"angle_deg": -20})
+    for _ in range(15):
+        env.step(4)
+    assert gains["back", "lean back"] == pytest.approx(leaned - env.unwrapped.swing_amplitude_deg())
+    assert swing.apex_numbers(gains)["swing_apex_front_lean_back"] == gains["front", "lean back"]
+    with pytest.raises(ValueError, match=r"angle_deg must be in \(0, 90\], got 0"):
+        swing.apex_turns(angle_deg=0)
+
+
+def test_horizon_numbers_by_hand():
+    assert swing.horizon_numbers(0.9, period_s=2.0, control_hz=5.0) == {
+        "swing_horizon_steps": pytest.approx(10.0),
+        "swing_horizon_s": pytest.approx(2.0),
+        "swing_horizon_periods": pytest.approx(1.0),
+    }
+    with pytest.raises(ValueError, match=r"gamma must be in \[0, 1\), got 1"):
+        swing.horizon_numbers(1, period_s=2.0)
 
 
 def test_phase_sweep_finds_pumping_in_time_beats_pumping_against_the_swing():
@@ -214,47 +273,63 @@ def test_runs_and_agent_load_from_another_folder(tmp_path):
 
 
 # ------------------------------------------------- computations, by hand
-def _runs(greedy, controller):
+def _runs(rope, com, controller, controller_com):
     return {
-        "seeds": np.arange(len(greedy)),
-        "greedy_deg": np.array(greedy, dtype=float),
-        "controller_deg": np.array(controller, dtype=float),
+        "seeds": np.arange(len(rope)),
+        "heldout_rope_deg": np.array(rope, dtype=float),
+        "heldout_com_deg": np.array(com, dtype=float),
+        "controller_heldout_rope_deg": np.array(controller, dtype=float),
+        "controller_heldout_com_deg": np.array(controller_com, dtype=float),
     }
 
 
 def test_seed_numbers_by_hand():
-    runs = _runs([[40, 50], [5, 25], [30, 30]], [50, 50])  # per seed: 45, 15, 30
+    # per seed: rope 45, 15, 30; centre of mass 40, 10, 25
+    runs = _runs([[40, 50], [5, 25], [30, 30]], [[35, 45], [5, 15], [25, 25]], [50, 50], [25, 25])
     assert swing.seed_numbers(runs) == {
         "swing_dqn_seeds": 3,
         "swing_dqn_best": 45.0,
         "swing_dqn_worst": 15.0,
         "swing_dqn_mean": 30.0,
         "swing_dqn_over20": 2,
-        "swing_failed_starts": 1,
-        "swing_eval_episodes": 6,
         "swing_dqn_ratio": 60.0,
         "swing_dqn_per_seed": "45.0, 15.0 and 30.0",
+        "swing_dqn_com_best": 40.0,
+        "swing_dqn_com_worst": 10.0,
+        "swing_dqn_com_mean": 25.0,
+        "swing_dqn_com_ratio": 100.0,
+        "swing_dqn_com_per_seed": "40.0, 10.0 and 25.0",
+        "swing_failed_starts": 1,
+        "swing_eval_episodes": 6,
     }
 
 
-def test_verdict_counts_the_seeds_meeting_each_target():
-    runs = _runs([[40, 50], [5, 25], [30, 30]], [0])  # per seed: 45, 15, 30
-    verdict = swing.verdict_numbers(runs, controller_deg=[40, 60])["swing_verdict"]
-    assert verdict.startswith("2 of 3 seeds reach 20 degrees")
-    assert "1 reaches 45, and 1 reaches 90% of the controller." in verdict
+def test_verdict_counts_the_seeds_meeting_each_mark_by_each_measure():
+    # per seed: rope 45, 15, 30 against a controller of 50 (90%: 45);
+    # centre of mass 44, 10, 25 against a controller of 30 (90%: 27)
+    runs = _runs([[40, 50], [5, 25], [30, 30]], [[44, 44], [5, 15], [25, 25]], [40, 60], [30, 30])
+    verdict = swing.verdict_numbers(runs)["swing_verdict"]
+    assert verdict == (
+        "by the peak rope angle, 2 of 3 seeds reach 20 degrees on average over the held-out "
+        "starts, 1 reaches 45 and 1 reaches 90% of the controller; by the centre-of-mass "
+        "amplitude, 2, 0 and 1."
+    )
+    assert swing_dqn.MARKS_DEG == (20.0, 45.0) and swing_dqn.MARK_CONTROLLER_SHARE == 0.9
 
 
 def test_controller_and_phase_numbers_by_hand():
     study = {
-        "whole body": np.array([40.0, 44.0]),
-        "torso only": np.array([30.0, 31.0]),
-        "legs only": np.array([10.0, 12.0]),
+        "whole body": {"peak_rope_deg": np.array([40.0, 44.0]), "com_deg": np.array([36.0, 38.0])},
+        "torso only": {"peak_rope_deg": np.array([30.0, 31.0]), "com_deg": np.array([0.0, 0.0])},
+        "legs only": {"peak_rope_deg": np.array([10.0, 12.0]), "com_deg": np.array([0.0, 0.0])},
     }
     assert swing.controller_numbers(study) == {
         "swing_controller_deg": 42.0,
+        "swing_controller_com_deg": 37.0,
         "swing_controller_min": 40.0,
         "swing_torso_only": 30.5,
         "swing_legs_only": 11.0,
+        "swing_controller_n": 2,
     }
     sweep = {"phase_deg": np.array([-90, 0, 90]), "largest_deg": np.array([1.0, 5.0, 3.0])}
     assert swing.phase_numbers(sweep, period_s=2.0) == {
@@ -334,8 +409,12 @@ def test_checkpoint_numbers_report_both_measures_on_the_held_out_starts():
 
 def test_held_out_starts_are_not_the_starts_that_chose_the_network():
     assert not set(swing.HELD_OUT_SEEDS) & set(swing.EVAL_SEEDS)
+    # nor seed 0 (the exploit table, the phase sweep), nor the training runs' seeds
+    assert not set(swing.HELD_OUT_SEEDS) & set(range(0, 10_000))
     with np.load(CHECKPOINT_DIR / swing_dqn.RUNS_FILE) as runs:
         assert not set(swing.HELD_OUT_SEEDS) & set(runs["eval_seeds"].tolist())
+        # the file's held-out scores were played from these very starts
+        np.testing.assert_array_equal(runs["heldout_seeds"], list(swing.HELD_OUT_SEEDS))
     assert swing_dqn.DEMO_SEED in swing.HELD_OUT_SEEDS
     scores = swing.held_out_scores(swing.load_agent(), swing.HELD_OUT_SEEDS[:2])
     for name in ("DQN", "controller"):

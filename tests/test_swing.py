@@ -35,6 +35,7 @@ from tutorial_lib.swing import (
 )
 
 CHECKPOINTS = Path(tutorial_lib.__file__).resolve().parent / "checkpoints"
+SEED_NETWORK_FILE = "swing_dqn_seed_{seed}.pt"  # as tutorial_lib.experiments.swing_dqn names it
 
 
 # ----------------------------------------------------------------- one module to import
@@ -174,6 +175,24 @@ def test_shipped_files_fit_the_swing():
     network, config, run = load_checkpoint(CHECKPOINTS / "swing_dqn.pt")
     assert config == SWING and run == SWING_RUN
     check_fits(network, make_swing())  # raises ArgumentError if it does not
+    # every seed's network, scored on the held-out starts by both measures
+    runs = shipped_runs()
+    held_out = runs["heldout_seeds"]
+    np.testing.assert_array_equal(held_out, np.arange(held_out[0], held_out[0] + len(held_out)))
+    assert not set(held_out.tolist()) & set(eval_seeds.tolist())
+    shape = (len(runs["seeds"]), len(held_out))
+    assert runs["heldout_rope_deg"].shape == runs["heldout_com_deg"].shape == shape
+    assert runs["controller_heldout_rope_deg"].shape == (len(held_out),)
+    assert runs["controller_heldout_com_deg"].shape == (len(held_out),)
+    for seed in runs["seeds"]:
+        path = CHECKPOINTS / SEED_NETWORK_FILE.format(seed=int(seed))
+        seed_network, config, run = load_checkpoint(path)
+        assert config == SWING and run == SWING_RUN
+        check_fits(seed_network, make_swing())
+        if seed == int(runs["checkpoint_seed"]):  # the shipped network is that seed's
+            weights = zip(network.state_dict().values(), seed_network.state_dict().values(),
+                          strict=True)  # fmt: skip
+            assert all(torch.equal(a, b) for a, b in weights)
 
 
 class _Observations(gymnasium.Wrapper):
@@ -254,3 +273,39 @@ def test_the_shipped_network_scores_what_the_runs_file_says():
     greedy = scores["peak_rope_deg"]
     assert abs(greedy.mean() - runs["greedy_deg"][row].mean()) <= GREEDY_BAND_DEG
     assert greedy.mean() >= 20.0  # beats the guide's 20 degrees
+
+
+#: How many held-out starts the replay of every seed's network plays (of the file's twenty).
+REPLAYED_STARTS = 5
+
+
+def test_every_seeds_network_replays_its_held_out_scores():
+    """Every seed's shipped network, played from the first five held-out starts, swings as high
+    as the runs file's held-out scores say, within ``GREEDY_BAND_DEG`` on the mean; the
+    controller, which has no network, exactly.
+
+    On the machine that wrote the file the networks' scores are the same to the last bit; on
+    another one a greedy action whose best two Q-values nearly tie can flip, as in
+    :func:`test_the_shipped_network_scores_what_the_runs_file_says`, whose band and figures
+    this test takes over: five starts of one network, a mean compared within 2 degrees.
+    ``benchmarks/bench_rounding.py --starts`` prints the same figures for these starts (see
+    the report of the run in its docstring). The controller's episodes are pymunk's physics
+    and a few comparisons, the same compiled code everywhere: **false-failure rate zero**.
+    """
+    from tutorial_lib.swing import evaluate_swing, greedy_policy
+
+    runs = shipped_runs()
+    first = int(runs["heldout_seeds"][0])
+    controller = evaluate_swing(PumpingController.for_env(make_swing()), REPLAYED_STARTS, first)
+    np.testing.assert_array_equal(
+        controller["peak_rope_deg"], runs["controller_heldout_rope_deg"][:REPLAYED_STARTS]
+    )
+    np.testing.assert_array_equal(
+        controller["com_deg"], runs["controller_heldout_com_deg"][:REPLAYED_STARTS]
+    )
+    for row, seed in enumerate(runs["seeds"]):
+        network, _, _ = load_checkpoint(CHECKPOINTS / SEED_NETWORK_FILE.format(seed=int(seed)))
+        scores = evaluate_swing(greedy_policy(network), REPLAYED_STARTS, first)
+        for measure, key in [("peak_rope_deg", "heldout_rope_deg"), ("com_deg", "heldout_com_deg")]:
+            shipped = runs[key][row][:REPLAYED_STARTS].mean()
+            assert abs(scores[measure].mean() - shipped) <= GREEDY_BAND_DEG, (seed, measure)

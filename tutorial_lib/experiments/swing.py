@@ -3,19 +3,23 @@
 The page ``book/07_swing.md`` calls these functions and glues the numbers they return
 (prefix ``swing_``); :func:`items` calls the same functions in page order for
 ``tutorial-lib figures --chapter swing``. The studies of the first half
-(:func:`robot_postures`, :func:`exploit_table`, :func:`controller_study`,
-:func:`phase_sweep`) run the library's controllers and episodes
+(:func:`robot_postures`, :func:`apex_turns`, :func:`exploit_table`,
+:func:`controller_study`, :func:`phase_sweep`) run the library's controllers and episodes
 (:mod:`tutorial_lib.swing_control`) over starts and settings; the second half, the
 shipped DQN agent, is in :mod:`tutorial_lib.experiments.swing_dqn`, whose names this
 module re-exports.
 
-Everything but the DQN's training (shipped) is simulated afresh.
+Every score the page reports is played on the held-out starts :data:`HELD_OUT_SEEDS`
+(reset seeds 20 000 to 20 019), which no decision used; seed 0 serves the illustrations
+(the exploit table, the phase sweep). Everything but the DQN's training (shipped) is
+simulated afresh.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from tutorial_lib._validate import check_positive_int, check_range
 from tutorial_lib.errors import ArgumentError
 from tutorial_lib.experiments import Item
 from tutorial_lib.experiments.swing_dqn import (  # re-exported: the page's second half
@@ -49,6 +53,7 @@ from tutorial_lib.experiments.swing_dqn import (  # re-exported: the page's seco
     verdict_numbers,
 )
 from tutorial_lib.swing import (
+    CONTROL_HZ,
     Jiggler,
     PumpingController,
     discounted_return,
@@ -71,6 +76,8 @@ __all__ = [
     "action_numbers",
     "action_shares",
     "animation_frames",
+    "apex_numbers",
+    "apex_turns",
     "checkpoint_files",
     "checkpoint_numbers",
     "controller_numbers",
@@ -80,6 +87,7 @@ __all__ = [
     "exploit_table",
     "format_exploit_table",
     "held_out_scores",
+    "horizon_numbers",
     "items",
     "load_agent",
     "load_runs",
@@ -176,23 +184,73 @@ def exploit_table(seed=0, gamma=0.98):
     return table
 
 
-def controller_study(seeds):
-    """The pumping controller's largest angle in 60 s: whole body, torso only, legs only.
+def controller_study(seeds=HELD_OUT_SEEDS):
+    """The pumping controller in 60 s, by both measures: whole body, torso only, legs only.
 
     Args:
-        seeds: the seeds of the episodes, a ``range`` of consecutive seeds.
+        seeds: the seeds of the episodes, a ``range`` of consecutive seeds
+            (:data:`HELD_OUT_SEEDS` by default).
 
     Returns:
-        dict: ``"whole body"``, ``"torso only"`` and ``"legs only"``, each an
-        array of one largest angle (degrees) per seed.
+        dict: ``"whole body"``, ``"torso only"`` and ``"legs only"``, each the dict of
+        :func:`tutorial_lib.swing.evaluate_swing` (``"peak_rope_deg"`` and ``"com_deg"``,
+        one value per seed).
     """
+    if not isinstance(seeds, range) or seeds.step != 1 or not seeds:
+        raise ArgumentError(f"seeds must be a non-empty range of consecutive seeds, got {seeds!r}")
     env = make_swing()
     controllers = {
         "whole body": PumpingController.for_env(env),
         "torso only": PumpingController.for_env(env, use_legs=False),
         "legs only": PumpingController.for_env(env, use_torso=False),
     }
-    return {name: peak_angles(policy, seeds) for name, policy in controllers.items()}
+    return {
+        name: evaluate_swing(policy, len(seeds), seeds.start)
+        for name, policy in controllers.items()
+    }
+
+
+def apex_turns(angle_deg=20.0, steps=15):
+    """What one turn of the torso at an apex does to the swing's centre-of-mass amplitude.
+
+    The swing starts at rest at ``-angle_deg`` (the back apex) or ``+angle_deg`` (the front
+    apex), the robot upright; it leans back ("torso out"), sits up ("torso in") or does
+    nothing, and ``steps`` steps later (half a second, the move done) the amplitude is read.
+
+    Args:
+        angle_deg: the apex's rope angle, in degrees (in (0, 90]).
+        steps: the steps after the command.
+
+    Returns:
+        dict: ``(apex, move) -> gain of the centre-of-mass amplitude in degrees`` for apex in
+        ``"back"``, ``"front"`` and move in ``"lean back"``, ``"sit up"``, each against doing
+        nothing from the same start.
+    """
+    angle_deg = check_range("angle_deg", angle_deg, 0, 90, low_open=True)
+    steps = check_positive_int("steps", steps)
+
+    def amplitude_after(start_deg, action):
+        env = make_swing()
+        env.reset(options={"angle_deg": start_deg})
+        env.step(action)
+        for _ in range(steps - 1):
+            env.step(4)
+        return env.unwrapped.swing_amplitude_deg()
+
+    gains = {}
+    for apex, start in [("back", -angle_deg), ("front", angle_deg)]:
+        still = amplitude_after(start, 4)
+        for move, action in [("lean back", 2), ("sit up", 3)]:
+            gains[apex, move] = amplitude_after(start, action) - still
+    return gains
+
+
+def apex_numbers(gains):
+    """The four gains of :func:`apex_turns`, as ``swing_apex_<apex>_<move>`` (degrees)."""
+    return {
+        f"swing_apex_{apex}_{move.replace(' ', '_')}": float(gain)
+        for (apex, move), gain in gains.items()
+    }
 
 
 # --------------------------------------------------------- the environment
@@ -265,15 +323,19 @@ def controller_numbers(study):
     """The numbers the page quotes from :func:`controller_study`.
 
     Returns:
-        dict: ``swing_controller_deg`` (mean), ``swing_controller_min``,
-        ``swing_torso_only`` and ``swing_legs_only`` (means), in degrees.
+        dict: ``swing_controller_deg`` (mean peak rope angle), ``swing_controller_com_deg``
+        (mean centre-of-mass amplitude), ``swing_controller_min`` (the lowest peak rope
+        angle), ``swing_torso_only`` and ``swing_legs_only`` (mean peak rope angles), in
+        degrees, and ``swing_controller_n`` (the starts).
     """
     whole = study["whole body"]
     return {
-        "swing_controller_deg": float(whole.mean()),
-        "swing_controller_min": float(whole.min()),
-        "swing_torso_only": float(study["torso only"].mean()),
-        "swing_legs_only": float(study["legs only"].mean()),
+        "swing_controller_deg": float(np.mean(whole["peak_rope_deg"])),
+        "swing_controller_com_deg": float(np.mean(whole["com_deg"])),
+        "swing_controller_min": float(np.min(whole["peak_rope_deg"])),
+        "swing_torso_only": float(np.mean(study["torso only"]["peak_rope_deg"])),
+        "swing_legs_only": float(np.mean(study["legs only"]["peak_rope_deg"])),
+        "swing_controller_n": len(whole["peak_rope_deg"]),
     }
 
 
@@ -326,23 +388,50 @@ def phase_numbers(sweep, period_s):
     return {"swing_best_phase": float(best), "swing_best_phase_s": float(best / 360 * period_s)}
 
 
+# ------------------------------------------------------------ the DQN's horizon
+def horizon_numbers(gamma, period_s, control_hz=CONTROL_HZ):
+    """How far ahead a discount looks: ``1 / (1 - gamma)`` steps, in seconds and in periods.
+
+    Args:
+        gamma: the discount, in [0, 1).
+        period_s: the swing's period in seconds (``swing_period``).
+        control_hz: actions per second.
+
+    Returns:
+        dict: ``swing_horizon_steps``, ``swing_horizon_s`` and ``swing_horizon_periods`` (the
+        horizon as a fraction of the period).
+    """
+    gamma = check_range("gamma", gamma, 0, 1, high_open=True)
+    steps = 1 / (1 - gamma)
+    seconds = steps / control_hz
+    return {
+        "swing_horizon_steps": float(steps),
+        "swing_horizon_s": float(seconds),
+        "swing_horizon_periods": float(seconds / period_s),
+    }
+
+
 # ------------------------------------------------------------------ items
 def items(quick=False):
     """Yield the chapter's figures and numbers, in page order, as Item objects.
 
-    The page has no quick mode; ``quick=True`` uses two evaluation starts
-    instead of five, a coarser phase sweep and fewer animation frames, to check
-    the plumbing in a few seconds.
+    The page has no quick mode; ``quick=True`` plays the controller's study and the shipped
+    network on three held-out starts instead of twenty, a coarser phase sweep and fewer
+    animation frames, to check the plumbing in a few seconds.
     """
-    seeds = EVAL_SEEDS[:2] if quick else EVAL_SEEDS
+    from tutorial_lib.swing import SWING
+
+    held_out = HELD_OUT_SEEDS[:3] if quick else HELD_OUT_SEEDS
     phases = PHASES_DEG[::3] if quick else PHASES_DEG
 
     pendulum = pendulum_numbers()
     yield Item("pendulum", numbers=pendulum)
     yield Item("robot", figure=plot_robot(*robot_postures()))
-    yield Item("exploit", numbers=exploit_numbers(exploit_table()))
+    yield Item("apex_turns", numbers=apex_numbers(apex_turns()))
+    horizon = horizon_numbers(SWING.gamma, pendulum["swing_period"])
+    yield Item("exploit", numbers={**exploit_numbers(exploit_table()), **horizon})
 
-    study = controller_study(seeds)
+    study = controller_study(held_out)
     yield Item("controller", numbers=controller_numbers(study))
     sweep = phase_sweep(phases)
     yield Item(
@@ -355,9 +444,7 @@ def items(quick=False):
     yield Item("dqn_curves", figure=plot_training_curves(runs), numbers=seed_numbers(runs))
 
     agent = load_agent()
-    held_out = HELD_OUT_SEEDS[:3] if quick else HELD_OUT_SEEDS
     scores = held_out_scores(agent, held_out)
-    dqn_deg = scores["DQN"]["peak_rope_deg"]
     episodes = demo_episodes(agent, frame_every=15 if quick else 3)
     yield Item(
         "shipped_angles",
@@ -382,10 +469,8 @@ def items(quick=False):
         figure=plot_posture_by_phase(postures),
         numbers=posture_numbers(dqn_episode),
     )
-
-    controller_deg = study["whole body"]
     yield Item(
         "comparison",
-        figure=plot_comparison(runs, dqn_deg, scores["controller"]["peak_rope_deg"]),
-        numbers=verdict_numbers(runs, controller_deg),
+        figure=plot_comparison(runs, scores),
+        numbers=verdict_numbers(runs),
     )

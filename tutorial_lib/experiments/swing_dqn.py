@@ -35,14 +35,22 @@ from tutorial_lib.swing import (
 
 RUNS_FILE = "swing_dqn_runs.npz"
 NETWORK_FILE = "swing_dqn.pt"
+#: Every seed's final network, ``SEED_NETWORK_FILE.format(seed=0)`` and so on (the one of the
+#: shipped seed is the same network as :data:`NETWORK_FILE`).
+SEED_NETWORK_FILE = "swing_dqn_seed_{seed}.pt"
 
-#: The starts on which ``benchmarks/bench_swing.py`` scored every seed's final network
-#: (and chose the one it ships), and on which the page runs the controller's studies.
+#: The starts on which ``benchmarks/bench_swing.py`` scored every seed's final network and
+#: chose the one it ships (reset seeds 1000 to 1004). That choice used them, so no number on
+#: the page is computed on them.
 EVAL_SEEDS = range(1000, 1005)
 
-#: Held-out starts: the shipped network is reported on these, which no choice used
-#: (not training, whose episodes are seeded from the run's seed, nor the choice of the
-#: network, made on :data:`EVAL_SEEDS`).
+#: Held-out starts (reset seeds 20 000 to 20 019), on which every number of the page's second
+#: half is computed: every seed's final network, the shipped one and the controller. No
+#: decision used them. They are disjoint from :data:`EVAL_SEEDS` (the choice of the network),
+#: from seed 0 (the exploit table and the phase sweep, which set the controller's phase), from
+#: training (a run resets its env once, from ``reset(seed=run seed)``, seeds 0 to 3, and then
+#: continues the env's random stream) and from the ``10 000 + episode`` starts of
+#: ``train_dqn``'s solved check (which never runs here: the swing has no threshold).
 HELD_OUT_SEEDS = range(20_000, 20_020)
 
 #: The seed of the episode shown as an animation and analysed by phase (held out).
@@ -94,10 +102,10 @@ def load_runs(checkpoint_dir=None):
         checkpoint_dir: the folder of the file; ``None`` for the shipped ``tutorial_lib/checkpoints/``.
 
     Returns:
-        dict: the file's arrays by key (``"seeds"``, ``"max_angles_deg"``
-        with one row of training-episode angles per seed, ``"greedy_deg"``
-        with one row of evaluation angles per seed, ``"controller_deg"``, ...),
-        except ``"info"``, which is decoded from JSON into a dict.
+        dict: the file's arrays by key (``"seeds"``; one row per seed of ``"max_angles_deg"``,
+        the training episodes, of ``"greedy_deg"``, the evaluation starts that chose the
+        shipped network, and of ``"heldout_rope_deg"`` and ``"heldout_com_deg"``, the held-out
+        starts; ``"controller_heldout_rope_deg"``, ...), ``"info"`` decoded from JSON.
 
     Raises:
         FileNotFoundError: if the files are missing (see :func:`checkpoint_files`).
@@ -110,10 +118,8 @@ def load_runs(checkpoint_dir=None):
 
 
 def load_agent(checkpoint_dir=None):
-    """The shipped network (``swing_dqn.pt``) as a greedy policy.
-
-    It is :func:`tutorial_lib.dqn.load_checkpoint` followed by
-    :func:`tutorial_lib.dqn.greedy_policy`.
+    """The shipped network (``swing_dqn.pt``) as a greedy policy (``load_checkpoint``, then
+    ``greedy_policy``).
 
     Args:
         checkpoint_dir: the folder of the file; ``None`` for the shipped ``tutorial_lib/checkpoints/``.
@@ -135,15 +141,15 @@ def load_agent(checkpoint_dir=None):
 def plot_training_curves(runs):
     """Plot every seed's largest angle per training episode (:func:`load_runs`).
 
-    The guide's 20 degrees and the mean of the runs file's controller
-    evaluation are drawn as horizontal lines.
+    The guide's 20 degrees and the controller's mean peak rope angle on the held-out starts
+    (from the runs file) are drawn as horizontal lines.
 
     Returns:
         matplotlib.figure.Figure: the figure.
     """
     import matplotlib.pyplot as plt
 
-    controller = runs["controller_deg"].mean()
+    controller = runs["controller_heldout_rope_deg"].mean()
     fig, ax = plt.subplots(figsize=(8, 3.2))
     for seed, angles in zip(runs["seeds"], runs["max_angles_deg"], strict=True):
         ax.plot(np.arange(1, len(angles) + 1), angles, lw=1, label=f"seed {seed}")
@@ -161,34 +167,40 @@ def plot_training_curves(runs):
     return fig
 
 
+def _and(texts):
+    return texts[0] if len(texts) == 1 else ", ".join(texts[:-1]) + " and " + texts[-1]
+
+
 def seed_numbers(runs):
-    """The numbers the page quotes from the greedy evaluation of every seed.
+    """The numbers the page quotes from every seed's final network on the held-out starts.
 
-    Args:
-        runs: the result of :func:`load_runs`.
-
-    Returns:
-        dict: ``swing_dqn_seeds``, ``swing_dqn_best``, ``swing_dqn_worst``,
-        ``swing_dqn_mean`` (of the per-seed means), ``swing_dqn_over20`` (seeds
-        whose mean reaches 20 degrees), ``swing_failed_starts`` (evaluation
-        episodes under 10 degrees), ``swing_eval_episodes``, ``swing_dqn_ratio`` (the
-        mean of all seeds as a percentage of the file's controller, not the best
-        seed's) and ``swing_dqn_per_seed`` (every seed's mean, as text).
+    ``runs`` is :func:`load_runs`'s; its ``heldout_*`` arrays (every seed's final greedy
+    network and the controller on :data:`HELD_OUT_SEEDS`) are ``bench_swing.py``'s. Returns
+    ``swing_dqn_mean``/``_best``/``_worst``/``_per_seed`` (the per-seed means of the peak rope
+    angle, as text for ``_per_seed``), ``swing_dqn_over20`` (seeds at 20 degrees or more),
+    ``swing_dqn_ratio`` (the mean of all seeds, not the best one, in % of the controller's),
+    the same by the centre-of-mass amplitude (``swing_dqn_com_...``), ``swing_failed_starts``
+    (episodes under 10 degrees), ``swing_eval_episodes`` and ``swing_dqn_seeds``.
     """
-    greedy = runs["greedy_deg"]
-    per_seed = greedy.mean(axis=1)
-    means = [f"{m:.1f}" for m in per_seed]
-    per_seed_text = means[0] if len(means) == 1 else ", ".join(means[:-1]) + " and " + means[-1]
+    rope, com = runs["heldout_rope_deg"], runs["heldout_com_deg"]
+    per_seed, per_seed_com = rope.mean(axis=1), com.mean(axis=1)
+    controller = runs["controller_heldout_rope_deg"].mean()
+    controller_com = runs["controller_heldout_com_deg"].mean()
     return {
         "swing_dqn_seeds": len(runs["seeds"]),
         "swing_dqn_best": float(per_seed.max()),
         "swing_dqn_worst": float(per_seed.min()),
         "swing_dqn_mean": float(per_seed.mean()),
         "swing_dqn_over20": int(np.sum(per_seed >= 20)),
-        "swing_failed_starts": int(np.sum(greedy < 10)),
-        "swing_eval_episodes": int(greedy.size),
-        "swing_dqn_ratio": float(100 * per_seed.mean() / runs["controller_deg"].mean()),
-        "swing_dqn_per_seed": per_seed_text,
+        "swing_dqn_ratio": float(100 * per_seed.mean() / controller),
+        "swing_dqn_per_seed": _and([f"{m:.1f}" for m in per_seed]),
+        "swing_dqn_com_best": float(per_seed_com.max()),
+        "swing_dqn_com_worst": float(per_seed_com.min()),
+        "swing_dqn_com_mean": float(per_seed_com.mean()),
+        "swing_dqn_com_ratio": float(100 * per_seed_com.mean() / controller_com),
+        "swing_dqn_com_per_seed": _and([f"{m:.1f}" for m in per_seed_com]),
+        "swing_failed_starts": int(np.sum(rope < 10)),
+        "swing_eval_episodes": int(rope.size),
     }
 
 
@@ -419,16 +431,18 @@ def posture_numbers(dqn_episode):
 
 
 # ------------------------------------------------------- against the guide
-def plot_comparison(runs, dqn_deg, controller_deg):
-    """Bars: the guide's results, the DQN (mean of seeds, shipped) and the controller.
+#: The marks every seed is held to, by both measures (the page gives the reason for each):
+#: the guide's reported 20 degrees, 45 degrees (as high as the hand-written controller swings
+#: the rope), and 90% of the controller's own score on the same starts.
+MARKS_DEG = (20.0, 45.0)
+MARK_CONTROLLER_SHARE = 0.9
 
-    Args:
-        runs: the result of :func:`load_runs` (for the mean of the seeds).
-        dqn_deg: the shipped network's largest angles on the held-out starts.
-        controller_deg: the controller's largest angles on the same starts.
 
-    Returns:
-        matplotlib.figure.Figure: the figure.
+def plot_comparison(runs, scores):
+    """Grouped bars, both measures: the guide's results, the DQN and the controller.
+
+    ``runs`` (:func:`load_runs`) gives every seed's held-out scores, ``scores``
+    (:func:`held_out_scores`) the shipped network's and the controller's. Returns the figure.
     """
     import matplotlib.pyplot as plt
 
@@ -436,39 +450,51 @@ def plot_comparison(runs, dqn_deg, controller_deg):
         "guide's DQN\n(2020)",
         "neuroevolution\n(2020)",
         "this DQN\n(mean of seeds)",
-        "this DQN\n(shipped,\nheld-out starts)",
+        "this DQN\n(shipped)",
         "hand-written\ncontroller",
     ]
-    per_seed = runs["greedy_deg"].mean(axis=1)
-    values = [20, 26, per_seed.mean(), np.mean(dqn_deg), np.mean(controller_deg)]
-    fig, ax = plt.subplots(figsize=(7, 3))
-    ax.bar(labels, values, color=["0.6", "0.6", "tab:blue", "tab:blue", "tab:green"])
-    ax.set_ylabel("largest angle (deg)")
-    for i, v in enumerate(values):
-        ax.text(i, v + 0.5, f"{v:.0f}", ha="center")
+    rope = [20, 26, runs["heldout_rope_deg"].mean(axis=1).mean()]
+    com = [np.nan, np.nan, runs["heldout_com_deg"].mean(axis=1).mean()]
+    for name in ("DQN", "controller"):
+        rope.append(np.mean(scores[name]["peak_rope_deg"]))
+        com.append(np.mean(scores[name]["com_deg"]))
+    x = np.arange(len(labels))
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    ax.bar(x - 0.2, rope, width=0.4, color="tab:blue", label="peak rope angle")
+    ax.bar(x + 0.2, com, width=0.4, color="tab:orange", label="centre-of-mass amplitude")
+    for i, (r, c) in enumerate(zip(rope, com, strict=True)):
+        ax.text(i - 0.2, r + 0.5, f"{r:.0f}", ha="center", fontsize="small")
+        if np.isnan(c):
+            ax.text(i + 0.2, 0.5, "not\nreported", ha="center", fontsize="x-small")
+        else:
+            ax.text(i + 0.2, c + 0.5, f"{c:.0f}", ha="center", fontsize="small")
+    ax.set_xticks(x, labels)
+    ax.set_ylabel("degrees (held-out starts)")
+    ax.legend(fontsize="small", loc="upper left")
+    fig.tight_layout()
     return fig
 
 
-def verdict_numbers(runs, controller_deg):
-    """``swing_verdict``: how many seeds reach 20 degrees, 45 degrees and 90% of the controller.
+def verdict_numbers(runs):
+    """``swing_verdict`` (Markdown): how many seeds of ``runs`` (:func:`load_runs`) reach
+    each mark, :data:`MARKS_DEG` and :data:`MARK_CONTROLLER_SHARE` of the controller's mean on
+    the same held-out starts, by each measure."""
+    n = len(runs["seeds"])
+    counts = {}
+    for measure, key in [("rope", "heldout_rope_deg"), ("com", "heldout_com_deg")]:
+        per_seed = runs[key].mean(axis=1)
+        controller = runs[f"controller_{key}"].mean()
+        marks = [*MARKS_DEG, MARK_CONTROLLER_SHARE * controller]
+        counts[measure] = [int(np.sum(per_seed >= mark)) for mark in marks]
+    share = f"{100 * MARK_CONTROLLER_SHARE:.0f}%"
+    (r20, r45, rc), (c20, c45, cc) = counts["rope"], counts["com"]
 
-    Args:
-        runs: the result of :func:`load_runs`.
-        controller_deg: the controller's largest angles on the evaluation starts.
-
-    Returns:
-        dict: ``swing_verdict``, a Markdown string (the page glues it as Markdown).
-    """
-    per_seed = runs["greedy_deg"].mean(axis=1)
-    n_20 = int(np.sum(per_seed >= 20))
-    n_45 = int(np.sum(per_seed >= 45))
-    n_90 = int(np.sum(per_seed >= 0.9 * np.mean(controller_deg)))
-
-    def reach(n):
-        return "reaches" if n == 1 else "reach"
+    def reach(k):
+        return f"{k} reaches" if k == 1 else f"{k} reach"
 
     verdict = (
-        f"{n_20} of {len(per_seed)} seeds {reach(n_20)} 20 degrees on average over five "
-        f"starts, {n_45} {reach(n_45)} 45, and {n_90} {reach(n_90)} 90% of the controller."
+        f"by the peak rope angle, {r20} of {n} seeds reach {MARKS_DEG[0]:.0f} degrees on "
+        f"average over the held-out starts, {reach(r45)} {MARKS_DEG[1]:.0f} and {reach(rc)} "
+        f"{share} of the controller; by the centre-of-mass amplitude, {c20}, {c45} and {cc}."
     )
     return {"swing_verdict": verdict}
