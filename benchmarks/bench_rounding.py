@@ -61,25 +61,25 @@ def main():
 
 
 def report(name, network, start, trials, levels):
-    """Print how far Q-value noise moves ``network``'s mean over five starts from ``start``."""
-    base = evaluate_swing(greedy_policy(network), 5, start)["peak_rope_deg"]
-    print(f"{name}, unperturbed: mean peak rope angle {base.mean():.3f} deg, per start "
-          f"{base.round(2)}")  # fmt: skip
+    """Print how far Q-value noise moves ``network``'s means over five starts from ``start``."""
+    base = evaluate_swing(greedy_policy(network), 5, start)
+    print(f"{name}, unperturbed: mean peak rope angle {base['peak_rope_deg'].mean():.3f} deg, "
+          f"per start {base['peak_rope_deg'].round(2)}")  # fmt: skip
     for relative in levels:
-        scores = np.array([
-            evaluate_swing(greedy_policy(NoisyQ(network, relative, 1000 + k)), 5, start)[
-                "peak_rope_deg"
-            ]
+        runs = [
+            evaluate_swing(greedy_policy(NoisyQ(network, relative, 1000 + k)), 5, start)
             for k in range(trials)
-        ])  # fmt: skip
-        means = scores.mean(axis=1)
-        print(
-            f"relative noise {relative:g}: mean over the starts {means.mean():.3f} deg, standard "
-            f"deviation {means.std():.3f}, furthest from unperturbed "
-            f"{np.abs(means - base.mean()).max():.3f}; starts unchanged "
-            f"{(scores == base).mean():.0%}",
-            flush=True,
-        )
+        ]
+        for measure in ("peak_rope_deg", "com_deg"):
+            scores = np.array([run[measure] for run in runs])
+            means, unperturbed = scores.mean(axis=1), base[measure]
+            print(
+                f"relative noise {relative:g}, {measure}: mean over the starts {means.mean():.3f} "
+                f"deg, standard deviation {means.std():.3f}, furthest from unperturbed "
+                f"{np.abs(means - unperturbed.mean()).max():.3f}; starts unchanged "
+                f"{(scores == unperturbed).mean():.0%}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -286,11 +286,16 @@ def test_every_seeds_network_replays_its_held_out_scores():
 
     On the machine that wrote the file the networks' scores are the same to the last bit; on
     another one a greedy action whose best two Q-values nearly tie can flip, as in
-    :func:`test_the_shipped_network_scores_what_the_runs_file_says`, whose band and figures
-    this test takes over: five starts of one network, a mean compared within 2 degrees.
-    ``benchmarks/bench_rounding.py --starts`` prints the same figures for these starts (see
-    the report of the run in its docstring). The controller's episodes are pymunk's physics
-    and a few comparisons, the same compiled code everywhere: **false-failure rate zero**.
+    :func:`test_the_shipped_network_scores_what_the_runs_file_says`, whose band this test
+    takes over. ``benchmarks/bench_rounding.py --trials 20 --levels 1e-5 --start 20000
+    --seeds 0 1 2 3`` repeated the five episodes of each network 20 times with every Q-value
+    multiplied by 1 + noise of relative size 1e-5 (ten times what torch's CPU kernels differ
+    by): the five-start means moved with a standard deviation of at most 0.28 degrees (peak
+    rope angle; 0.13 for the centre-of-mass amplitude) and by at most 0.57 degrees. The band
+    of 2 degrees is more than seven such standard deviations: **a false-failure rate on
+    another machine below 1 in 1 000** if that spread is normal (an estimate from 20 trials
+    per network). The controller's episodes are pymunk's physics and a few comparisons, the
+    same compiled code everywhere: **false-failure rate zero**.
     """
     from tutorial_lib.swing import evaluate_swing, greedy_policy
 
