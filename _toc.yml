@@ -12,6 +12,9 @@ parts:
       - file: book/06_reliable
       - file: book/07_swing
       - file: book/08_tuning
+  - caption: After the book
+    chapters:
+      - file: book/next
   - caption: Reference
     chapters:
       - file: book/measuring
