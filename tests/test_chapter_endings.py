@@ -110,26 +110,28 @@ Not quite: that is SARSA's.
 def build(tmp_path, page):
     """Build ``page`` as a one-page Sphinx project with the quiz extension: (html, warnings)."""
     from sphinx.application import Sphinx
+    from sphinx.util.docutils import docutils_namespace
 
     src = tmp_path / "src"
-    src.mkdir()
+    src.mkdir(parents=True)
     (src / "conf.py").write_text(
         f"import sys\nsys.path.insert(0, {str(REPO / 'book' / '_ext')!r})\n"
         "extensions = ['myst_parser', 'quiz']\nmyst_enable_extensions = ['dollarmath']\n"
     )
     (src / "index.md").write_text(page)
     warnings = io.StringIO()
-    app = Sphinx(
-        src,
-        src,
-        tmp_path / "out",
-        tmp_path / "doctrees",
-        "html",
-        status=None,
-        warning=warnings,
-        freshenv=True,
-    )
-    app.build()
+    with docutils_namespace():  # each build registers its nodes afresh, as sphinx-build's does
+        app = Sphinx(
+            src,
+            src,
+            tmp_path / "out",
+            tmp_path / "doctrees",
+            "html",
+            status=None,
+            warning=warnings,
+            freshenv=True,
+        )
+        app.build()
     return (tmp_path / "out" / "index.html").read_text(), warnings.getvalue()
 
 
@@ -141,6 +143,25 @@ def test_a_quiz_renders_its_choices_with_the_script(tmp_path):
     assert html.count('class="quiz-feedback" hidden="hidden"') == 2
     assert "<em>Q-learning</em>" in html and 'class="math' in html
     assert "quiz.js" in html and (tmp_path / "out" / "_static" / "quiz.js").is_file()
+
+
+def test_the_choices_are_shuffled_the_same_way_in_every_build(tmp_path):
+    # Eight questions written with the right answer first, as authors tend to write them.
+    page = "# Page\n\n" + "\n".join(
+        f"````{{quiz}} Question {k}?\n```{{choice}} right\n:correct:\n\nYes.\n```\n\n"
+        + "".join(f"```{{choice}} wrong {j}\nNo.\n```\n\n" for j in range(3))
+        + "````\n"
+        for k in range(8)
+    )
+    first, warnings = build(tmp_path / "a", page)
+    again, _ = build(tmp_path / "b", page)
+    assert warnings == ""
+    flags = re.findall(r'data-correct="(true|false)"', first)
+    positions = [flags[4 * k : 4 * k + 4].index("true") for k in range(8)]
+    assert len(set(positions)) > 1, f"the right answer is at {positions} in every question"
+    assert re.findall(r'data-correct="(?:true|false)"', again) == re.findall(
+        r'data-correct="(?:true|false)"', first
+    )
 
 
 @pytest.mark.parametrize(

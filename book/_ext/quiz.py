@@ -15,7 +15,8 @@ A chapter's "Check yourself" section asks its questions with these two directive
     ````
 
 The question is the quiz's argument; each choice's argument is its answer and its body says why
-the answer is right or wrong. A quiz needs at least two choices, exactly one of them marked
+the answer is right or wrong. The page shows the choices in an order shuffled by the question's
+text (the same order in every build), so the right answer is not always where it was written. A quiz needs at least two choices, exactly one of them marked
 ``:correct:``, and every choice needs its explanation: anything else stops the build with the
 question's text in the message.
 
@@ -29,7 +30,9 @@ sphinx-togglebutton's dropdowns): a click on the link to the exercise in a solut
 follows the link instead of reaching the dropdown's handler, which throws on it.
 """
 
+import random
 import shutil
+import zlib
 from pathlib import Path
 
 from docutils import nodes
@@ -72,8 +75,18 @@ class QuizDirective(SphinxDirective):
                 f"quiz {question!r} has {len(choices)} choices, {len(right)} of them marked "
                 ":correct:; a quiz needs at least 2 choices and exactly 1 correct one"
             )
+        shuffle_choices(node, question)
         node += nodes.paragraph("", "", classes=["quiz-verdict"])
         return [node]
+
+
+def shuffle_choices(node, question):
+    """Reorder ``node``'s choices by a shuffle seeded with ``question`` (stable across builds)."""
+    places = [i for i, child in enumerate(node.children) if isinstance(child, quiz_choice)]
+    choices = [node.children[i] for i in places]
+    random.Random(zlib.crc32(question.encode())).shuffle(choices)
+    for i, choice in zip(places, choices, strict=True):
+        node.children[i] = choice
 
 
 class ChoiceDirective(SphinxDirective):
