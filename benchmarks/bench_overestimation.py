@@ -5,8 +5,11 @@ Trains ``TUNED`` and ``TUNED`` with Double DQN targets for a fixed budget on eve
 ``tutorial_lib.dqn_fixes.start_state_values``: its predicted ``max_a Q(s0, a)`` and the
 discounted return its greedy policy obtains. The budget was chosen on seeds 0 and 1; the
 shipped seeds (300-303) were used by no decision. ``--save`` writes
-``tutorial_lib/checkpoints/reliable_overestimation.npz``, the file the book's page reads (a
-unit test re-runs one seed of each variant to check it).
+``tutorial_lib/checkpoints/reliable_overestimation.npz``, the file the book's page reads. Its
+tests check its seeds, budget, shapes and ceiling; no test re-runs a seed against it yet: four
+seeds cannot give a band that a re-run on other CPU kernels misses less than once in 1 000
+(Double DQN's seed 300 re-trained with ATEN_CPU_CAPABILITY=default overestimated by 14.3,
+against -1.1 to -2.4 for the four shipped seeds).
 
 Usage: ``python benchmarks/bench_overestimation.py [--first-seed 300] [--seeds 4] [--budget 20000] [--jobs 2] [--save]``
 """

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from bands import median_band, t_quantile
+from bands import median_band
 from fakes import fake_run, glued_names
 from matplotlib.figure import Figure
 
@@ -332,27 +332,3 @@ def test_shipped_overestimation_is_this_codes_and_uses_held_out_seeds():
     shape = (2, len(reliable.OVERESTIMATION_SEEDS), reliable.OVERESTIMATION_STARTS)
     assert data["predicted"].shape == data["obtained"].shape == shape
     assert (data["obtained"] <= 1 / (1 - TUNED.gamma)).all()  # no return beats the ceiling
-
-
-def test_shipped_overestimation_matches_the_code():
-    """One seed of each variant, trained again, lands where the shipped seeds did.
-
-    On the machine that wrote the file a re-run repeats its numbers to the last bit; on
-    another processor torch picks other CPU kernels, and twenty thousand steps of training
-    make the re-run a fresh draw of the recipe. So each re-run's mean overestimate
-    (predicted minus obtained, over its start states) is compared with the band in which
-    one fresh draw from the shipped seeds' normal distribution falls with probability
-    0.9995, ``mean +- t(n - 1, 0.99975) * sd * sqrt(1 + 1 / n)``: with the two variants,
-    **this test fails on at most one machine in 1 000** whose kernels differ from ours, if
-    the overestimate is normal across seeds.
-    """
-    data = reliable.load_overestimation()
-    gaps = (data["predicted"] - data["obtained"]).mean(axis=2)
-    seed = int(data["seeds"][0])
-    n = gaps.shape[1]
-    t = t_quantile(1 - 0.0005 / 2, n - 1)
-    for k, variant in enumerate(data["variants"]):
-        predicted, obtained = reliable.overestimation_run(variant, seed)
-        gap = float((predicted - obtained).mean())
-        half = t * gaps[k].std(ddof=1) * math.sqrt(1 + 1 / n)
-        assert abs(gap - gaps[k].mean()) <= half, (variant, gap, gaps[k].tolist())
