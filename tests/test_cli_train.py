@@ -12,6 +12,7 @@ from test_cli import assert_one_line_error, mean_return, run
 
 from tutorial_lib import qtable
 from tutorial_lib.dqn import (
+    GENERAL,
     GUIDE,
     GUIDE_RUN,
     TUNED,
@@ -20,6 +21,7 @@ from tutorial_lib.dqn import (
     epsilon_at,
     evaluate,
     load_checkpoint,
+    preset_for,
 )
 from tutorial_lib.qtable import TUNED_CONFIG, cartpole_discretizer
 from tutorial_lib.swing import SWING, SWING_RUN
@@ -140,6 +142,8 @@ def test_train_dqn_on_another_environment_and_evaluate_it(tmp_path, capsys):
     network, config, run_config = load_checkpoint(out / "checkpoint.pt")
     assert network.architecture()["obs_dim"] == 6 and network.architecture()["n_actions"] == 3
     assert run_config == TUNED_RUN.replace(env_id="Acrobot-v1", max_steps=600)
+    # the tuned recipe on another env is that env's preset: TUNED exploring for longer
+    assert config == preset_for("Acrobot-v1") == GENERAL and config != TUNED
     # evaluate reads the env back from the checkpoint and plays Acrobot's episodes
     status, text, _ = run(capsys, "evaluate", out, "--episodes", "2", "--seed", "5")
     assert status == 0 and "on Acrobot-v1" in text
@@ -165,19 +169,6 @@ def test_train_dqn_guide_recipe_on_its_cartpole(tmp_path, capsys):
     # the guide's epsilon, 1 - log10((episode + 1) * 0.995) capped at 1, per episode
     guide = [1.0, 1 - math.log10(2 * 0.995), 1 - math.log10(3 * 0.995)]
     np.testing.assert_allclose([r["epsilon"] for r in rows], guide, rtol=1e-8)
-
-
-def test_train_dqn_on_another_env(tmp_path, capsys):
-    """--env goes to the run protocol; the network fits that environment."""
-    out = tmp_path / "acrobot"
-    status, text, _ = run(capsys, "train", "dqn", "--env", "Acrobot-v1", "--max-steps", "100",
-                          "--out", out, "--no-progress")  # fmt: skip
-    assert status == 0 and "DQN on Acrobot-v1, seed 0: 100 steps" in text
-    network, config, run_config = load_checkpoint(out / "checkpoint.pt")
-    assert (network.obs_dim, network.n_actions) == (6, 3)
-    assert config == TUNED and run_config == TUNED_RUN.replace(
-        env_id="Acrobot-v1", max_steps=100, max_episodes=None
-    )
 
 
 def test_train_swing(tmp_path, capsys):

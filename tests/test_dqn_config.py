@@ -8,8 +8,10 @@ import pytest
 
 from tutorial_lib.dqn import guide_epsilon, linear_epsilon
 from tutorial_lib.dqn_config import (
+    GENERAL,
     GUIDE,
     GUIDE_RUN,
+    PRESETS,
     TUNED,
     TUNED_RUN,
     DQNConfig,
@@ -20,6 +22,7 @@ from tutorial_lib.dqn_config import (
     Steps,
     config_from_dict,
     config_to_dict,
+    preset_for,
 )
 from tutorial_lib.errors import ArgumentError
 
@@ -276,6 +279,7 @@ _PRESETS = [
     ("tutorial_lib.dqn_config", "GUIDE_RUN"),
     ("tutorial_lib.dqn_config", "TUNED"),
     ("tutorial_lib.dqn_config", "TUNED_RUN"),
+    ("tutorial_lib.dqn_config", "GENERAL"),
     ("tutorial_lib.swing", "SWING"),
     ("tutorial_lib.swing", "SWING_RUN"),
 ]
@@ -305,3 +309,15 @@ def test_config_dicts_keep_each_unit():
     # the dict is checked like any config: a bare int period is refused
     with pytest.raises(ArgumentError, match=r"train_every must be Steps or Episodes"):
         config_from_dict(DQNConfig, {**data, "train_every": 3})
+
+
+def test_other_environments_get_tuned_exploring_for_longer():
+    # GENERAL is TUNED with only the exploration changed: 10 000 steps down to 0.05
+    assert GENERAL.replace(epsilon=TUNED.epsilon) == TUNED
+    assert GENERAL.epsilon == LinearEpsilon(start=1.0, end=0.05, steps=10_000)
+    assert preset_for("CartPole-v1") is TUNED
+    assert preset_for("Acrobot-v1") is PRESETS["Acrobot-v1"] is GENERAL
+    assert preset_for("Taxi-v3") is GENERAL  # not measured: the general recipe
+    assert set(PRESETS) == {"CartPole-v1", "Acrobot-v1", "LunarLander-v3"}
+    with pytest.raises(ArgumentError, match="env_id must be a Gymnasium id"):
+        preset_for(None)

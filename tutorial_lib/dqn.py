@@ -6,7 +6,8 @@ the maths of one replay (:func:`dqn_targets`, :func:`replay_step`) and the train
 or a student needs is importable from here:
 
 - :mod:`tutorial_lib.dqn_config` -- the hyperparameters (:class:`DQNConfig`, presets
-  :data:`GUIDE` and :data:`TUNED`) and a run's protocol (:class:`RunConfig`, presets
+  :data:`GUIDE` and :data:`TUNED`, :data:`GENERAL` and :data:`PRESETS` for other
+  environments) and a run's protocol (:class:`RunConfig`, presets
   :data:`GUIDE_RUN` and :data:`TUNED_RUN`), with the periods :class:`Steps` and
   :class:`Episodes` and the epsilon schedules :class:`LinearEpsilon` and
   :class:`GuideEpsilon`;
@@ -32,8 +33,10 @@ from tutorial_lib._validate import check_positive_int
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn_config import (
     DEFAULT_RUN,
+    GENERAL,
     GUIDE,
     GUIDE_RUN,
+    PRESETS,
     TUNED,
     TUNED_RUN,
     DQNConfig,
@@ -43,6 +46,7 @@ from tutorial_lib.dqn_config import (
     RunConfig,
     Steps,
     check_configs,
+    preset_for,
 )
 from tutorial_lib.dqn_network import (
     ACTIVATIONS,
@@ -61,8 +65,10 @@ from tutorial_lib.schedules import linear_schedule, log10_schedule
 __all__ = [
     "ACTIVATIONS",
     "DEFAULT_RUN",
+    "GENERAL",
     "GUIDE",
     "GUIDE_RUN",
+    "PRESETS",
     "TUNED",
     "TUNED_RUN",
     "Batch",
@@ -87,6 +93,7 @@ __all__ = [
     "linear_epsilon",
     "load_checkpoint",
     "make_network",
+    "preset_for",
     "replay_step",
     "save_checkpoint",
     "train_dqn",
@@ -212,8 +219,9 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
             greedy solved check plays its episodes on a fresh env made from the
             id, or on the instance itself (which then also changes the
             training episodes that follow).
-        config: a :class:`~tutorial_lib.dqn_config.DQNConfig`, e.g. :data:`GUIDE` or
-            :data:`TUNED`.
+        config: a :class:`~tutorial_lib.dqn_config.DQNConfig`, e.g. :data:`GUIDE`,
+            :data:`TUNED` (CartPole), or :data:`GENERAL`, the recommended preset of other
+            environments (:func:`~tutorial_lib.dqn_config.preset_for`).
         seed: integer seed of everything random in the run.
         run: a :class:`~tutorial_lib.dqn_config.RunConfig` (budget and solved rule), e.g.
             :data:`TUNED_RUN`; ``None`` for :data:`~tutorial_lib.dqn_config.DEFAULT_RUN`,

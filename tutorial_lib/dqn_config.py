@@ -27,8 +27,10 @@ from tutorial_lib.schedules import linear_schedule, log10_schedule
 __all__ = [
     "ACTIVATION_NAMES",
     "DEFAULT_RUN",
+    "GENERAL",
     "GUIDE",
     "GUIDE_RUN",
+    "PRESETS",
     "TUNED",
     "TUNED_RUN",
     "DQNConfig",
@@ -39,6 +41,7 @@ __all__ = [
     "Steps",
     "config_from_dict",
     "config_to_dict",
+    "preset_for",
 ]
 
 #: Activation names a :class:`DQNConfig` accepts (``"linear"`` means none).
@@ -439,3 +442,23 @@ TUNED_RUN = RunConfig(
     eval_episodes=100,
     stop_when_solved=True,
 )
+
+#: :data:`TUNED` for an environment other than CartPole: the same recipe, exploring for
+#: 10 000 steps (down to epsilon = 0.05) instead of 3 000. CartPole rewards every step, so
+#: even a poor policy sees its reward; on Acrobot-v1 or LunarLander-v3 the reward that
+#: matters (the tip over the line, a soft landing) comes only after many right actions in a
+#: row, and 3 000 steps of exploration end before a random policy has found it. Chosen from
+#: one run of seed 0 on each; ``benchmarks/bench_transfer.py`` measures it on seeds 500-509.
+GENERAL = TUNED.replace(epsilon=LinearEpsilon(start=1.0, end=0.05, steps=10_000))
+
+#: The recommended :class:`DQNConfig` of each environment the book has measured
+#: (``benchmarks/bench_transfer.py``); :func:`preset_for` gives :data:`GENERAL` for others.
+PRESETS = {"CartPole-v1": TUNED, "Acrobot-v1": GENERAL, "LunarLander-v3": GENERAL}
+
+
+def preset_for(env_id):
+    """The recommended :class:`DQNConfig` for the Gymnasium id ``env_id``: its entry in
+    :data:`PRESETS`, else :data:`GENERAL`."""
+    if not isinstance(env_id, str):
+        raise ArgumentError(f"env_id must be a Gymnasium id (a str), got {env_id!r}")
+    return PRESETS.get(env_id, GENERAL)

@@ -30,7 +30,8 @@ def add_parser(kinds):
         "--recipe",
         default="tuned",
         choices=RECIPES,
-        help="the book's tuned recipe or the 2020 guide's (default tuned)",
+        help="the book's tuned recipe (for another --env, its preset: tutorial_lib.dqn.preset_for) "
+        "or the 2020 guide's (default tuned)",
     )
     parser.add_argument(
         "--env",
@@ -46,10 +47,11 @@ def run(args):
     """Train a DQN on CartPole (or another discrete-action env); write checkpoint, metrics, plot."""
     import gymnasium as gym
 
-    from tutorial_lib.dqn import GUIDE, GUIDE_RUN, TUNED, TUNED_RUN, save_checkpoint, train_dqn
+    from tutorial_lib.dqn import GUIDE, GUIDE_RUN, TUNED_RUN, preset_for, save_checkpoint, train_dqn
 
-    config, protocol = {"tuned": (TUNED, TUNED_RUN), "guide": (GUIDE, GUIDE_RUN)}[args.recipe]
-    protocol = with_budget(protocol, args)
+    protocol = with_budget({"tuned": TUNED_RUN, "guide": GUIDE_RUN}[args.recipe], args)
+    # the tuned recipe is the environment's recommended preset (TUNED on CartPole-v1)
+    config = preset_for(protocol.env_id) if args.recipe == "tuned" else GUIDE
     out = train_out_dir(args)
     result = train_dqn(
         protocol.env_id, config, seed=args.seed, run=protocol, progress=args.progress
