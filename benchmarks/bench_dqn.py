@@ -30,7 +30,8 @@ run ends with, not the one a check stopped at), over held-out seeds, two process
 
 Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 20]
 [--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``;
-``python benchmarks/bench_dqn.py --stability [--seeds 20] [--first-seed 400] [--target-every 100]``
+``python benchmarks/bench_dqn.py --stability [--seeds 20] [--first-seed 400] [--target-every 100]
+[--preset TUNED]``
 """
 
 import argparse
@@ -43,6 +44,7 @@ import warnings
 import numpy as np
 import torch
 
+from tutorial_lib import dqn
 from tutorial_lib.dqn import TUNED, TUNED_RUN, Steps, evaluate, train_dqn
 from tutorial_lib.experiments import dqn as dqn_experiments
 from tutorial_lib.experiments.runs import map_in_processes
@@ -218,10 +220,10 @@ def stability_job(job):
     )
 
 
-def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2):
+def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2, name="TUNED"):
     """Print, per seed and in all, whether ``config``'s final networks are solved."""
     seeds = list(range(first_seed, first_seed + n_seeds))
-    print(f"== stability of TUNED, target copied every {config.target_update_every.n} steps,"
+    print(f"== stability of {name}, target copied every {config.target_update_every.n} steps,"
           f" CartPole-v1, seeds {seeds[0]}-{seeds[-1]}, {jobs} processes: "
           f"final greedy mean of 100 fresh episodes")  # fmt: skip
     start = time.perf_counter()
@@ -285,12 +287,16 @@ def main():
     parser.add_argument("--target-every", type=int, default=None,
                         help="--stability: TUNED with its target copied every this many steps")  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="--stability's processes")
+    parser.add_argument("--preset", default="TUNED",
+                        help="--stability: the preset of tutorial_lib.dqn to measure")  # fmt: skip
     args = parser.parse_args()
     if args.stability:
-        config = TUNED
+        config = getattr(dqn, args.preset)
         if args.target_every is not None:
-            config = TUNED.replace(target_update_every=Steps(args.target_every))
-        bench_stability(config, args.seeds, args.first_seed, args.budget, args.after, args.jobs)
+            config = config.replace(target_update_every=Steps(args.target_every))
+        bench_stability(
+            config, args.seeds, args.first_seed, args.budget, args.after, args.jobs, args.preset
+        )
         return
     torch.set_num_threads(1)  # the targets are for one core; the trainers set this too
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "

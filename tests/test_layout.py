@@ -66,7 +66,7 @@ LIBRARY = {
 
 #: Experiments modules that serve no single page, and the page a second module belongs to.
 SHARED_EXPERIMENTS = {"runs", "plots", "diagrams"}
-PAGE_OF = {"swing_dqn": "swing", "ladder": "reliable"}
+PAGE_OF = {"swing_dqn": "swing", "ladder": "reliable", "transfer": "reliable"}
 
 #: Modules longer than this need a docstring that says why they must be one file.
 MAX_LINES = 500
