@@ -232,7 +232,9 @@ def test_guide_to_start_changes_lists_every_setting_that_differs():
 
 def test_items_cover_every_figure_and_glued_number(monkeypatch):
     # the page's order and names, on budgets far smaller than even the quick build's
-    monkeypatch.setattr(reliable, "budgets", lambda quick=False: {"tuned_budget": 600})
+    monkeypatch.setattr(
+        reliable, "budgets", lambda quick=False: {"tuned_budget": 600, "sample_budget": 600}
+    )
     items = list(reliable.items(quick=True))
     assert all(isinstance(item, Item) for item in items)
     assert [item.name for item in items] == [
@@ -244,14 +246,19 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
         "ladder_profiles",
         "tuned",
         "tuned_agent",
+        "transfer_facts",
+        "transfer_curves",
+        "transfer_sample",
+        "transfer_agent",
     ]
     figures = [item.figure for item in items if item.figure is not None]
-    assert len(figures) == 6
+    assert len(figures) == 7
     for fig in figures:
         assert isinstance(fig, Figure)
         assert all(ax.has_data() for ax in fig.axes)
-    (agent,) = [item for item in items if item.frames is not None]
-    assert 9 <= len(agent.frames) <= 250
+    agents = [item for item in items if item.frames is not None]
+    assert [len(agent.frames) <= 250 for agent in agents] == [True, True]
+    assert len(agents[0].frames) >= 9  # CartPole's pole falls after 9 steps at the soonest
     numbers = {}
     for item in items:
         assert not set(item.numbers) & set(numbers), "a glue name comes twice"
@@ -262,6 +269,8 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
     assert not bad, f"not plain numbers (glue would show numpy's repr): {bad}"
     assert numbers["reliable_ladder_budget"] == "60 000"  # the shipped ladder, whatever the budgets
     assert numbers["reliable_tuned_seeds"] == 10 and numbers["reliable_ladder_seeds"] >= 10
+    assert numbers["reliable_transfer_seeds"] == 10  # the shipped transfer runs
+    assert numbers["reliable_sample_steps"] == 600 and numbers["reliable_acrobot_steps"] == 500
 
 
 def test_huber_and_baird_figures():

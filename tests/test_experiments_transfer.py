@@ -63,6 +63,21 @@ def test_lines_and_numbers_count_what_the_file_holds(shipped):
     assert len(lines) == 4 and all("/10" in line for line in lines)
 
 
+def test_what_the_page_says_of_the_shipped_runs(shipped):
+    # "Moving DQN to a new environment" reads these off the file in words
+    numbers = transfer.transfer_numbers(shipped)
+    assert numbers["reliable_transfer_lunarlander_ours_solved"] >= numbers[
+        "reliable_transfer_lunarlander_sb3_solved"
+    ]  # "solved as many seeds as Stable-Baselines3"
+    assert (  # "many times faster"
+        numbers["reliable_transfer_lunarlander_ours_seconds"] * 5
+        < numbers["reliable_transfer_lunarlander_sb3_seconds"]
+    )
+    # "two seeds never passed the check within the budget, where Stable-Baselines3 solved all ten"
+    assert numbers["reliable_transfer_acrobot_ours_solved"] == 8
+    assert numbers["reliable_transfer_acrobot_sb3_solved"] == 10
+
+
 def test_the_curves_figure_has_a_curve_per_seed_and_the_threshold(shipped):
     fig = transfer.plot_transfer_curves(shipped)
     assert isinstance(fig, Figure)

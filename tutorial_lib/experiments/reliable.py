@@ -16,12 +16,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
 from tutorial_lib._stats import median_or_nan
 from tutorial_lib._validate import check_choice, check_positive_int
-from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, RunConfig, greedy_policy, train_dqn
+from tutorial_lib.dqn import (
+    DEFAULT_RUN,
+    GUIDE,
+    TUNED,
+    TUNED_RUN,
+    RunConfig,
+    greedy_policy,
+    train_dqn,
+)
 from tutorial_lib.dqn_fixes import baird_td, huber_gradient, huber_loss, start_state_values
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
 from tutorial_lib.experiments.dqn import (
@@ -56,18 +65,34 @@ from tutorial_lib.experiments.runs import (
     map_in_processes,
     tuned_runs,
 )
+from tutorial_lib.experiments.transfer import (  # re-exported: "Moving DQN to a new environment"
+    EXAMPLE_ENV,
+    SAMPLE_SEED,
+    TRANSFER_FILE,
+    env_facts,
+    facts_numbers,
+    load_transfer,
+    plot_transfer_curves,
+    sample_numbers,
+    sample_run,
+    transfer_lines,
+    transfer_numbers,
+)
 from tutorial_lib.gym_setup import even_frames, make_cartpole, run_episode, use_headless_rendering
 
 __all__ = [
     "ANIMATION_FPS",
     "ANIMATION_FRAMES",
     "BAIRD_VARIANTS",
+    "EXAMPLE_ENV",
     "LADDER_FILE",
     "OVERESTIMATION_BUDGET",
     "OVERESTIMATION_FILE",
     "OVERESTIMATION_SEEDS",
     "OVERESTIMATION_STARTS",
     "OVERESTIMATION_VARIANTS",
+    "SAMPLE_SEED",
+    "TRANSFER_FILE",
     "TUNED_SEEDS",
     "TUNED_STAGE",
     "baird_curves",
@@ -101,6 +126,14 @@ __all__ = [
     "run_overestimation",
     "save_ladder",
     "save_overestimation",
+    "env_facts",
+    "facts_numbers",
+    "load_transfer",
+    "plot_transfer_curves",
+    "sample_numbers",
+    "sample_run",
+    "transfer_lines",
+    "transfer_numbers",
     "tuned_lines",
     "tuned_numbers",
 ]
@@ -117,9 +150,13 @@ def budgets(quick=False):
 
     Returns:
         dict: ``tuned_budget``, the step budget of the tuned runs (the preset's own
-        ``max_steps`` in a full build).
+        ``max_steps`` in a full build); ``sample_budget``, that of the run on a new
+        environment (the default protocol's 50 000 steps).
     """
-    return {"tuned_budget": 1_500 if quick else TUNED_RUN.max_steps}
+    return {
+        "tuned_budget": 1_500 if quick else TUNED_RUN.max_steps,
+        "sample_budget": 1_500 if quick else DEFAULT_RUN.max_steps,
+    }
 
 
 # ---------------------------------------------------------------------------
@@ -445,14 +482,14 @@ def tuned_lines(runs, held_out):
     return lines
 
 
-def greedy_episode(network, seed=2024):
-    """One greedy episode of ``network`` on CartPole-v1, every frame rendered.
+def greedy_episode(network, seed=2024, env_id="CartPole-v1"):
+    """One greedy episode of ``network`` on ``env_id``, every frame rendered.
 
     Returns:
         :class:`~tutorial_lib.gym_setup.EpisodeResult`: with its ``frames``.
     """
     use_headless_rendering()
-    env = make_cartpole("v1", render_mode="rgb_array")
+    env = gym.make(env_id, render_mode="rgb_array")
     try:
         return run_episode(env, greedy_policy(network), seed=seed, record_frames=True)
     finally:
@@ -485,4 +522,15 @@ def items(quick=False):
     episode = greedy_episode(tuned[0].network)
     yield Item(
         "tuned_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
+    )
+    yield Item("transfer_facts", numbers=facts_numbers(env_facts()))
+    transfer = load_transfer()  # shipped: see benchmarks/bench_transfer.py
+    yield Item(
+        "transfer_curves", figure=plot_transfer_curves(transfer), numbers=transfer_numbers(transfer)
+    )
+    sample, returns = sample_run(budget=budget["sample_budget"])
+    yield Item("transfer_sample", numbers=sample_numbers(sample, returns))
+    episode = greedy_episode(sample.network, env_id=EXAMPLE_ENV)
+    yield Item(
+        "transfer_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
     )
