@@ -1,13 +1,14 @@
 """DQN beyond CartPole: our presets against Stable-Baselines3 on Acrobot, MountainCar and LunarLander.
 
-For each environment, on held-out seeds (no preset was chosen on them), two runs per seed
-with the same step budget (rl-baselines3-zoo's for that environment), each process on one
+For each environment, on held-out seeds (no preset was chosen on them), one run per seed of
+each agent, all with the same step budget (rl-baselines3-zoo's for that environment), each process on one
 torch thread, two processes at a time:
 
 * ours: ``train_dqn(env_id, preset_for(env_id), seed, run)`` with a greedy check (100 fresh
   episodes) after each training episode whose return reaches the environment's threshold,
-  stopping at the first check that passes (``preset_for(env_id)``: :data:`GENERAL` on all
-  three);
+  stopping at the first check that passes (``preset_for(env_id)``: :data:`ACROBOT` on
+  Acrobot-v1, :data:`GENERAL` on the other two); with ``--agents ... general``, also
+  :data:`GENERAL` itself, to see what the environment's own preset changes;
 * SB3's DQN with rl-baselines3-zoo's hyperparameters for the environment (hyperparams/dqn.yml),
   checked by the same rule (the same greedy evaluation, after each training episode that
   reaches the threshold).
@@ -21,7 +22,8 @@ Needs the ``bench`` extra (``pip install -c constraints.txt -e '.[bench]'``: sta
 and gymnasium's Box2D for LunarLander).
 
 Usage: ``python benchmarks/bench_transfer.py [--envs Acrobot-v1 ...] [--seeds 10]
-[--first-seed 500] [--jobs 2] [--skip-sb3] [--save]``
+[--first-seed 500] [--jobs 2] [--agents ours general sb3] [--save [--update]]`` (``--update``: keep what the
+shipped file holds of the environments and agents this run does not measure).
 """
 
 import argparse
@@ -34,23 +36,27 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tutorial_lib.dqn import RunConfig, evaluate, preset_for, train_dqn
+from tutorial_lib.dqn import GENERAL, RunConfig, evaluate, preset_for, train_dqn
 from tutorial_lib.experiments.runs import map_in_processes
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
+#: rl-baselines3-zoo's DQN hyperparameters (hyperparams/dqn.yml) for Acrobot-v1, which are
+#: also its LunarLander-v3's, as SB3's ``DQN`` takes them.
+ZOO_ACROBOT_LUNARLANDER = dict(
+    learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
+    gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1,
+    exploration_fraction=0.12, exploration_final_eps=0.1,
+    policy_kwargs=dict(net_arch=[256, 256]),
+)  # fmt: skip
+
 #: Per environment: the solved threshold, the step budget and rl-baselines3-zoo's DQN
-#: hyperparameters (hyperparams/dqn.yml), as SB3's ``DQN`` takes them.
+#: hyperparameters, as SB3's ``DQN`` takes them.
 ENVIRONMENTS = {
     "Acrobot-v1": dict(
         threshold=-100.0,
         budget=100_000,
-        zoo=dict(
-            learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
-            gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1,
-            exploration_fraction=0.12, exploration_final_eps=0.1,
-            policy_kwargs=dict(net_arch=[256, 256]),
-        ),
+        zoo=ZOO_ACROBOT_LUNARLANDER,
     ),
     "MountainCar-v0": dict(
         threshold=-110.0,
@@ -65,12 +71,7 @@ ENVIRONMENTS = {
     "LunarLander-v3": dict(
         threshold=200.0,
         budget=100_000,
-        zoo=dict(
-            learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
-            gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1,
-            exploration_fraction=0.12, exploration_final_eps=0.1,
-            policy_kwargs=dict(net_arch=[256, 256]),
-        ),
+        zoo=ZOO_ACROBOT_LUNARLANDER,
     ),
 }  # fmt: skip
 
@@ -81,10 +82,14 @@ SHIPPED = Path(__file__).resolve().parents[1] / "tutorial_lib/checkpoints/transf
 RESCORE_SEED = 3_000_000
 
 
+#: Our agents: the environment's preset, and GENERAL (the same on LunarLander-v3).
+OURS = {"ours": preset_for, "general": lambda env_id: GENERAL}
+
+
 def ours(job):
-    """One seed of our preset: (solved, steps, seconds without checks, re-scored mean,
-    the training returns and lengths)."""
-    env_id, seed = job
+    """One seed of one of our :data:`OURS`: (solved, steps, seconds without checks,
+    re-scored mean, the training returns and lengths)."""
+    env_id, seed, agent = job
     torch.set_num_threads(1)
     spec = ENVIRONMENTS[env_id]
     run = RunConfig(
@@ -92,7 +97,7 @@ def ours(job):
         solved_threshold=spec["threshold"], solved_by="greedy_eval", eval_episodes=100,
         stop_when_solved=True,
     )  # fmt: skip
-    r = train_dqn(env_id, preset_for(env_id), seed=seed, run=run, progress=False)
+    r = train_dqn(env_id, OURS[agent](env_id), seed=seed, run=run, progress=False)
     curve = (r.returns, r.lengths)
     if not r.solved:
         return False, None, r.wall_time_s - r.eval_time_s, float("nan"), curve
@@ -116,7 +121,7 @@ def sb3(job):
     from stable_baselines3 import DQN
     from stable_baselines3.common.callbacks import BaseCallback
 
-    env_id, seed = job
+    env_id, seed, _ = job
     torch.set_num_threads(1)
     spec = ENVIRONMENTS[env_id]
 
@@ -158,8 +163,11 @@ def sb3(job):
 
 
 def keep(shipped, env_id, agent, rows):
-    """Add one agent's rows on one environment to the arrays ``--save`` writes."""
+    """Put one agent's rows on one environment in the arrays ``--save`` writes (replacing
+    what ``shipped`` held of them)."""
     key = f"{env_id}/{agent}"
+    for name in [name for name in shipped if name.startswith(f"{key}/")]:
+        del shipped[name]
     shipped[f"{key}/solved"] = np.array([r[0] for r in rows])
     shipped[f"{key}/steps"] = np.array([-1 if r[1] is None else r[1] for r in rows])
     shipped[f"{key}/seconds"] = np.array([r[2] for r in rows])
@@ -192,37 +200,45 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--envs", nargs="+", default=list(ENVIRONMENTS), choices=list(ENVIRONMENTS))
     parser.add_argument("--seeds", type=int, default=10)
-    # GENERAL was chosen from runs of seed 0: measure it on seeds no choice used
+    # the presets were chosen on seeds 0-5: measure them on seeds no choice used
     parser.add_argument("--first-seed", type=int, default=500)
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--skip-sb3", action="store_true")
+    parser.add_argument("--agents", nargs="+", default=["ours", "sb3"], choices=[*OURS, "sb3"],
+                        help="ours: the environment's preset; general: GENERAL; sb3: SB3's DQN")  # fmt: skip
     parser.add_argument("--save", action="store_true", help=f"write {SHIPPED} for the book")
+    parser.add_argument("--update", action="store_true",
+                        help=f"with --save: replace only what this run measured in {SHIPPED}")  # fmt: skip
     args = parser.parse_args()
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "
           f"{args.jobs} processes of one torch thread each, load average {os.getloadavg()[0]:.2f}")  # fmt: skip
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     table, shipped = [], {"seeds": np.array(seeds)}
+    if args.update:
+        with np.load(SHIPPED) as old:
+            if list(old["seeds"]) != seeds:
+                parser.error(f"--update: {SHIPPED} holds seeds {list(old['seeds'])}, not {seeds}")
+            shipped = dict(old)
     for env_id in args.envs:
         spec = ENVIRONMENTS[env_id]
         print(f"== {env_id}: budget {spec['budget']} steps, solved at a greedy mean of "
               f"{spec['threshold']:g} over 100 fresh episodes, seeds {seeds[0]}-{seeds[-1]}")  # fmt: skip
-        jobs = [(env_id, seed) for seed in seeds]
-        start = time.perf_counter()
-        rows = list(map_in_processes(ours, jobs, args.jobs))
-        mine = report("ours", env_id, seeds, rows)
-        keep(shipped, env_id, "ours", rows)
-        theirs = (None, None)
-        if not args.skip_sb3:
-            rows = list(map_in_processes(sb3, jobs, args.jobs))
-            theirs = report("SB3", env_id, seeds, rows)
-            keep(shipped, env_id, "sb3", rows)
-        table.append((env_id, mine, theirs))
+        start, results = time.perf_counter(), {}
+        for agent in args.agents:
+            jobs = [(env_id, seed, agent) for seed in seeds]
+            rows = list(map_in_processes(sb3 if agent == "sb3" else ours, jobs, args.jobs))
+            results[agent] = report(agent, env_id, seeds, rows)
+            keep(shipped, env_id, agent, rows)
+        table.append((env_id, results))
         print(f"  ({time.perf_counter() - start:.0f} s)")
-    print("\n| environment | ours: solved | ours: median s | SB3: solved | SB3: median s |")
-    print("|---|---|---|---|---|")
-    for env_id, (n, s), (n3, s3) in table:
-        sb3_cells = "not run | not run" if n3 is None else f"{n3}/{args.seeds} | {s3:.1f}"
-        print(f"| {env_id} | {n}/{args.seeds} | {s:.1f} | {sb3_cells} |")
+    print(
+        "\n| environment | "
+        + " | ".join(f"{a}: solved | {a}: median s" for a in args.agents)
+        + " |"
+    )
+    print("|---|" + "---|---|" * len(args.agents))
+    for env_id, results in table:
+        cells = [f"{n}/{args.seeds} | {s:.1f}" for n, s in results.values()]
+        print(f"| {env_id} | " + " | ".join(cells) + " |")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
     if args.save:
         np.savez_compressed(SHIPPED, **shipped)

@@ -12,7 +12,7 @@ from test_cli import assert_one_line_error, mean_return, run
 
 from tutorial_lib import qtable
 from tutorial_lib.dqn import (
-    GENERAL,
+    ACROBOT,
     GUIDE,
     GUIDE_RUN,
     TUNED,
@@ -142,8 +142,8 @@ def test_train_dqn_on_another_environment_and_evaluate_it(tmp_path, capsys):
     network, config, run_config = load_checkpoint(out / "checkpoint.pt")
     assert network.architecture()["obs_dim"] == 6 and network.architecture()["n_actions"] == 3
     assert run_config == TUNED_RUN.replace(env_id="Acrobot-v1", max_steps=600)
-    # the tuned recipe on another env is that env's preset: TUNED exploring for longer
-    assert config == preset_for("Acrobot-v1") == GENERAL and config != TUNED
+    # the tuned recipe on another env is that env's preset: for Acrobot, ACROBOT
+    assert config == preset_for("Acrobot-v1") == ACROBOT and config != TUNED
     # evaluate reads the env back from the checkpoint and plays Acrobot's episodes
     status, text, _ = run(capsys, "evaluate", out, "--episodes", "2", "--seed", "5")
     assert status == 0 and "on Acrobot-v1" in text

@@ -8,6 +8,7 @@ import pytest
 
 from tutorial_lib.dqn import guide_epsilon, linear_epsilon
 from tutorial_lib.dqn_config import (
+    ACROBOT,
     GENERAL,
     GUIDE,
     GUIDE_RUN,
@@ -280,6 +281,7 @@ _PRESETS = [
     ("tutorial_lib.dqn_config", "TUNED"),
     ("tutorial_lib.dqn_config", "TUNED_RUN"),
     ("tutorial_lib.dqn_config", "GENERAL"),
+    ("tutorial_lib.dqn_config", "ACROBOT"),
     ("tutorial_lib.swing", "SWING"),
     ("tutorial_lib.swing", "SWING_RUN"),
 ]
@@ -316,7 +318,10 @@ def test_other_environments_get_tuned_exploring_for_longer():
     assert GENERAL.replace(epsilon=TUNED.epsilon) == TUNED
     assert GENERAL.epsilon == LinearEpsilon(start=1.0, end=0.05, steps=10_000)
     assert preset_for("CartPole-v1") is TUNED
-    assert preset_for("Acrobot-v1") is PRESETS["Acrobot-v1"] is GENERAL
+    # Acrobot's preset is GENERAL with more, smaller updates; LunarLander's GENERAL itself
+    assert preset_for("Acrobot-v1") is PRESETS["Acrobot-v1"] is ACROBOT
+    assert ACROBOT.replace(train_every=Steps(4), lr=5e-3, target_update_every=Steps(100)) == GENERAL
+    assert preset_for("LunarLander-v3") is GENERAL
     assert preset_for("Taxi-v3") is GENERAL  # not measured: the general recipe
     assert set(PRESETS) == {"CartPole-v1", "Acrobot-v1", "LunarLander-v3"}
     with pytest.raises(ArgumentError, match="env_id must be a Gymnasium id"):

@@ -10,7 +10,7 @@ from fakes import fake_run, glued_names
 from matplotlib.figure import Figure
 
 from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, Episodes, Steps, make_network
-from tutorial_lib.experiments import Item, reliable, runs
+from tutorial_lib.experiments import Item, reliable, runs, transfer
 from tutorial_lib.experiments.dqn import GUIDE_STUDY_NAME
 from tutorial_lib.gym_setup import even_frames
 
@@ -18,6 +18,8 @@ from tutorial_lib.gym_setup import even_frames
 def test_budgets_quick_and_full():
     assert reliable.budgets(quick=True) == {"tuned_budget": 1_500}
     assert reliable.budgets() == {"tuned_budget": TUNED_RUN.max_steps}
+    # the run on a new environment: the default protocol's budget in a full build
+    assert (transfer.sample_budget(quick=True), transfer.sample_budget()) == (1_500, 50_000)
 
 
 def test_count_collapses():
@@ -232,9 +234,8 @@ def test_guide_to_start_changes_lists_every_setting_that_differs():
 
 def test_items_cover_every_figure_and_glued_number(monkeypatch):
     # the page's order and names, on budgets far smaller than even the quick build's
-    monkeypatch.setattr(
-        reliable, "budgets", lambda quick=False: {"tuned_budget": 600, "sample_budget": 600}
-    )
+    monkeypatch.setattr(reliable, "budgets", lambda quick=False: {"tuned_budget": 600})
+    monkeypatch.setattr(transfer, "sample_budget", lambda quick=False: 600)
     items = list(reliable.items(quick=True))
     assert all(isinstance(item, Item) for item in items)
     assert [item.name for item in items] == [
@@ -270,7 +271,7 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
     assert numbers["reliable_ladder_budget"] == "60 000"  # the shipped ladder, whatever the budgets
     assert numbers["reliable_tuned_seeds"] == 10 and numbers["reliable_ladder_seeds"] >= 10
     assert numbers["reliable_transfer_seeds"] == 10  # the shipped transfer runs
-    assert numbers["reliable_sample_steps"] == 600 and numbers["reliable_acrobot_steps"] == 500
+    assert numbers["reliable_sample_steps"] == "600" and numbers["reliable_acrobot_steps"] == 500
 
 
 def test_huber_and_baird_figures():

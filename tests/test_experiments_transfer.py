@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from tutorial_lib.dqn import GENERAL
+from tutorial_lib.dqn import ACROBOT
 from tutorial_lib.experiments import transfer
 
 ENVS = {"Acrobot-v1": (-100.0, 100_000), "LunarLander-v3": (200.0, 100_000)}
@@ -20,8 +20,10 @@ def shipped():
 def test_the_shipped_runs_are_ten_held_out_seeds_of_both_agents(shipped):
     assert list(shipped["seeds"]) == list(range(500, 510))  # no preset was chosen on them
     assert set(shipped) == {"seeds", *ENVS}
+    # on Acrobot, GENERAL beside the environment's own preset; on LunarLander they are one
+    assert set(shipped["Acrobot-v1"]) == {"ours", "general", "sb3"}
+    assert set(shipped["LunarLander-v3"]) == {"ours", "sb3"}
     for env_id, (_, budget) in ENVS.items():
-        assert set(shipped[env_id]) == {"ours", "sb3"}
         for entry in shipped[env_id].values():
             solved, steps = entry["solved"], entry["steps"]
             assert solved.dtype == bool and solved.shape == (10,)
@@ -32,18 +34,21 @@ def test_the_shipped_runs_are_ten_held_out_seeds_of_both_agents(shipped):
             assert np.all(np.isfinite(entry["rescored"]) == solved)
 
 
-def test_our_curves_end_where_the_run_stopped(shipped):
-    for env_id in ENVS:
-        ours = shipped[env_id]["ours"]
-        assert set(ours["returns"]) == set(ours["lengths"]) == set(range(10))
-        for i in range(10):
-            returns, lengths = ours["returns"][i], ours["lengths"][i]
-            assert returns.shape == lengths.shape and len(returns) > 0
-            if ours["solved"][i]:
-                # the check that passed ran after the episode that ended at that step
-                assert lengths.sum() == ours["steps"][i]
-                threshold = ENVS[env_id][0]
-                assert returns[-1] >= threshold  # a check is tried only after such an episode
+@pytest.mark.parametrize(
+    ("env_id", "agent"),
+    [("Acrobot-v1", "ours"), ("Acrobot-v1", "general"), ("LunarLander-v3", "ours")],
+)
+def test_our_curves_end_where_the_run_stopped(shipped, env_id, agent):
+    runs = shipped[env_id][agent]
+    assert set(runs["returns"]) == set(runs["lengths"]) == set(range(10))
+    for i in range(10):
+        returns, lengths = runs["returns"][i], runs["lengths"][i]
+        assert returns.shape == lengths.shape and len(returns) > 0
+        if runs["solved"][i]:
+            # the check that passed ran after the episode that ended at that step
+            assert lengths.sum() == runs["steps"][i]
+            threshold = ENVS[env_id][0]
+            assert returns[-1] >= threshold  # a check is tried only after such an episode
 
 
 def test_lines_and_numbers_count_what_the_file_holds(shipped):
@@ -60,30 +65,49 @@ def test_lines_and_numbers_count_what_the_file_holds(shipped):
             )
     assert all(type(v) in (int, float) for v in numbers.values())
     lines = transfer.transfer_lines(shipped)
-    assert len(lines) == 4 and all("/10" in line for line in lines)
+    assert len(lines) == 5 and all("/10" in line for line in lines)  # GENERAL on Acrobot too
 
 
 def test_what_the_page_says_of_the_shipped_runs(shipped):
     # "Moving DQN to a new environment" reads these off the file in words
     numbers = transfer.transfer_numbers(shipped)
-    assert numbers["reliable_transfer_lunarlander_ours_solved"] >= numbers[
-        "reliable_transfer_lunarlander_sb3_solved"
-    ]  # "solved as many seeds as Stable-Baselines3"
-    assert (  # "many times faster"
-        numbers["reliable_transfer_lunarlander_ours_seconds"] * 5
-        < numbers["reliable_transfer_lunarlander_sb3_seconds"]
-    )
-    # "two seeds never passed the check within the budget, where Stable-Baselines3 solved all ten"
-    assert numbers["reliable_transfer_acrobot_ours_solved"] == 8
-    assert numbers["reliable_transfer_acrobot_sb3_solved"] == 10
+
+    def n(name):
+        return numbers[f"reliable_transfer_{name}"]
+
+    # Acrobot: GENERAL leaves seeds unsolved in which no episode of the exploration (the
+    # first 20, 10 000 steps) reached the line, and more than half of all episodes ran into
+    # the time limit; ACROBOT solves every seed, as many as SB3, in far fewer steps than
+    # GENERAL and less time than SB3
+    general = shipped["Acrobot-v1"]["general"]
+    assert 0 < n("acrobot_general_solved") < 10
+    for i in np.flatnonzero(~general["solved"]):
+        returns = general["returns"][i]
+        assert np.all(returns[:20] == -500) and np.mean(returns == -500) > 0.5
+        assert general["lengths"][i].sum() >= 100_000 - 500  # ran to the budget
+    assert n("acrobot_ours_solved") == n("acrobot_sb3_solved") == 10
+    assert n("acrobot_ours_steps") * 2 < n("acrobot_general_steps")
+    assert n("acrobot_ours_seconds") < n("acrobot_sb3_seconds")
+    # "each of its steps costs about three times one of GENERAL's"
+    per_step = n("acrobot_ours_seconds") / n("acrobot_ours_steps")
+    assert 2 < per_step / (n("acrobot_general_seconds") / n("acrobot_general_steps")) < 4.5
+    # LunarLander: GENERAL solves as many as SB3, in many times less time
+    assert n("lunarlander_ours_solved") >= n("lunarlander_sb3_solved")
+    assert n("lunarlander_ours_seconds") * 5 < n("lunarlander_sb3_seconds")
 
 
-def test_the_curves_figure_has_a_curve_per_seed_and_the_threshold(shipped):
+def test_the_curves_figure_has_a_panel_per_recipe_and_a_curve_per_seed(shipped):
     fig = transfer.plot_transfer_curves(shipped)
     assert isinstance(fig, Figure)
-    (ax,) = fig.axes
-    assert len(ax.lines) == 10 + 1
-    assert ax.lines[-1].get_ydata()[0] == -100.0
+    assert [ax.get_title() for ax in fig.axes] == [
+        f"GENERAL: {shipped['Acrobot-v1']['general']['solved'].sum()}/10 solved",
+        "ACROBOT: 10/10 solved",
+    ]
+    for ax in fig.axes:
+        assert len(ax.lines) == 10 + 1
+        assert ax.lines[-1].get_ydata()[0] == -100.0
+    (ax,) = transfer.plot_transfer_curves(shipped, "LunarLander-v3").axes
+    assert ax.get_title() == "GENERAL: 10/10 solved" and len(ax.lines) == 11
 
 
 def test_a_missing_file_names_the_script_that_writes_it(tmp_path):
@@ -100,11 +124,11 @@ def test_acrobots_facts_as_the_checklist_reads_them():
     assert numbers["reliable_acrobot_max_speed_2"] == pytest.approx(28.27, abs=0.01)
 
 
-def test_the_sample_run_is_general_on_the_default_protocol():
+def test_the_sample_run_is_acrobots_preset_on_the_default_protocol():
     result, returns = transfer.sample_run(budget=600)
-    assert result.config == GENERAL and result.seed == transfer.SAMPLE_SEED
+    assert result.config == ACROBOT and result.seed == transfer.SAMPLE_SEED
     assert (result.steps, result.stopped_by, result.run.max_steps) == (600, "budget", 600)
     assert returns.shape == (100,) and np.all((returns >= -500) & (returns <= 0))
     numbers = transfer.sample_numbers(result, returns)
     assert numbers["reliable_sample_mean"] == pytest.approx(returns.mean())
-    assert numbers["reliable_sample_steps"] == 600
+    assert numbers["reliable_sample_steps"] == "600"

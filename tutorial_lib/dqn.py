@@ -6,8 +6,8 @@ the maths of one replay (:func:`dqn_targets`, :func:`replay_step`) and the train
 or a student needs is importable from here:
 
 - :mod:`tutorial_lib.dqn_config` -- the hyperparameters (:class:`DQNConfig`, presets
-  :data:`GUIDE` and :data:`TUNED`, :data:`GENERAL` and :data:`PRESETS` for other
-  environments) and a run's protocol (:class:`RunConfig`, presets
+  :data:`GUIDE` and :data:`TUNED`, :data:`GENERAL`, :data:`ACROBOT` and :data:`PRESETS` for
+  other environments) and a run's protocol (:class:`RunConfig`, presets
   :data:`GUIDE_RUN` and :data:`TUNED_RUN`), with the periods :class:`Steps` and
   :class:`Episodes` and the epsilon schedules :class:`LinearEpsilon` and
   :class:`GuideEpsilon`;
@@ -32,6 +32,7 @@ from tutorial_lib import dqn_run
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn_config import (
+    ACROBOT,
     DEFAULT_RUN,
     GENERAL,
     GUIDE,
@@ -63,6 +64,7 @@ from tutorial_lib.replay import Batch, NStepQueue, ReplayBuffer
 from tutorial_lib.schedules import linear_schedule, log10_schedule
 
 __all__ = [
+    "ACROBOT",
     "ACTIVATIONS",
     "DEFAULT_RUN",
     "GENERAL",
@@ -220,8 +222,9 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
             id, or on the instance itself (which then also changes the
             training episodes that follow).
         config: a :class:`~tutorial_lib.dqn_config.DQNConfig`, e.g. :data:`GUIDE`,
-            :data:`TUNED` (CartPole), or :data:`GENERAL`, the recommended preset of other
-            environments (:func:`~tutorial_lib.dqn_config.preset_for`).
+            :data:`TUNED` (CartPole), or the recommended preset of another environment,
+            ``preset_for(env_id)`` (:data:`ACROBOT` for Acrobot-v1, else :data:`GENERAL`;
+            :func:`~tutorial_lib.dqn_config.preset_for`).
         seed: integer seed of everything random in the run.
         run: a :class:`~tutorial_lib.dqn_config.RunConfig` (budget and solved rule), e.g.
             :data:`TUNED_RUN`; ``None`` for :data:`~tutorial_lib.dqn_config.DEFAULT_RUN`,

@@ -25,6 +25,7 @@ from tutorial_lib.errors import ArgumentError
 from tutorial_lib.schedules import linear_schedule, log10_schedule
 
 __all__ = [
+    "ACROBOT",
     "ACTIVATION_NAMES",
     "DEFAULT_RUN",
     "GENERAL",
@@ -451,9 +452,17 @@ TUNED_RUN = RunConfig(
 #: one run of seed 0 on each; ``benchmarks/bench_transfer.py`` measures it on seeds 500-509.
 GENERAL = TUNED.replace(epsilon=LinearEpsilon(start=1.0, end=0.05, steps=10_000))
 
+#: :data:`GENERAL` with more, smaller updates for Acrobot-v1: a gradient step at every
+#: environment step (not every 4), a learning rate of 1e-3 (not 5e-3) and a target copied
+#: every 125 steps (not 100). Four times the gradient steps per environment step, in fewer
+#: environment steps: on tuning seeds 0-5, all six runs solved, after a median of 10 280
+#: steps, against 26 510 with :data:`GENERAL` (one of whose runs took 77 811).
+#: ``benchmarks/bench_transfer.py`` measures it on seeds 500-509.
+ACROBOT = GENERAL.replace(train_every=Steps(1), lr=1e-3, target_update_every=Steps(125))
+
 #: The recommended :class:`DQNConfig` of each environment the book has measured
 #: (``benchmarks/bench_transfer.py``); :func:`preset_for` gives :data:`GENERAL` for others.
-PRESETS = {"CartPole-v1": TUNED, "Acrobot-v1": GENERAL, "LunarLander-v3": GENERAL}
+PRESETS = {"CartPole-v1": TUNED, "Acrobot-v1": ACROBOT, "LunarLander-v3": GENERAL}
 
 
 def preset_for(env_id):

@@ -6,7 +6,8 @@ each fix does (:func:`plot_huber`; Baird's counterexample, :func:`baird_curves`;
 on CartPole, :func:`run_overestimation`, shipped by ``benchmarks/bench_overestimation.py`` and
 read by :func:`load_overestimation`); the fixes added one at a time (:mod:`tutorial_lib.experiments.ladder`, re-exported here); the tuned preset on held-out seeds
 (:func:`tuned_numbers`, on :func:`~tutorial_lib.experiments.runs.tuned_runs`), and one
-episode of the tuned agent (:func:`greedy_episode`).
+episode of the tuned agent (:func:`~tutorial_lib.experiments.runs.greedy_episode`); the last
+section's are :mod:`tutorial_lib.experiments.transfer`.
 
 Each ``*_numbers`` function returns the numbers the page glues, keyed by their glue names
 (prefix ``reliable_``). :func:`items` yields all of it, as ``tutorial-lib figures`` wants.
@@ -16,23 +17,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
 from tutorial_lib._stats import median_or_nan
 from tutorial_lib._validate import check_choice, check_positive_int
-from tutorial_lib.dqn import (
-    DEFAULT_RUN,
-    GUIDE,
-    TUNED,
-    TUNED_RUN,
-    RunConfig,
-    greedy_policy,
-    train_dqn,
-)
+from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, RunConfig, train_dqn
 from tutorial_lib.dqn_fixes import baird_td, huber_gradient, huber_loss, start_state_values
-from tutorial_lib.experiments import CHECKPOINT_DIR, Item
+from tutorial_lib.experiments import CHECKPOINT_DIR, Item, transfer
 from tutorial_lib.experiments.dqn import (
     GUIDE_STUDY_NAME,
     RELU_RELU,
@@ -58,41 +50,26 @@ from tutorial_lib.experiments.ladder import (  # re-exported: the page's fixes l
     run_ladder,
     save_ladder,
 )
-from tutorial_lib.experiments.runs import (
+from tutorial_lib.experiments.runs import (  # greedy_episode: re-exported
     HELD_OUT_EVAL_SEED,
+    greedy_episode,
     held_out_means,
     load_shipped,
     map_in_processes,
     tuned_runs,
 )
-from tutorial_lib.experiments.transfer import (  # re-exported: "Moving DQN to a new environment"
-    EXAMPLE_ENV,
-    SAMPLE_SEED,
-    TRANSFER_FILE,
-    env_facts,
-    facts_numbers,
-    load_transfer,
-    plot_transfer_curves,
-    sample_numbers,
-    sample_run,
-    transfer_lines,
-    transfer_numbers,
-)
-from tutorial_lib.gym_setup import even_frames, make_cartpole, run_episode, use_headless_rendering
+from tutorial_lib.gym_setup import even_frames, make_cartpole
 
 __all__ = [
     "ANIMATION_FPS",
     "ANIMATION_FRAMES",
     "BAIRD_VARIANTS",
-    "EXAMPLE_ENV",
     "LADDER_FILE",
     "OVERESTIMATION_BUDGET",
     "OVERESTIMATION_FILE",
     "OVERESTIMATION_SEEDS",
     "OVERESTIMATION_STARTS",
     "OVERESTIMATION_VARIANTS",
-    "SAMPLE_SEED",
-    "TRANSFER_FILE",
     "TUNED_SEEDS",
     "TUNED_STAGE",
     "baird_curves",
@@ -126,14 +103,6 @@ __all__ = [
     "run_overestimation",
     "save_ladder",
     "save_overestimation",
-    "env_facts",
-    "facts_numbers",
-    "load_transfer",
-    "plot_transfer_curves",
-    "sample_numbers",
-    "sample_run",
-    "transfer_lines",
-    "transfer_numbers",
     "tuned_lines",
     "tuned_numbers",
 ]
@@ -150,13 +119,9 @@ def budgets(quick=False):
 
     Returns:
         dict: ``tuned_budget``, the step budget of the tuned runs (the preset's own
-        ``max_steps`` in a full build); ``sample_budget``, that of the run on a new
-        environment (the default protocol's 50 000 steps).
+        ``max_steps`` in a full build).
     """
-    return {
-        "tuned_budget": 1_500 if quick else TUNED_RUN.max_steps,
-        "sample_budget": 1_500 if quick else DEFAULT_RUN.max_steps,
-    }
+    return {"tuned_budget": 1_500 if quick else TUNED_RUN.max_steps}
 
 
 # ---------------------------------------------------------------------------
@@ -482,20 +447,6 @@ def tuned_lines(runs, held_out):
     return lines
 
 
-def greedy_episode(network, seed=2024, env_id="CartPole-v1"):
-    """One greedy episode of ``network`` on ``env_id``, every frame rendered.
-
-    Returns:
-        :class:`~tutorial_lib.gym_setup.EpisodeResult`: with its ``frames``.
-    """
-    use_headless_rendering()
-    env = gym.make(env_id, render_mode="rgb_array")
-    try:
-        return run_episode(env, greedy_policy(network), seed=seed, record_frames=True)
-    finally:
-        env.close()
-
-
 # ---------------------------------------------------------------------------
 # Everything, in page order
 # ---------------------------------------------------------------------------
@@ -523,14 +474,4 @@ def items(quick=False):
     yield Item(
         "tuned_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
     )
-    yield Item("transfer_facts", numbers=facts_numbers(env_facts()))
-    transfer = load_transfer()  # shipped: see benchmarks/bench_transfer.py
-    yield Item(
-        "transfer_curves", figure=plot_transfer_curves(transfer), numbers=transfer_numbers(transfer)
-    )
-    sample, returns = sample_run(budget=budget["sample_budget"])
-    yield Item("transfer_sample", numbers=sample_numbers(sample, returns))
-    episode = greedy_episode(sample.network, env_id=EXAMPLE_ENV)
-    yield Item(
-        "transfer_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
-    )
+    yield from transfer.items(quick)  # "Moving DQN to a new environment"

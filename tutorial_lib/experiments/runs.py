@@ -8,19 +8,29 @@
 - :func:`held_out_means`: each run's final network scored on greedy episodes no decision
   used;
 - :func:`load_shipped`: a file of ``tutorial_lib/checkpoints/``, or an error naming the
-  script that writes it.
+  script that writes it;
+- :func:`greedy_episode`: one rendered greedy episode of a network, for an animation.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 from tutorial_lib._validate import check_positive_int
-from tutorial_lib.dqn import TUNED, TUNED_RUN, evaluate, train_dqn
+from tutorial_lib.dqn import TUNED, TUNED_RUN, evaluate, greedy_policy, train_dqn
+from tutorial_lib.gym_setup import run_episode, use_headless_rendering
 
-__all__ = ["HELD_OUT_EVAL_SEED", "held_out_means", "load_shipped", "map_in_processes", "tuned_runs"]
+__all__ = [
+    "HELD_OUT_EVAL_SEED",
+    "greedy_episode",
+    "held_out_means",
+    "load_shipped",
+    "map_in_processes",
+    "tuned_runs",
+]
 
 
 def map_in_processes(function, work, jobs):
@@ -98,3 +108,17 @@ def held_out_means(runs, episodes=100, seed=HELD_OUT_EVAL_SEED):
     """
     check_positive_int("episodes", episodes)
     return np.array([evaluate(r.network, "CartPole-v1", episodes, seed).mean() for r in runs])
+
+
+def greedy_episode(network, seed=2024, env_id="CartPole-v1"):
+    """One greedy episode of ``network`` on ``env_id``, every frame rendered.
+
+    Returns:
+        :class:`~tutorial_lib.gym_setup.EpisodeResult`: with its ``frames``.
+    """
+    use_headless_rendering()
+    env = gym.make(env_id, render_mode="rgb_array")
+    try:
+        return run_episode(env, greedy_policy(network), seed=seed, record_frames=True)
+    finally:
+        env.close()

@@ -1,30 +1,48 @@
 """DQN on a new environment: the section "Moving DQN to a new environment" of "Making DQN reliable".
 
-The worked example is Acrobot-v1, trained with :data:`~tutorial_lib.dqn.GENERAL` (the
-recommended preset of any environment but CartPole). :func:`load_transfer` reads what
-``benchmarks/bench_transfer.py --save`` measured (ten held-out seeds on each environment, our
-DQN and Stable-Baselines3's, too long to train at build); :func:`sample_run` trains one more
-seed when the page is built, on the default protocol a student gets with no ``run``.
+The worked example is Acrobot-v1, trained with its preset :data:`~tutorial_lib.dqn.ACROBOT`
+(:data:`~tutorial_lib.dqn.GENERAL`, CartPole's recipe exploring longer, with more and smaller
+updates). :func:`load_transfer` reads what ``benchmarks/bench_transfer.py --save`` measured
+(ten held-out seeds on each environment: our DQN with each environment's preset, with
+``GENERAL`` on Acrobot too, and Stable-Baselines3's; too long to train at build);
+:func:`sample_run` trains one more seed when the page is built, on the default protocol a
+student gets with no ``run``.
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
+import matplotlib.pyplot as plt
 import numpy as np
 
-from tutorial_lib.dqn import DEFAULT_RUN, GENERAL, evaluate, train_dqn
-from tutorial_lib.experiments import CHECKPOINT_DIR
-from tutorial_lib.experiments.runs import load_shipped
-from tutorial_lib.gym_setup import evaluate_policy, random_policy
+from tutorial_lib.dqn import (
+    ACROBOT,
+    DEFAULT_RUN,
+    GENERAL,
+    TUNED,
+    evaluate,
+    preset_for,
+    train_dqn,
+)
+from tutorial_lib.experiments import CHECKPOINT_DIR, Item
+from tutorial_lib.experiments.runs import greedy_episode, load_shipped
+from tutorial_lib.gym_setup import evaluate_policy, even_frames, random_policy
 
 __all__ = [
+    "ANIMATION_FPS",
+    "ANIMATION_FRAMES",
     "EXAMPLE_ENV",
     "SAMPLE_SEED",
     "TRANSFER_FILE",
     "env_facts",
     "facts_numbers",
+    "items",
+    "PRESET_NAMES",
+    "agent_name",
     "load_transfer",
     "plot_transfer_curves",
+    "preset_name",
+    "sample_budget",
     "sample_run",
     "sample_numbers",
     "transfer_lines",
@@ -44,7 +62,23 @@ SAMPLE_SEED = 42
 #: Reset seeds of the sample run's evaluation, far from every check's (10 000 + episode).
 SAMPLE_EVAL_SEED = 4_000_000
 
-_AGENTS = {"ours": "our DQN (GENERAL)", "sb3": "Stable-Baselines3 (rl-zoo settings)"}
+#: The greedy agent's animation: frames per second, and at most this many frames.
+ANIMATION_FPS, ANIMATION_FRAMES = 50, 250
+
+#: The presets by the names the lines and plots print.
+PRESET_NAMES = {"ACROBOT": ACROBOT, "GENERAL": GENERAL, "TUNED": TUNED}
+
+
+def preset_name(env_id):
+    """The name of ``preset_for(env_id)``: ``"ACROBOT"``, ``"GENERAL"`` or ``"TUNED"``."""
+    return next(name for name, config in PRESET_NAMES.items() if config == preset_for(env_id))
+
+
+def agent_name(env_id, agent):
+    """How the lines name an agent of ``bench_transfer.py`` on ``env_id``."""
+    if agent == "sb3":
+        return "Stable-Baselines3 (rl-zoo settings)"
+    return f"our DQN ({preset_name(env_id) if agent == 'ours' else 'GENERAL'})"
 
 
 def env_facts(env_id=EXAMPLE_ENV, episodes=20, seed=0):
@@ -110,12 +144,12 @@ def transfer_lines(data):
     """One line per environment and agent: seeds solved, median steps and seconds to solved."""
     lines, n = [], len(data["seeds"])
     for env_id in (k for k in data if k != "seeds"):
-        for agent, name in _AGENTS.items():
+        for agent in ("general", "ours", "sb3"):
             if agent not in data[env_id]:
                 continue
             solved, steps, seconds, rescored = _summary(data[env_id][agent])
             lines.append(
-                f"{env_id:15s} {name:37s} solved {solved:2d}/{n}; median {steps:7.0f} steps, "
+                f"{env_id:15s} {agent_name(env_id, agent):37s} solved {solved:2d}/{n}; median {steps:7.0f} steps, "
                 f"{seconds:5.1f} s; solved networks re-scored: median {rescored:6.1f}"
             )
     return lines
@@ -135,35 +169,42 @@ def transfer_numbers(data):
 
 
 def plot_transfer_curves(data, env_id=EXAMPLE_ENV, window=20):
-    """Each held-out seed's learning curve on ``env_id``: the mean of the last ``window``
-    training returns against environment steps, the threshold dashed; a run ends where
-    its greedy check passed (or at the budget)."""
-    import matplotlib.pyplot as plt
-
+    """Each held-out seed's learning curve on ``env_id``, one panel per recipe of ours that
+    ran there (``GENERAL`` first, then the environment's preset): the mean of the last
+    ``window`` training returns against environment steps, the threshold dashed; a run ends
+    where its greedy check passed (dotted: it never did, and ran to the budget)."""
     from tutorial_lib._stats import running_mean
 
-    ours = data[env_id]["ours"]
-    fig, ax = plt.subplots(figsize=(7, 3.8))
-    for i, seed in enumerate(data["seeds"]):
-        steps = np.cumsum(ours["lengths"][i])
-        style = "-" if ours["solved"][i] else ":"
-        ax.plot(
-            steps, running_mean(ours["returns"][i], window), style, lw=1.2, label=f"seed {seed}"
+    agents = [agent for agent in ("general", "ours") if agent in data[env_id]]
+    fig, axes = plt.subplots(1, len(agents), figsize=(4.2 * len(agents) + 1, 3.8), sharey=True)
+    axes = np.atleast_1d(axes)
+    threshold = gym.spec(env_id).reward_threshold
+    for ax, agent in zip(axes, agents, strict=True):
+        runs = data[env_id][agent]
+        for i, seed in enumerate(data["seeds"]):
+            steps = np.cumsum(runs["lengths"][i])
+            style = "-" if runs["solved"][i] else ":"
+            ax.plot(steps, running_mean(runs["returns"][i], window), style, lw=1.2,
+                    label=f"seed {seed}")  # fmt: skip
+        ax.axhline(threshold, color="k", ls="--", lw=1, label="threshold")
+        ax.set_xlabel("environment steps")
+        name = preset_name(env_id) if agent == "ours" else "GENERAL"
+        ax.set_title(
+            f"{name}: {int(runs['solved'].sum())}/{len(data['seeds'])} solved", fontsize=10
         )
-    ax.axhline(gym.spec(env_id).reward_threshold, color="k", ls="--", lw=1, label="threshold")
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel(f"mean of the last {window} training returns")
-    ax.set_title(f"DQN (GENERAL) on {env_id}: {len(data['seeds'])} held-out seeds")
-    ax.legend(fontsize=7, ncol=2, loc="lower right")
+    axes[0].set_ylabel(f"mean of the last {window} training returns")
+    axes[-1].legend(fontsize=7, ncol=2, loc="lower right")
+    fig.suptitle(f"DQN on {env_id}, {len(data['seeds'])} held-out seeds", fontsize=11)
     fig.tight_layout()
     return fig
 
 
 def sample_run(seed=SAMPLE_SEED, budget=DEFAULT_RUN.max_steps, env_id=EXAMPLE_ENV):
-    """``train_dqn(env_id, GENERAL, seed)`` on the default protocol (a budget of ``budget``
-    steps, no early stop), and its final network's greedy returns on 100 fresh episodes."""
+    """``train_dqn(env_id, preset_for(env_id), seed)`` on the default protocol (a budget of
+    ``budget`` steps, no early stop), and its final network's greedy returns on 100 fresh
+    episodes."""
     run = DEFAULT_RUN.replace(max_steps=budget)
-    result = train_dqn(env_id, GENERAL, seed=seed, run=run, progress=False)
+    result = train_dqn(env_id, preset_for(env_id), seed=seed, run=run, progress=False)
     return result, evaluate(result.network, env_id, 100, SAMPLE_EVAL_SEED)
 
 
@@ -171,10 +212,30 @@ def sample_numbers(result, returns):
     """``reliable_sample_*``: the build's run, its wall time and its final network's scores."""
     return {
         "reliable_sample_seed": result.seed,
-        "reliable_sample_steps": result.steps,
+        "reliable_sample_steps": f"{result.steps:,}".replace(",", " "),  # "50 000"
         "reliable_sample_seconds": result.wall_time_s,
         "reliable_sample_mean": float(np.mean(returns)),
         "reliable_sample_solved_fraction": float(
             np.mean(returns >= gym.spec(EXAMPLE_ENV).reward_threshold)
         ),
     }
+
+
+def sample_budget(quick=False):
+    """The sample run's step budget: the default protocol's (50 000), 1 500 in a quick build."""
+    return 1_500 if quick else DEFAULT_RUN.max_steps
+
+
+def items(quick=False):
+    """Yield the section's figures and numbers, in page order, as Item objects."""
+    yield Item("transfer_facts", numbers=facts_numbers(env_facts()))
+    shipped = load_transfer()  # see benchmarks/bench_transfer.py
+    yield Item(
+        "transfer_curves", figure=plot_transfer_curves(shipped), numbers=transfer_numbers(shipped)
+    )
+    sample, returns = sample_run(budget=sample_budget(quick))
+    yield Item("transfer_sample", numbers=sample_numbers(sample, returns))
+    episode = greedy_episode(sample.network, env_id=EXAMPLE_ENV)
+    yield Item(
+        "transfer_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
+    )
