@@ -43,6 +43,25 @@ def figure_image(figure):
     return Image(data=buffer.getvalue(), format="png")
 
 
+class LabWidget:
+    """What the labs' widgets share: a widget shows as its ``widget`` (an ipywidgets box), and
+    draws its figures as PNG images in its ``output`` (an ``ipywidgets.Output``; see
+    :func:`figure_image`)."""
+
+    def show_figure(self, figure):
+        """Replace what ``self.output`` shows with ``figure``, as an image."""
+        from IPython.display import display
+
+        self.output.clear_output(wait=True)
+        with self.output:
+            display(figure_image(figure))
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)
+
+
 def passed(name):
     """The message a check returns when an answer is right."""
     message = f"Correct: {name} passes every check."

@@ -8,7 +8,7 @@
 import numpy as np
 
 from tutorial_lib.bellman import TabularQLearner, bellman_target, corridor, q_value_iteration
-from tutorial_lib.exercises import ExerciseFailed, exercise, passed
+from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, passed
 
 
 def _fmt(x):
@@ -108,7 +108,7 @@ def check_bellman_target(student_fn, n_cases=200, seed=0):
     return passed("bellman_target")
 
 
-class BellmanStepper:
+class BellmanStepper(LabWidget):
     """Step through Q-learning on the corridor one update at a time.
 
     Each click of :attr:`step_button` applies one update
@@ -215,8 +215,3 @@ class BellmanStepper:
             f"{target}<br>Q({t.state}, {names[t.action]}) &larr; (1 - {alpha:g}) &times; {t.old_q:.3f} "
             f"+ {alpha:g} &times; {t.target:.3f} = {t.new_q:.3f}</p>"
         )
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)

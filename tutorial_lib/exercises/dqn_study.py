@@ -16,7 +16,7 @@ import numpy as np
 from tutorial_lib._stats import running_mean
 from tutorial_lib.dqn import GUIDE, DQNConfig, RunConfig, Steps, TrainResult, train_dqn
 from tutorial_lib.errors import ArgumentError
-from tutorial_lib.exercises import ExerciseFailed, exercise, figure_image, passed
+from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, figure_image, passed
 
 __all__ = ["TARGET_EVERY", "TrainingWidget", "check_one_change", "check_seed_study"]
 
@@ -87,7 +87,7 @@ def check_seed_study(baseline_results, changed_results, min_seeds=3):
 TARGET_EVERY = Steps(500)
 
 
-class TrainingWidget:
+class TrainingWidget(LabWidget):
     """Pick a few hyperparameters, train a short DQN, watch the learning curve live.
 
     The controls are attributes (``lr``, ``gamma``, ``activation``,
@@ -189,8 +189,3 @@ class TrainingWidget:
             f"last-100 mean {r.running_mean()[-1]:.1f}"
         )
         return self.result
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, exercise, passed
+from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, passed
 from tutorial_lib.gym_setup import (
     evaluate_policy,
     heuristic_policy,
@@ -129,7 +129,7 @@ def check_policy(policy, episodes=100, seed=0):
     )
 
 
-class EpisodePlayer:
+class EpisodePlayer(LabWidget):
     """A notebook widget: choose a policy and a seed, then step through the episode's frames.
 
     Build it with a dict of named policies; display it as the last expression
@@ -214,8 +214,3 @@ class EpisodePlayer:
         buffer = io.BytesIO()
         Image.fromarray(self.result.frames[index]).save(buffer, format="PNG")
         self.image.value = buffer.getvalue()
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)

@@ -7,7 +7,7 @@
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, exercise, figure_image, passed
+from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, passed
 from tutorial_lib.qtable import SCHEDULES, Discretizer
 
 # --------------------------------------------------------------------------
@@ -170,7 +170,7 @@ def check_epsilon_greedy(student_fn, seed=0):
 # --------------------------------------------------------------------------
 
 
-class ScheduleExplorer:
+class ScheduleExplorer(LabWidget):
     """Sliders for an epsilon schedule and the curve they give.
 
     Each control is an attribute, so code (and tests) can set it as a
@@ -251,7 +251,6 @@ class ScheduleExplorer:
 
     def redraw(self):
         """Recompute the curve from the controls and redraw the plot."""
-        from IPython.display import display
 
         kind = self.kind.value
         self.log_decay.disabled = kind != "log10"
@@ -277,11 +276,4 @@ class ScheduleExplorer:
             ax.axvline(self.floor_episode, color="C3", lw=0.8)
         ax.set(xlabel="episode", ylabel="epsilon", ylim=(-0.02, 1.02), title=f"{kind} schedule")
         self._figure.tight_layout()
-        self.output.clear_output(wait=True)
-        with self.output:
-            display(figure_image(self._figure))
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)
+        self.show_figure(self._figure)

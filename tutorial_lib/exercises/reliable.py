@@ -18,7 +18,7 @@ library's :mod:`tutorial_lib.statistics`.
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, exercise, figure_image, passed
+from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, passed
 from tutorial_lib.statistics import (
     bootstrap_interval,
     interquartile_mean,
@@ -408,7 +408,7 @@ def check_solved_within(solved_within, steps, thresholds):
 STATISTICS = {"median": np.median, "IQM": interquartile_mean, "mean": np.mean}
 
 
-class IntervalExplorer:
+class IntervalExplorer(LabWidget):
     """A stage's steps to solve, the statistic of its first seeds and the statistic's interval.
 
     Pick a stage, a statistic and how many of the stage's seeds to use: the plot shows those
@@ -456,7 +456,6 @@ class IntervalExplorer:
 
     def redraw(self):
         """Recompute the interval from the controls and redraw the plot."""
-        from IPython.display import display
 
         row = self.steps[self.stages.index(self.stage.value), : self.seeds.value]
         statistic = STATISTICS[self.statistic.value]
@@ -484,11 +483,4 @@ class IntervalExplorer:
         ax.set_title(f"{self.stage.value}: {len(row)} seeds", fontsize=10)
         ax.legend(fontsize=8, loc="upper right")
         self._figure.tight_layout()
-        self.output.clear_output(wait=True)
-        with self.output:
-            display(figure_image(self._figure))
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)
+        self.show_figure(self._figure)

@@ -7,7 +7,7 @@ agent should prefer. :class:`ControllerExplorer` is the lab's widget.
 
 import numpy as np
 
-from tutorial_lib.exercises import ExerciseFailed, exercise, figure_image, passed
+from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, figure_image, passed
 from tutorial_lib.swing import (
     ACTION_MEANINGS,
     SWING,
@@ -133,7 +133,7 @@ def check_reward_design(reward_fn, gamma=SWING.gamma):
     return passed(f"your reward ({table})")
 
 
-class ControllerExplorer:
+class ControllerExplorer(LabWidget):
     """A widget: set the pumping controller's phase and amplitude, run 60 s, see the swing.
 
     The controls are attributes, so code (and tests) can drive the widget:
@@ -206,8 +206,3 @@ class ControllerExplorer:
             if animate:
                 display(frames_to_html(self.episode.frames, fps=10))
         return self.episode
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)

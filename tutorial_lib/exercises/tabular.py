@@ -15,7 +15,7 @@ import gymnasium
 import numpy as np
 
 from tutorial_lib.control import sarsa_target
-from tutorial_lib.exercises import ExerciseFailed, exercise, passed
+from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, passed
 from tutorial_lib.planning import linear_solve_v, uniform_policy, value_iteration
 from tutorial_lib.prediction import discounted_returns
 
@@ -241,7 +241,7 @@ def check_discounted_returns(student_fn):
     return passed("discounted_returns")
 
 
-class CliffExplorer:
+class CliffExplorer(LabWidget):
     """A widget: SARSA against Q-learning on the cliff, for an epsilon you choose.
 
     Press "Run" (or call :meth:`run`) and both methods learn CliffWalking-v1 with the
@@ -287,11 +287,9 @@ class CliffExplorer:
 
     def run(self):
         """Learn with both methods at the slider's epsilon; redraw; return the means."""
-        from IPython.display import display
         from matplotlib.figure import Figure
 
         from tutorial_lib.control_runs import control_runs
-        from tutorial_lib.exercises import figure_image
 
         epsilon = float(self.epsilon.value)
         fig = Figure(figsize=(6, 3))
@@ -310,15 +308,8 @@ class CliffExplorer:
         self.summary.value = "Mean return over the last 100 episodes: " + ", ".join(
             f"{method.replace('_', '-')} <b>{mean:.1f}</b>" for method, mean in self.means.items()
         )
-        self.output.clear_output(wait=True)
-        with self.output:
-            display(figure_image(fig))
+        self.show_figure(fig)
         return dict(self.means)
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)
 
 
 def _cliff_model():

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tutorial_lib._validate import check_choice, check_positive_int, check_range
-from tutorial_lib.exercises import ExerciseFailed, exercise, passed
+from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, passed
 from tutorial_lib.prediction import random_walk_episode, rms_errors
 
 #: The seeds a trial of the lab's search trains on (the chapter's first three tuning seeds).
@@ -317,7 +317,7 @@ def check_score_with_failures(score_fn):
     return passed("score_with_failures")
 
 
-class WinnersCurseExplorer:
+class WinnersCurseExplorer(LabWidget):
     """A widget: how much better the best of many noisy trials looks than it is.
 
     A made-up search, repeated many times: ``trials`` configurations whose true scores are
@@ -373,10 +373,7 @@ class WinnersCurseExplorer:
 
     def run(self):
         """Simulate the searches for the sliders' values; redraw; return the mean gap."""
-        from IPython.display import display
         from matplotlib.figure import Figure
-
-        from tutorial_lib.exercises import figure_image
 
         trials, seeds = int(self.trials.value), int(self.seeds.value)
         measured, true = self.simulate(trials, seeds)
@@ -394,12 +391,5 @@ class WinnersCurseExplorer:
             f"The winner's own score: <b>{measured.mean():.2f}</b> on average; on new seeds: "
             f"<b>{true.mean():.2f}</b>. It looks <b>{-self.gap:.2f}</b> better than it is."
         )
-        self.output.clear_output(wait=True)
-        with self.output:
-            display(figure_image(fig))
+        self.show_figure(fig)
         return self.gap
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)
