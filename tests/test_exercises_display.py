@@ -39,6 +39,12 @@ CELLS = {
         "explorer.seeds.value = 5  # one redraw from a control\n"
         "explorer"
     ),
+    "the exploration explorer": (
+        "from tutorial_lib.exercises.transfer import ExplorationExplorer\n"
+        "explorer = ExplorationExplorer()\n"
+        "explorer.steps.value = 10_000  # one redraw from a control\n"
+        "explorer"
+    ),
     "the DQN training widget": (
         "from tutorial_lib.exercises.dqn_study import TrainingWidget\n"
         "widget = TrainingWidget(update_every=5)\n"

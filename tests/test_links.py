@@ -70,7 +70,7 @@ def test_every_link_and_install_command_uses_the_setting():
 
 
 def test_every_lab_starts_with_the_one_colab_cell():
-    assert len(LABS) == 8  # one per chapter
+    assert len(LABS) == 9  # one per chapter, and Lab 9: a new environment
     for lab in LABS:
         cells = code_cells(lab)
         assert cells[0] == LAB_COLAB_CELL, f"{lab.name}: its first code cell is not LAB_COLAB_CELL"

@@ -45,6 +45,11 @@ LAB_OF_CHAPTER = {
     "tuning": "08_tuning_lab.ipynb",
 }
 
+#: The labs that are not a chapter's own, with the topic of the chapter they follow: "A new
+#: environment" takes "Making DQN reliable"'s last section into the student's hands. The
+#: chapter's Colab button stays on its own lab.
+LAB_AFTER_CHAPTER = {"09_transfer_lab.ipynb": "reliable"}
+
 
 def lab_notebook(srcdir, pagename):
     """The lab notebook of a chapter page, as a path relative to ``srcdir``, or None.

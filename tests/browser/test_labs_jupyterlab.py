@@ -391,9 +391,22 @@ def tuning(browser):
     return before, (readout(cell, "trials"), html_of(cell), after)
 
 
+def transfer(browser):
+    """The exploration explorer: 500 steps more lasts one Acrobot episode more."""
+    cell = widget_of_cell(browser, "explorer = ExplorationExplorer")
+    before = (readout(cell, "steps"), html_of(cell), images_of(cell))
+    press_on_slider(cell, "steps", Keys.ARROW_RIGHT)  # 3000 -> 3500 (the slider's step is 500)
+    changed(browser, before[1], lambda: html_of(cell), "the exploration explorer's summary")
+    after = changed(browser, before[2], lambda: images_of(cell), "the exploration plot")
+    assert readout(cell, "steps") == "3500"
+    assert any("7 Acrobot episodes" in html for html in html_of(cell)), html_of(cell)
+    return before, (readout(cell, "steps"), html_of(cell), after)
+
+
 #: Each lab's widget and what using it should change, by the lab's topic.
 INTERACTIONS = {
-    f.__name__: f for f in (gym_setup, qtable, bellman, tabular, dqn, reliable, swing, tuning)
+    f.__name__: f
+    for f in (gym_setup, qtable, bellman, tabular, dqn, reliable, swing, tuning, transfer)
 }
 
 
