@@ -5,18 +5,22 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tutorial_lib.dqn import GENERAL, TUNED, LinearEpsilon, QNetwork, RunConfig, evaluate, train_dqn
+from tutorial_lib.dqn import (
+    ACROBOT,
+    GENERAL,
+    TUNED,
+    TUNED_RUN,
+    LinearEpsilon,
+    QNetwork,
+    Steps,
+    evaluate,
+    preset_for,
+    train_dqn,
+)
 from tutorial_lib.exercises import ExerciseFailed, NotAnswered
 from tutorial_lib.exercises import transfer as lab
 
-RUN = RunConfig(
-    env_id="Acrobot-v1",
-    max_episodes=None,
-    max_steps=50_000,
-    solved_by="greedy_eval",
-    eval_episodes=100,
-    stop_when_solved=True,
-)
+RUN = TUNED_RUN.replace(env_id="Acrobot-v1", max_steps=50_000)  # the lab's protocol
 
 
 def test_the_lab_asks_for_the_chapters_recipe_on_acrobot():
@@ -52,6 +56,20 @@ def test_facts_right_missing_and_wrong():
 def test_config_names_the_mistake(config, message):
     with pytest.raises(ExerciseFailed, match=message):
         lab.check_config(config)
+
+
+def test_updates_are_acrobots_preset_and_name_the_mistake():
+    assert lab.EXPECTED_UPDATES == preset_for("Acrobot-v1") == ACROBOT
+    assert lab.check_updates(GENERAL.replace(train_every=Steps(1), lr=1e-3,
+                                             target_update_every=Steps(125)))  # fmt: skip
+    with pytest.raises(NotAnswered):
+        lab.check_updates(None)
+    with pytest.raises(ExerciseFailed, match="exploration is TUNED's again"):
+        lab.check_updates(ACROBOT.replace(epsilon=TUNED.epsilon))
+    with pytest.raises(ExerciseFailed, match=r"lr is 0\.005, expected 0\.001"):
+        lab.check_updates(ACROBOT.replace(lr=5e-3))
+    with pytest.raises(ExerciseFailed, match=r"batch_size is 128, expected 64"):
+        lab.check_updates(ACROBOT.replace(batch_size=128))
 
 
 def test_config_changes_lists_the_fields_that_differ():
