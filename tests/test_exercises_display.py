@@ -82,3 +82,14 @@ def test_an_explorer_shows_its_plot_as_a_png_image(source):
         assert image["data"]["image/png"].startswith("iVBORw0KGgo")  # base64 of a PNG header
     texts = [o.get("data", {}).get("text/plain", "") for o in outputs]
     assert not [t for t in texts if t.startswith("<Figure")], texts
+
+
+def test_a_passed_check_shows_its_message_once():
+    # the check prints its message and returns it; the returned value is not shown again
+    nb = nbformat.v4.new_notebook(
+        cells=[nbformat.v4.new_code_cell("from tutorial_lib.exercises import passed\npassed('x')")]
+    )
+    NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    [cell] = nb.cells
+    shown = [o.get("text") or o.get("data", {}).get("text/plain") for o in cell.outputs]
+    assert shown == ["Correct: x passes every check.\n"]

@@ -62,9 +62,17 @@ class LabWidget:
         display(self.widget)
 
 
+class Passed(str):
+    """The message a check returns when an answer is right. The check has printed it, so a
+    notebook does not show it a second time as the cell's value."""
+
+    def _ipython_display_(self):
+        pass  # IPython calls this instead of showing the repr: the print was enough
+
+
 def passed(name):
-    """The message a check returns when an answer is right."""
-    message = f"Correct: {name} passes every check."
+    """The message a check returns when an answer is right (printed as well)."""
+    message = Passed(f"Correct: {name} passes every check.")
     print(message)
     return message
 
