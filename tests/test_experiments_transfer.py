@@ -80,7 +80,7 @@ def test_what_the_page_says_of_the_shipped_runs(shipped):
     # the time limit; ACROBOT solves every seed, as many as SB3, in far fewer steps than
     # GENERAL and less time than SB3
     general = shipped["Acrobot-v1"]["general"]
-    assert 0 < n("acrobot_general_solved") < 10
+    assert n("acrobot_general_solved") == 8  # the summary: "from 8 of 10 ... to 10 of 10"
     for i in np.flatnonzero(~general["solved"]):
         returns = general["returns"][i]
         assert np.all(returns[:20] == -500) and np.mean(returns == -500) > 0.5
