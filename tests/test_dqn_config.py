@@ -9,6 +9,7 @@ import pytest
 from tutorial_lib.dqn import guide_epsilon, linear_epsilon
 from tutorial_lib.dqn_config import (
     ACROBOT,
+    DEFAULT_RUN,
     GENERAL,
     GUIDE,
     GUIDE_RUN,
@@ -21,6 +22,7 @@ from tutorial_lib.dqn_config import (
     LinearEpsilon,
     RunConfig,
     Steps,
+    config_differences,
     config_from_dict,
     config_to_dict,
     preset_for,
@@ -326,3 +328,14 @@ def test_other_environments_get_tuned_exploring_for_longer():
     assert set(PRESETS) == {"CartPole-v1", "Acrobot-v1", "LunarLander-v3"}
     with pytest.raises(ArgumentError, match="env_id must be a Gymnasium id"):
         preset_for(None)
+
+
+def test_config_differences_lists_the_fields_that_differ_in_field_order():
+    assert config_differences(TUNED, GENERAL) == {"epsilon": (TUNED.epsilon, GENERAL.epsilon)}
+    assert config_differences(TUNED, TUNED) == {}
+    assert list(config_differences(GENERAL, ACROBOT)) == [
+        "lr",
+        "train_every",
+        "target_update_every",
+    ]
+    assert config_differences(TUNED_RUN, DEFAULT_RUN)["max_steps"] == (60_000, 50_000)

@@ -72,11 +72,6 @@ def test_updates_are_acrobots_preset_and_name_the_mistake():
         lab.check_updates(ACROBOT.replace(batch_size=128))
 
 
-def test_config_changes_lists_the_fields_that_differ():
-    assert lab.config_changes(GENERAL) == {"epsilon": (TUNED.epsilon, GENERAL.epsilon)}
-    assert lab.config_changes(TUNED) == {}
-
-
 @pytest.mark.parametrize(
     ("run", "message"),
     [

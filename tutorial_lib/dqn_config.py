@@ -40,6 +40,7 @@ __all__ = [
     "LinearEpsilon",
     "RunConfig",
     "Steps",
+    "config_differences",
     "config_from_dict",
     "config_to_dict",
     "preset_for",
@@ -348,6 +349,16 @@ def config_to_dict(config):
             value = list(value)
         data[f.name] = value
     return data
+
+
+def config_differences(old, new):
+    """The settings in which two configs of one kind (both :class:`DQNConfig` or both
+    :class:`RunConfig`) differ, in field order: ``{name: (old's value, new's value)}``."""
+    return {
+        f.name: (getattr(old, f.name), getattr(new, f.name))
+        for f in dataclasses.fields(old)
+        if getattr(old, f.name) != getattr(new, f.name)
+    }
 
 
 def config_from_dict(kind, data):

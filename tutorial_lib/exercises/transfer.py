@@ -18,8 +18,6 @@ public API, as the chapter's section "Moving DQN to a new environment" does:
 A wrong answer is compared with the usual mistakes to say which one it is.
 """
 
-import dataclasses
-
 import gymnasium as gym
 import numpy as np
 
@@ -34,6 +32,7 @@ from tutorial_lib.dqn import (
     TrainResult,
     evaluate,
 )
+from tutorial_lib.dqn_config import config_differences
 from tutorial_lib.exercises import ExerciseFailed, LabWidget, exercise, passed
 
 #: The environment of the lab.
@@ -104,15 +103,6 @@ def check_facts(facts):
     return passed("facts")
 
 
-def config_changes(config, base=TUNED):
-    """The fields of ``config`` that differ from ``base``, as ``{name: (base's, config's)}``."""
-    return {
-        f.name: (getattr(base, f.name), getattr(config, f.name))
-        for f in dataclasses.fields(DQNConfig)
-        if getattr(base, f.name) != getattr(config, f.name)
-    }
-
-
 @exercise("config")
 def check_config(config):
     """Test the student's ``config``: :data:`~tutorial_lib.dqn.TUNED` exploring from 1.0 down
@@ -123,7 +113,7 @@ def check_config(config):
     """
     if not isinstance(config, DQNConfig):
         raise ExerciseFailed(f"config: expected a DQNConfig (TUNED.replace(...)), got {config!r}")
-    changes = config_changes(config)
+    changes = config_differences(TUNED, config)
     others = sorted(set(changes) - {"epsilon"})
     if others:
         raise ExerciseFailed(
@@ -169,14 +159,8 @@ def check_updates(config):
             "config: its exploration is TUNED's again: start from the config of the exercise "
             "above (config.replace(...)), not from TUNED"
         )
-    asked = config_changes(EXPECTED_UPDATES, EXPECTED_CONFIG)
-    wrong = {
-        name: value
-        for name, value in config_changes(config, EXPECTED_UPDATES).items()
-        if name != "epsilon"
-    }
-    if config.epsilon != EXPECTED_UPDATES.epsilon:
-        wrong["epsilon"] = (EXPECTED_UPDATES.epsilon, config.epsilon)
+    asked = config_differences(EXPECTED_CONFIG, EXPECTED_UPDATES)
+    wrong = config_differences(EXPECTED_UPDATES, config)
     if wrong:
         details = "; ".join(
             f"{name} is {got!r}, expected {expected!r}" for name, (expected, got) in wrong.items()

@@ -14,13 +14,13 @@ statistics themselves are the library's, :mod:`tutorial_lib.statistics`.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from tutorial_lib.dqn import GUIDE, GUIDE_RUN, TUNED, TUNED_RUN, Steps, train_dqn
+from tutorial_lib.dqn_config import config_differences
 from tutorial_lib.experiments import CHECKPOINT_DIR
 from tutorial_lib.experiments.runs import load_shipped, map_in_processes
 from tutorial_lib.statistics import (
@@ -94,12 +94,11 @@ def guide_to_start_changes():
     from tutorial_lib.gym_setup import Table
 
     start = ladder_configs()["start"]
-    rows = []
-    for ours, theirs in [(GUIDE, start), (GUIDE_RUN, TUNED_RUN)]:
-        for f in dataclasses.fields(ours):
-            a, b = getattr(ours, f.name), getattr(theirs, f.name)
-            if a != b:
-                rows.append((f.name, a, b))
+    rows = [
+        (name, a, b)
+        for ours, theirs in [(GUIDE, start), (GUIDE_RUN, TUNED_RUN)]
+        for name, (a, b) in config_differences(ours, theirs).items()
+    ]
     return Table(("setting", "the guide", "the ladder's start"), rows)
 
 

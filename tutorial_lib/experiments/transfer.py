@@ -42,6 +42,7 @@ __all__ = [
     "load_transfer",
     "plot_transfer_curves",
     "preset_name",
+    "recipe_name",
     "sample_budget",
     "sample_run",
     "sample_numbers",
@@ -74,11 +75,17 @@ def preset_name(env_id):
     return next(name for name, config in PRESET_NAMES.items() if config == preset_for(env_id))
 
 
+def recipe_name(env_id, agent):
+    """The preset one of our agents of ``bench_transfer.py`` trained on ``env_id``: the
+    environment's own (``"ours"``) or ``"GENERAL"`` (``"general"``)."""
+    return preset_name(env_id) if agent == "ours" else "GENERAL"
+
+
 def agent_name(env_id, agent):
     """How the lines name an agent of ``bench_transfer.py`` on ``env_id``."""
     if agent == "sb3":
         return "Stable-Baselines3 (rl-zoo settings)"
-    return f"our DQN ({preset_name(env_id) if agent == 'ours' else 'GENERAL'})"
+    return f"our DQN ({recipe_name(env_id, agent)})"
 
 
 def env_facts(env_id=EXAMPLE_ENV, episodes=20, seed=0):
@@ -188,10 +195,8 @@ def plot_transfer_curves(data, env_id=EXAMPLE_ENV, window=20):
                     label=f"seed {seed}")  # fmt: skip
         ax.axhline(threshold, color="k", ls="--", lw=1, label="threshold")
         ax.set_xlabel("environment steps")
-        name = preset_name(env_id) if agent == "ours" else "GENERAL"
-        ax.set_title(
-            f"{name}: {int(runs['solved'].sum())}/{len(data['seeds'])} solved", fontsize=10
-        )
+        solved = f"{int(runs['solved'].sum())}/{len(data['seeds'])} solved"
+        ax.set_title(f"{recipe_name(env_id, agent)}: {solved}", fontsize=10)
     axes[0].set_ylabel(f"mean of the last {window} training returns")
     axes[-1].legend(fontsize=7, ncol=2, loc="lower right")
     fig.suptitle(f"DQN on {env_id}, {len(data['seeds'])} held-out seeds", fontsize=11)
