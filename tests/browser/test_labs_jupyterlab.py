@@ -282,12 +282,21 @@ def button(cell, text):
     return found
 
 
+def _read_all(cell, css, prop):
+    """``prop`` of every element under ``cell`` matching ``css``, read in one script: a widget
+    that redraws replaces its image between a find and a read, which made a stale reference."""
+    script = (
+        "return Array.from(arguments[0].querySelectorAll(arguments[1])).map(e => e[arguments[2]]);"
+    )
+    return cell.parent.execute_script(script, cell, css, prop)
+
+
 def images_of(cell):
-    return [i.get_attribute("src") for i in cell.find_elements(By.CSS_SELECTOR, "img")]
+    return _read_all(cell, "img", "src")
 
 
 def html_of(cell, css=".widget-html-content"):
-    return [e.get_attribute("innerHTML") for e in cell.find_elements(By.CSS_SELECTOR, css)]
+    return _read_all(cell, css, "innerHTML")
 
 
 def changed(browser, before, now, what, timeout=60):
