@@ -7,8 +7,9 @@ torch thread, two processes at a time:
 * ours: ``train_dqn(env_id, preset_for(env_id), seed, run)`` with a greedy check (100 fresh
   episodes) after each training episode whose return reaches the environment's threshold,
   stopping at the first check that passes (``preset_for(env_id)``: :data:`ACROBOT` on
-  Acrobot-v1, :data:`MOUNTAINCAR` on MountainCar-v0, :data:`GENERAL` on LunarLander-v3); with ``--agents ... general``, also
-  :data:`GENERAL` itself, to see what the environment's own preset changes;
+  Acrobot-v1, :data:`MOUNTAINCAR` on MountainCar-v0, :data:`GENERAL` on LunarLander-v3);
+  with ``--agents ... general``, also :data:`GENERAL` itself, to see what the environment's
+  own preset changes;
 * SB3's DQN with rl-baselines3-zoo's hyperparameters for the environment (hyperparams/dqn.yml),
   checked by the same rule (the same greedy evaluation, after each training episode that
   reaches the threshold).
