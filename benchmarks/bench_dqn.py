@@ -28,10 +28,15 @@ run ends with, not the one a check stopped at), over held-out seeds, two process
 * trained on for ``--after`` more steps (50 000) after its first solve (the shipped
   protocol's greedy check), is it still solved at the end?
 
-Usage: ``python benchmarks/bench_dqn.py [--seeds 20] [--first-seed 100] [--sb3-seeds 20]
-[--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``;
+With ``--save`` it writes the runs (the figures and each run's greedy score along training,
+recorded every 2 500 steps) to ``tutorial_lib/checkpoints/reliable_stability.npz``, the
+book's figure of "Making DQN reliable": ``--stability --preset TUNED STABLE --first-seed 400
+--save`` (``--update``: keep the file's runs of the presets not measured now).
+
+Usage: ``python benchmarks/bench_dqn.py [--preset TUNED] [--seeds 20] [--first-seed 100]
+[--sb3-seeds 20] [--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``;
 ``python benchmarks/bench_dqn.py --stability [--seeds 20] [--first-seed 400] [--target-every 100]
-[--preset TUNED]``
+[--preset TUNED STABLE] [--save]``
 """
 
 import argparse
@@ -40,6 +45,7 @@ import os
 import platform
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -68,8 +74,8 @@ ZOO_CARTPOLE = dict(
 ZOO_TIMESTEPS = 50_000
 
 
-def bench_tuned(n_seeds, first_seed, every_episode=False):
-    """TUNED on each seed: seeds solved and the seconds to solved.
+def bench_tuned(n_seeds, first_seed, every_episode=False, config=TUNED, name="TUNED"):
+    """A CartPole preset (TUNED) on each seed: seeds solved and the seconds to solved.
 
     As shipped, a solved check runs after each training episode that reaches
     475, and its time counts. With ``every_episode``, a check runs after every
@@ -80,13 +86,13 @@ def bench_tuned(n_seeds, first_seed, every_episode=False):
     run = TUNED_RUN.replace(eval_trigger=-math.inf) if every_episode else TUNED_RUN
     how = "checked after every episode, checks left out" if every_episode else "as shipped"
     print(
-        f"== tuned preset (tutorial_lib.dqn.TUNED) {how}, CartPole-v1, seeds {seeds.start}-"
+        f"== preset tutorial_lib.dqn.{name} {how}, CartPole-v1, seeds {seeds.start}-"
         f"{seeds.stop - 1}, one CPU"
     )
     times, steps, solved, cpu, bare = [], [], 0, [], []
     for seed in seeds:
         c0 = time.process_time()
-        r = train_dqn("CartPole-v1", TUNED, seed=seed, run=run, progress=False)
+        r = train_dqn("CartPole-v1", config, seed=seed, run=run, progress=False)
         cpu.append(time.process_time() - c0)  # CPU seconds: less affected by a busy machine
         mean = float(r.eval_returns.mean()) if r.eval_returns is not None else float("nan")
         if r.solved:
@@ -101,7 +107,7 @@ def bench_tuned(n_seeds, first_seed, every_episode=False):
             flush=True,
         )
     print(
-        f"TUNED {how}: solved {solved}/{n_seeds}; median time to solved "
+        f"{name} {how}: solved {solved}/{n_seeds}; median time to solved "
         f"{np.median(times) if times else float('nan'):.1f} s "
         f"(min {min(times, default=float('nan')):.1f}, max {max(times, default=float('nan')):.1f}, "
         f"mean {np.mean(times) if times else float('nan'):.1f}); "
@@ -197,8 +203,17 @@ def bench_study():
 STABILITY_EVAL_SEED = 2_000_000
 
 
+#: The greedy score along each run that trains on after its first solve: recorded every this
+#: many steps (a record changes nothing in training).
+STABILITY_EVERY = 2_500
+STABILITY_FILE = (
+    Path(__file__).resolve().parents[1] / "tutorial_lib/checkpoints/reliable_stability.npz"
+)
+
+
 def stability_job(job):
-    """One seed's two stability figures: the final greedy means of both runs."""
+    """One seed's two stability figures (the final greedy means of both runs) and the greedy
+    score along the second run."""
     config, seed, budget, after = job
     eval_seed = STABILITY_EVAL_SEED + 1_000 * seed
     # 1. a fixed budget, no early stop, no greedy check (the training mean only records)
@@ -209,34 +224,33 @@ def stability_job(job):
     # (same seed, same process) as one that stops there, trained on
     first = train_dqn("CartPole-v1", config, seed=seed, run=TUNED_RUN, progress=False)
     if not first.solved:
-        return fixed_mean, None, float("nan")
-    longer = TUNED_RUN.replace(stop_when_solved=False, max_steps=first.solved_step + after)
+        return fixed_mean, None, float("nan"), np.zeros((0, 2))
+    longer = TUNED_RUN.replace(
+        stop_when_solved=False, max_steps=first.solved_step + after, greedy_every=STABILITY_EVERY
+    )
     on = train_dqn("CartPole-v1", config, seed=seed, run=longer, progress=False)
     assert on.solved_step == first.solved_step, "the longer run left the first one's path"
-    return (
-        fixed_mean,
-        first.solved_step,
-        float(evaluate(on.network, "CartPole-v1", 100, eval_seed).mean()),
-    )
+    on_mean = float(evaluate(on.network, "CartPole-v1", 100, eval_seed).mean())
+    return fixed_mean, first.solved_step, on_mean, on.greedy_means
 
 
 def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2, name="TUNED"):
-    """Print, per seed and in all, whether ``config``'s final networks are solved."""
+    """Print, per seed and in all, whether ``config``'s final networks are solved; return the
+    arrays :func:`save_stability` stores."""
     seeds = list(range(first_seed, first_seed + n_seeds))
-    print(f"== stability of {name}, target copied every {config.target_update_every.n} steps,"
-          f" CartPole-v1, seeds {seeds[0]}-{seeds[-1]}, {jobs} processes: "
+    print(f"== stability of {name}, CartPole-v1, seeds {seeds[0]}-{seeds[-1]}, {jobs} processes: "
           f"final greedy mean of 100 fresh episodes")  # fmt: skip
     start = time.perf_counter()
     work = [(config, seed, budget, after) for seed in seeds]
     rows = list(map_in_processes(stability_job, work, jobs))
-    for seed, (fixed, solved_step, on) in zip(seeds, rows, strict=True):
+    for seed, (fixed, solved_step, on, _) in zip(seeds, rows, strict=True):
         first = "never solved" if solved_step is None else f"first solved at {solved_step} steps"
         print(f"  seed {seed}: after {budget} steps {fixed:6.1f}; {first}, "
               f"{after} steps later {on:6.1f}")  # fmt: skip
     threshold = 475.0
-    fixed_ok = sum(f >= threshold for f, _, _ in rows)
+    fixed_ok = sum(r[0] >= threshold for r in rows)
     solved = [r for r in rows if r[1] is not None]
-    on_ok = sum(o >= threshold for _, _, o in solved)
+    on_ok = sum(r[2] >= threshold for r in solved)
     steps = [r[1] for r in solved]
     print(
         f"  the network after a fixed {budget}-step budget is solved on {fixed_ok}/{len(rows)} seeds"
@@ -244,8 +258,38 @@ def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2, name="TU
     print(f"  solved by the shipped protocol on {len(solved)}/{len(rows)}, median "
           f"{np.median(steps) if steps else float('nan'):.0f} steps; still solved {after} steps "
           f"after the first solve on {on_ok}/{len(rows)}")  # fmt: skip
+    share = [np.mean(r[3][r[3][:, 0] >= r[1], 1] >= threshold) for r in solved]
+    print(f"  greedy records (every {STABILITY_EVERY} steps) at or above {threshold:.0f} after the "
+          f"first solve: {np.mean(share) if share else float('nan'):.2f} of them (mean over seeds),"
+          f" lowest seed {min(share, default=float('nan')):.2f}")  # fmt: skip
     print(f"  ({time.perf_counter() - start:.0f} s)")
-    return rows
+    longest = max((len(r[3]) for r in rows), default=0)
+    curves = np.full((len(rows), longest, 2), np.nan)
+    for i, r in enumerate(rows):
+        curves[i, : len(r[3])] = r[3]
+    return {
+        f"{name}/seeds": np.array(seeds),
+        f"{name}/fixed": np.array([r[0] for r in rows]),
+        f"{name}/first": np.array([np.nan if r[1] is None else r[1] for r in rows]),
+        f"{name}/after": np.array([r[2] for r in rows]),
+        f"{name}/curves": curves,
+    }
+
+
+def save_stability(arrays, budget, after, update=False):
+    """Write the presets' stability runs to the book's shipped file; with ``update``, keep what
+    it holds of the presets not measured now (it must be of the same budgets)."""
+    meta = {"budget": budget, "after": after, "every": STABILITY_EVERY, "threshold": 475.0}
+    kept = {}
+    if update and STABILITY_FILE.exists():
+        with np.load(STABILITY_FILE) as old:
+            if any(old[k].item() != v for k, v in meta.items()):
+                raise SystemExit(f"{STABILITY_FILE} holds other budgets: re-run every preset")
+            measured = {key.split("/")[0] for key in arrays}
+            kept = {k: old[k] for k in old.files if "/" in k and k.split("/")[0] not in measured}
+    arrays = kept | arrays
+    np.savez_compressed(STABILITY_FILE, **arrays, **{k: np.array(v) for k, v in meta.items()})
+    print(f"saved {STABILITY_FILE}: {sorted({key.split('/')[0] for key in arrays})}")
 
 
 def ratios(sb3, ours, draws=10_000):
@@ -287,16 +331,24 @@ def main():
     parser.add_argument("--target-every", type=int, default=None,
                         help="--stability: TUNED with its target copied every this many steps")  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="--stability's processes")
-    parser.add_argument("--preset", default="TUNED",
-                        help="--stability: the preset of tutorial_lib.dqn to measure")  # fmt: skip
+    parser.add_argument("--preset", nargs="+", default=["TUNED"],
+                        help="the presets of tutorial_lib.dqn to measure")  # fmt: skip
+    parser.add_argument("--save", action="store_true",
+                        help="--stability: write the runs to the book's shipped file")  # fmt: skip
+    parser.add_argument("--update", action="store_true",
+                        help="with --save: keep the file's runs of the presets not measured")  # fmt: skip
     args = parser.parse_args()
     if args.stability:
-        config = getattr(dqn, args.preset)
-        if args.target_every is not None:
-            config = config.replace(target_update_every=Steps(args.target_every))
-        bench_stability(
-            config, args.seeds, args.first_seed, args.budget, args.after, args.jobs, args.preset
-        )
+        arrays = {}
+        for name in args.preset:
+            config = getattr(dqn, name)
+            if args.target_every is not None:
+                config = config.replace(target_update_every=Steps(args.target_every))
+            arrays |= bench_stability(
+                config, args.seeds, args.first_seed, args.budget, args.after, args.jobs, name
+            )
+        if args.save:
+            save_stability(arrays, args.budget, args.after, args.update)
         return
     torch.set_num_threads(1)  # the targets are for one core; the trainers set this too
     print(f"python {platform.python_version()}, torch {torch.__version__}, {os.cpu_count()} cpus, "
@@ -310,8 +362,10 @@ def main():
         os.sched_setaffinity(0, {min(cpus)})
     times = oracle = []
     if not args.skip_tuned:
-        times = bench_tuned(args.seeds, args.first_seed)[1]
-        oracle = bench_tuned(args.seeds, args.first_seed, every_episode=True)[2]
+        name = args.preset[0]
+        config = getattr(dqn, name)
+        times = bench_tuned(args.seeds, args.first_seed, config=config, name=name)[1]
+        oracle = bench_tuned(args.seeds, args.first_seed, True, config, name)[2]
     if not args.skip_sb3:
         sb3_solved, sb3_times = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
         if times and sb3_times:

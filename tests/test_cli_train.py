@@ -15,6 +15,7 @@ from tutorial_lib.dqn import (
     ACROBOT,
     GUIDE,
     GUIDE_RUN,
+    STABLE,
     TUNED,
     TUNED_RUN,
     Episodes,
@@ -105,7 +106,8 @@ def test_train_dqn(tmp_path, capsys):
     assert status == 0
     assert "DQN on CartPole-v1, seed 1: 300 steps" in text
     network, config, run_config = load_checkpoint(out / "checkpoint.pt")
-    assert config == TUNED  # the tuned recipe is the default
+    # the tuned recipe is the default: CartPole's recommended preset, STABLE
+    assert config == preset_for("CartPole-v1") == STABLE
     # the budget goes to the run protocol, in place of the recipe's own
     assert (run_config.env_id, run_config.max_steps, run_config.max_episodes) == (
         "CartPole-v1",

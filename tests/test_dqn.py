@@ -479,7 +479,8 @@ def test_truncation_bootstraps_unless_told_otherwise(monkeypatch):
     train_dqn(
         _Corridor(), cfg.replace(truncation_is_terminal=True), seed=0, run=run, progress=False
     )
-    assert stored == ([False] * 5 + [True]) * 3
+    # each ending goes into the memory, then into the memory of endings as well
+    assert stored == ([False] * 5 + [True, True]) * 3
 
 
 def test_n_step_training_stores_n_step_returns_and_bootstraps_with_gamma_n(monkeypatch):
@@ -650,6 +651,30 @@ def test_train_every_steps_is_one_gradient_step_per_n_environment_steps(monkeypa
     assert all(c["lr"] == 5e-3 for c in calls)  # no decay
 
 
+def test_endings_per_batch_puts_the_episodes_endings_into_every_batch(monkeypatch):
+    env = _CountingCartPole("CartPole-v1")
+    batches = []
+    real = dqn.replay_step
+
+    def spy(network, target_network, optimizer, batch, config):
+        batches.append((len(env.actions), batch.terminated.clone()))
+        return real(network, target_network, optimizer, batch, config)
+
+    monkeypatch.setattr(dqn, "replay_step", spy)
+    cfg = TUNED.replace(hidden=(16,), n_step=1, learning_starts=1, endings_per_batch=8)
+    result = train_dqn(env, cfg, seed=0, run=TUNED_RUN.replace(max_steps=600), progress=False)
+    first_end = int(result.lengths[0])  # the first episode ended by falling, not by the limit
+    assert 8 < first_end < 500
+    before = [t for step, t in batches if step < first_end]
+    after = [t for step, t in batches if step >= first_end]
+    assert before and after and all(len(t) == min(64, step) for step, t in batches)
+    # no ending yet: the whole batch from the memory, none terminal
+    assert not any(t.any() for t in before)
+    # then the last 8 of every batch are endings; the other 56 only now and then
+    assert all(t[-8:].all() for t in after)
+    assert sum(int(t[:-8].sum()) for t in after) < 56 * len(after) / 10
+
+
 def test_target_network_is_copied_after_every_multiple_of_target_update_every_steps(monkeypatch):
     """Steps(5): a copy after environment steps 5, 10, 15, ..., wherever the updates fall.
 
@@ -754,6 +779,31 @@ def test_solved_by_training_mean_and_early_stop():
     assert never.solved_wall_time_s is None
     means = [np.mean(never.returns[max(0, e - 2) : e + 1]) for e in range(30)]
     np.testing.assert_allclose(never.running_mean(3), means)
+
+
+def test_greedy_every_records_the_greedy_score_along_the_run():
+    run = TUNED_RUN.replace(max_steps=3_000, stop_when_solved=False, greedy_every=1_000,
+                            eval_episodes=20)  # fmt: skip
+    result = train_dqn("CartPole-v1", TUNED.replace(hidden=(16,)), seed=0, run=run,
+                       progress=False)  # fmt: skip
+    ends = np.cumsum(result.lengths)
+    # one record at the first episode end past 1 000 and past 2 000 (3 000: mid-episode)
+    expected = [int(ends[ends >= k][0]) for k in (1_000, 2_000) if (ends >= k).any()]
+    assert result.greedy_means[:, 0].tolist() == expected and len(expected) >= 1
+    assert ((0 < result.greedy_means[:, 1]) & (result.greedy_means[:, 1] <= 500)).all()
+    assert result.eval_time_s > 0
+    # after every episode: the last record is the final network's greedy mean
+    every = run.replace(max_steps=None, max_episodes=6, greedy_every=1)
+    result = train_dqn("CartPole-v1", TUNED.replace(hidden=(16,)), seed=0, run=every,
+                       progress=False)  # fmt: skip
+    assert result.greedy_means[:, 0].tolist() == np.cumsum(result.lengths).tolist()
+    last = dqn.evaluate(result.network, "CartPole-v1", 20, 1_000_000 + result.steps).mean()
+    assert result.greedy_means[-1, 1] == last
+    # no greedy_every: no records, no time spent on them
+    plain = train_dqn("CartPole-v1", TUNED.replace(hidden=(16,)), seed=0,
+                      run=every.replace(greedy_every=None), progress=False)  # fmt: skip
+    assert plain.greedy_means.shape == (0, 2) and plain.eval_time_s == 0.0
+    assert plain.returns.tolist() == result.returns.tolist()  # records change no training
 
 
 def test_solved_episode_counts_episodes():
@@ -1011,11 +1061,11 @@ def test_bellman_target_is_what_the_replay_uses():
 
 def test_every_public_name_is_importable_from_dqn():
     """The modules beside dqn are its parts: a reader imports everything from one place."""
-    from tutorial_lib import dqn_config, dqn_network, replay
+    from tutorial_lib import dqn_config, dqn_network, dqn_presets, replay
 
     for name in dqn.__all__:
         assert hasattr(dqn, name), name
-    for module in (dqn_config, dqn_network, replay):
+    for module in (dqn_config, dqn_presets, dqn_network, replay):
         for name in set(module.__all__) & set(dqn.__all__):
             assert getattr(dqn, name) is getattr(module, name), name
     assert dqn.evaluate is dqn_run.evaluate and dqn.TrainResult is dqn_run.TrainResult

@@ -1,4 +1,4 @@
-"""Tests of tutorial_lib.dqn_config: periods, epsilon schedules, the configs and their presets."""
+"""Tests of tutorial_lib.dqn_config and dqn_presets: periods, epsilon schedules, the configs, the presets."""
 
 import dataclasses
 import importlib
@@ -8,15 +8,7 @@ import pytest
 
 from tutorial_lib.dqn import guide_epsilon, linear_epsilon
 from tutorial_lib.dqn_config import (
-    ACROBOT,
     DEFAULT_RUN,
-    GENERAL,
-    GUIDE,
-    GUIDE_RUN,
-    MOUNTAINCAR,
-    PRESETS,
-    TUNED,
-    TUNED_RUN,
     DQNConfig,
     Episodes,
     GuideEpsilon,
@@ -26,6 +18,17 @@ from tutorial_lib.dqn_config import (
     config_differences,
     config_from_dict,
     config_to_dict,
+)
+from tutorial_lib.dqn_presets import (
+    ACROBOT,
+    GENERAL,
+    GUIDE,
+    GUIDE_RUN,
+    MOUNTAINCAR,
+    PRESETS,
+    STABLE,
+    TUNED,
+    TUNED_RUN,
     preset_for,
 )
 from tutorial_lib.errors import ArgumentError
@@ -179,7 +182,7 @@ def test_a_run_solves_at_its_own_threshold_else_the_envs():
 def test_the_configs_are_small_and_split_algorithm_from_protocol():
     algo = {f.name for f in dataclasses.fields(DQNConfig)}
     protocol = {f.name for f in dataclasses.fields(RunConfig)}
-    assert len(algo) <= 17 and len(protocol) <= 10
+    assert len(algo) <= 18 and len(protocol) <= 10
     assert not algo & protocol
     assert not algo & {"env_id", "adam_eps", "gradient_steps", "tau", "epsilon_start"}
     # a unit is part of its number's value, not a field of its own
@@ -187,7 +190,7 @@ def test_the_configs_are_small_and_split_algorithm_from_protocol():
     assert not algo & (removed | {"exploration_steps"})
     assert protocol == {
         "env_id", "max_episodes", "max_steps", "solved_threshold", "solved_by",
-        "solved_window", "eval_episodes", "eval_trigger", "stop_when_solved",
+        "solved_window", "eval_episodes", "eval_trigger", "stop_when_solved", "greedy_every",
     }  # fmt: skip
 
 
@@ -206,6 +209,9 @@ def test_the_configs_are_small_and_split_algorithm_from_protocol():
         ({"output_activation": "softmax"}, r"output_activation must be one of"),
         ({"hidden": (24, 0)}, r"hidden must be an integer >= 1, got 0"),
         ({"n_step": 0}, r"n_step must be an integer >= 1, got 0"),
+        ({"endings_per_batch": -1}, r"endings_per_batch must be an integer >= 0, got -1"),
+        ({"endings_per_batch": 64}, r"endings_per_batch must be <= batch_size - 1 \(63\), got 64"),
+        ({"endings_per_batch": 1.5}, r"endings_per_batch must be an integer >= 0, got 1.5"),
         ({"max_grad_norm": 0.0}, r"max_grad_norm must be in \(0.0, inf\]"),
         ({"batch_size": 2.5}, r"batch_size must be an integer >= 1, got 2.5"),
         ({"train_every": 1.0}, r"train_every must be Steps or Episodes"),
@@ -247,6 +253,8 @@ def test_no_target_network_is_none():
         ({"eval_episodes": 0}, "eval_episodes"),
         ({"eval_trigger": float("nan")}, "eval_trigger"),
         ({"solved_threshold": float("nan")}, "solved_threshold"),
+        ({"greedy_every": 0}, "greedy_every must be an integer >= 1, got 0"),
+        ({"greedy_every": 2.5}, "greedy_every must be an integer >= 1, got 2.5"),
     ],
 )
 def test_bad_run_config_values_name_the_field(change, name):
@@ -279,13 +287,14 @@ def test_replace_with_a_field_of_the_other_config_says_where_it_belongs():
 # --- plain dicts, for checkpoints ----------------------------------------------
 
 _PRESETS = [
-    ("tutorial_lib.dqn_config", "GUIDE"),
-    ("tutorial_lib.dqn_config", "GUIDE_RUN"),
-    ("tutorial_lib.dqn_config", "TUNED"),
-    ("tutorial_lib.dqn_config", "TUNED_RUN"),
-    ("tutorial_lib.dqn_config", "GENERAL"),
-    ("tutorial_lib.dqn_config", "ACROBOT"),
-    ("tutorial_lib.dqn_config", "MOUNTAINCAR"),
+    ("tutorial_lib.dqn_presets", "GUIDE"),
+    ("tutorial_lib.dqn_presets", "GUIDE_RUN"),
+    ("tutorial_lib.dqn_presets", "TUNED"),
+    ("tutorial_lib.dqn_presets", "TUNED_RUN"),
+    ("tutorial_lib.dqn_presets", "GENERAL"),
+    ("tutorial_lib.dqn_presets", "ACROBOT"),
+    ("tutorial_lib.dqn_presets", "MOUNTAINCAR"),
+    ("tutorial_lib.dqn_presets", "STABLE"),
     ("tutorial_lib.swing", "SWING"),
     ("tutorial_lib.swing", "SWING_RUN"),
 ]
@@ -321,7 +330,6 @@ def test_other_environments_get_tuned_exploring_for_longer():
     # GENERAL is TUNED with only the exploration changed: 10 000 steps down to 0.05
     assert GENERAL.replace(epsilon=TUNED.epsilon) == TUNED
     assert GENERAL.epsilon == LinearEpsilon(start=1.0, end=0.05, steps=10_000)
-    assert preset_for("CartPole-v1") is TUNED
     # Acrobot's preset is GENERAL with more, smaller updates; LunarLander's GENERAL itself
     assert preset_for("Acrobot-v1") is PRESETS["Acrobot-v1"] is ACROBOT
     assert ACROBOT.replace(train_every=Steps(4), lr=5e-3, target_update_every=Steps(100)) == GENERAL
@@ -330,6 +338,24 @@ def test_other_environments_get_tuned_exploring_for_longer():
     assert set(PRESETS) == {"CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3"}
     with pytest.raises(ArgumentError, match="env_id must be a Gymnasium id"):
         preset_for(None)
+
+
+def test_cartpoles_preset_is_tuned_with_endings_in_every_batch_and_acrobots_updates():
+    assert preset_for("CartPole-v1") is PRESETS["CartPole-v1"] is STABLE
+    assert config_differences(TUNED, STABLE) == {
+        "lr": (5e-3, 1e-3),
+        "buffer_capacity": (50_000, 200_000),
+        "endings_per_batch": (0, 4),
+        "train_every": (Steps(4), Steps(1)),
+        "target_update_every": (Steps(100), Steps(125)),
+        "epsilon": (TUNED.epsilon, LinearEpsilon(start=1.0, end=0.1, steps=3_000)),
+    }
+    # its updates are Acrobot's; no other preset draws endings
+    assert {n: getattr(STABLE, n) for n in ("train_every", "lr", "target_update_every")} == {
+        n: getattr(ACROBOT, n) for n in ("train_every", "lr", "target_update_every")
+    }
+    others = (GUIDE, TUNED, GENERAL, ACROBOT, MOUNTAINCAR)
+    assert all(config.endings_per_batch == 0 for config in others)
 
 
 def test_mountaincars_preset_is_the_zoos_with_its_network_held_for_16_steps():

@@ -10,7 +10,7 @@ from fakes import fake_run, glued_names
 from matplotlib.figure import Figure
 
 from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, Episodes, Steps, make_network
-from tutorial_lib.experiments import Item, reliable, runs, transfer
+from tutorial_lib.experiments import Item, reliable, runs, stability, transfer
 from tutorial_lib.experiments.dqn import GUIDE_STUDY_NAME
 from tutorial_lib.gym_setup import even_frames
 
@@ -236,6 +236,7 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
     # the page's order and names, on budgets far smaller than even the quick build's
     monkeypatch.setattr(reliable, "budgets", lambda quick=False: {"tuned_budget": 600})
     monkeypatch.setattr(transfer, "sample_budget", lambda quick=False: 600)
+    monkeypatch.setattr(stability, "endings_budget", lambda quick=False: 600)
     items = list(reliable.items(quick=True))
     assert all(isinstance(item, Item) for item in items)
     assert [item.name for item in items] == [
@@ -247,13 +248,15 @@ def test_items_cover_every_figure_and_glued_number(monkeypatch):
         "ladder_profiles",
         "tuned",
         "tuned_agent",
+        "stability_endings",
+        "stability",
         "transfer_facts",
         "transfer_curves",
         "transfer_sample",
         "transfer_agent",
     ]
     figures = [item.figure for item in items if item.figure is not None]
-    assert len(figures) == 7
+    assert len(figures) == 9
     for fig in figures:
         assert isinstance(fig, Figure)
         assert all(ax.has_data() for ax in fig.axes)

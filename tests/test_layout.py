@@ -49,6 +49,7 @@ LIBRARY = {
     "tutorial_lib.control_runs": "tabular",
     "tutorial_lib.replay": "dqn",
     "tutorial_lib.dqn_config": "dqn",
+    "tutorial_lib.dqn_presets": "dqn",
     "tutorial_lib.dqn_network": "dqn",
     "tutorial_lib.dqn_run": "dqn",
     "tutorial_lib.dqn": "dqn",
@@ -65,7 +66,12 @@ LIBRARY = {
 
 #: Experiments modules that serve no single page, and the page a second module belongs to.
 SHARED_EXPERIMENTS = {"runs", "plots", "diagrams"}
-PAGE_OF = {"swing_dqn": "swing", "ladder": "reliable", "transfer": "reliable"}
+PAGE_OF = {
+    "swing_dqn": "swing",
+    "ladder": "reliable",
+    "stability": "reliable",
+    "transfer": "reliable",
+}
 
 #: Modules longer than this need a docstring that says why they must be one file.
 MAX_LINES = 500

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from tutorial_lib.errors import ArgumentError
-from tutorial_lib.replay import NStepQueue, ReplayBuffer
+from tutorial_lib.replay import NStepQueue, ReplayBuffer, sample_with_endings
 
 # --- the replay buffer ---------------------------------------------------------
 
@@ -56,6 +56,54 @@ def test_replay_buffer_bad_input():
 
 
 # --- the n-step queue ----------------------------------------------------------
+
+
+def _memories(n=50, every=10):
+    """A memory of ``n`` transitions, one in ``every`` an ending, and the memory of its endings."""
+    memory, endings = ReplayBuffer(100, 2), ReplayBuffer(100, 2)
+    for i in range(n):
+        ended = i % every == every - 1
+        memory.add([i, 0], 0, float(i), [i + 1, 0], ended)
+        if ended:
+            endings.add([i, 0], 0, float(i), [i + 1, 0], ended)
+    return memory, endings
+
+
+def test_sample_with_endings_puts_that_many_endings_at_the_end_of_the_batch():
+    memory, endings = _memories()
+    batch = sample_with_endings(memory, endings, 32, 8, np.random.default_rng(0))
+    assert batch.obs.shape == (32, 2) and batch.terminated.dtype == torch.bool
+    assert batch.terminated[-8:].all()
+    assert set(batch.rewards[-8:].tolist()) <= {9.0, 19.0, 29.0, 39.0, 49.0}
+    # the first 24 are uniform over the whole memory: 1 in 10 is an ending, not all
+    assert batch.terminated[:24].sum() < 24
+    other = sample_with_endings(memory, endings, 32, 8, np.random.default_rng(1))
+    assert not torch.equal(other.rewards, batch.rewards)  # the rng decides
+
+
+def test_sample_with_endings_without_endings_is_the_plain_sample():
+    memory, endings = _memories()
+    plain = memory.sample(32, np.random.default_rng(3))
+    for n_endings, ends in ((0, endings), (8, ReplayBuffer(100, 2))):
+        batch = sample_with_endings(memory, ends, 32, n_endings, np.random.default_rng(3))
+        assert torch.equal(batch.rewards, plain.rewards)
+        assert torch.equal(batch.obs, plain.obs)
+
+
+def test_sample_with_endings_in_a_small_memory_keeps_one_transition_from_it():
+    memory, endings = _memories(n=10)  # 10 transitions, one ending
+    batch = sample_with_endings(memory, endings, 64, 63, np.random.default_rng(0))
+    assert len(batch.rewards) == 10  # no more than the memory holds, like the plain sample
+    assert batch.terminated[1:].all() and batch.rewards[1:].eq(9.0).all()
+
+
+def test_sample_with_endings_bad_counts():
+    memory, endings = _memories()
+    rng = np.random.default_rng(0)
+    with pytest.raises(ArgumentError, match=r"n_endings must be < batch_size \(32\), got 32"):
+        sample_with_endings(memory, endings, 32, 32, rng)
+    with pytest.raises(ArgumentError, match=r"n_endings must be an integer >= 0, got -1"):
+        sample_with_endings(memory, endings, 32, -1, rng)
 
 
 def test_n_step_queue_sums_n_discounted_rewards():

@@ -5,12 +5,14 @@ the maths of one replay (:func:`dqn_targets`, :func:`replay_step`) and the train
 (:func:`train_dqn`). Its pieces live in small modules beside it, and every name a reader
 or a student needs is importable from here:
 
-- :mod:`tutorial_lib.dqn_config` -- the hyperparameters (:class:`DQNConfig`, presets
-  :data:`GUIDE` and :data:`TUNED`, :data:`GENERAL`, :data:`ACROBOT`, :data:`MOUNTAINCAR`
-  and :data:`PRESETS` for other environments) and a run's protocol (:class:`RunConfig`, presets
-  :data:`GUIDE_RUN` and :data:`TUNED_RUN`), with the periods :class:`Steps` and
+- :mod:`tutorial_lib.dqn_config` -- the hyperparameters (:class:`DQNConfig`) and a run's
+  protocol (:class:`RunConfig`, :data:`DEFAULT_RUN`), with the periods :class:`Steps` and
   :class:`Episodes` and the epsilon schedules :class:`LinearEpsilon` and
   :class:`GuideEpsilon`;
+- :mod:`tutorial_lib.dqn_presets` -- the recipes: :data:`GUIDE` and :data:`TUNED` (with their
+  protocols :data:`GUIDE_RUN` and :data:`TUNED_RUN`), :data:`GENERAL`, :data:`ACROBOT`,
+  :data:`MOUNTAINCAR`, and :data:`PRESETS` with :func:`preset_for`, the recommended recipe of
+  an environment;
 - :mod:`tutorial_lib.dqn_network` -- the network (:class:`QNetwork`), acting greedily,
   and checkpoints;
 - :mod:`tutorial_lib.replay` -- the memory (:class:`ReplayBuffer`, fed through
@@ -32,15 +34,7 @@ from tutorial_lib import dqn_run
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.bellman import bellman_target
 from tutorial_lib.dqn_config import (
-    ACROBOT,
     DEFAULT_RUN,
-    GENERAL,
-    GUIDE,
-    GUIDE_RUN,
-    MOUNTAINCAR,
-    PRESETS,
-    TUNED,
-    TUNED_RUN,
     DQNConfig,
     Episodes,
     GuideEpsilon,
@@ -48,7 +42,6 @@ from tutorial_lib.dqn_config import (
     RunConfig,
     Steps,
     check_configs,
-    preset_for,
 )
 from tutorial_lib.dqn_network import (
     ACTIVATIONS,
@@ -60,8 +53,20 @@ from tutorial_lib.dqn_network import (
     make_network,
     save_checkpoint,
 )
+from tutorial_lib.dqn_presets import (
+    ACROBOT,
+    GENERAL,
+    GUIDE,
+    GUIDE_RUN,
+    MOUNTAINCAR,
+    PRESETS,
+    STABLE,
+    TUNED,
+    TUNED_RUN,
+    preset_for,
+)
 from tutorial_lib.dqn_run import TrainResult, evaluate
-from tutorial_lib.replay import Batch, NStepQueue, ReplayBuffer
+from tutorial_lib.replay import Batch, NStepQueue, ReplayBuffer, sample_with_endings
 from tutorial_lib.schedules import linear_schedule, log10_schedule
 
 __all__ = [
@@ -73,6 +78,7 @@ __all__ = [
     "GUIDE_RUN",
     "MOUNTAINCAR",
     "PRESETS",
+    "STABLE",
     "TUNED",
     "TUNED_RUN",
     "Batch",
@@ -226,7 +232,7 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
         config: a :class:`~tutorial_lib.dqn_config.DQNConfig`, e.g. :data:`GUIDE`,
             :data:`TUNED` (CartPole), or the recommended preset of another environment,
             ``preset_for(env_id)`` (:data:`ACROBOT` for Acrobot-v1, else :data:`GENERAL`;
-            :func:`~tutorial_lib.dqn_config.preset_for`).
+            :func:`~tutorial_lib.dqn_presets.preset_for`).
         seed: integer seed of everything random in the run.
         run: a :class:`~tutorial_lib.dqn_config.RunConfig` (budget and solved rule), e.g.
             :data:`TUNED_RUN`; ``None`` for :data:`~tutorial_lib.dqn_config.DEFAULT_RUN`,
@@ -256,6 +262,7 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
         optimizer, lambda k: 1.0 / (1.0 + config.lr_decay * k)
     )
     buffer = ReplayBuffer(config.buffer_capacity, obs_dim)
+    endings = ReplayBuffer(config.buffer_capacity, obs_dim)  # only where episodes ended
     n_step_queue = NStepQueue(config.n_step, config.gamma)
     explore_rng, replay_rng = dqn_run.random_streams(seed)
 
@@ -285,13 +292,18 @@ def train_dqn(env_id_or_env, config, seed, run=None, progress=True, callback=Non
                     obs, action, reward, next_obs, terminal, truncated
                 ):
                     buffer.add(*transition)
+                    if transition[-1]:  # the episode really ended there
+                        endings.add(*transition)
                 obs = next_obs
 
                 # ALGO: learn every train_every (4 steps; the guide: after every episode)
                 ready = len(buffer) >= config.learning_starts
                 if ready and config.train_every.due(step, episode, episode_ended=done):
-                    # ALGO: sample a batch of remembered transitions
-                    batch = buffer.sample(min(len(buffer), config.batch_size), replay_rng)
+                    # ALGO: sample a batch of remembered transitions (endings_per_batch of
+                    # them endings; 0: all uniformly from the memory)
+                    batch = sample_with_endings(
+                        buffer, endings, config.batch_size, config.endings_per_batch, replay_rng
+                    )
                     # ALGO: one gradient step on the loss towards the Bellman targets
                     loss = replay_step(network, target_network, optimizer, batch, config)
                     log.losses.append(loss)

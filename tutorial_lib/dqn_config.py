@@ -1,10 +1,11 @@
 """The DQN's hyperparameters and a run's protocol (the chapters "The Deep Q-Network" and "Making DQN reliable").
 
-:class:`DQNConfig` holds the algorithm's hyperparameters, with the guide's recipe
-(:data:`GUIDE`) beside a tuned one (:data:`TUNED`); :class:`RunConfig` holds how long a run
-trains and when it counts as solved (:data:`GUIDE_RUN`, :data:`TUNED_RUN`). Both are frozen
-dataclasses, checked when they are made: a bad value raises
-:class:`~tutorial_lib.errors.ArgumentError` naming the field and its allowed range.
+:class:`DQNConfig` holds the algorithm's hyperparameters; :class:`RunConfig` holds how long a
+run trains and when it counts as solved (:data:`DEFAULT_RUN` when a run is given none). Both
+are frozen dataclasses, checked when they are made: a bad value raises
+:class:`~tutorial_lib.errors.ArgumentError` naming the field and its allowed range. The
+recipes built from them (the guide's, the tuned one, one per environment) are in
+:mod:`tutorial_lib.dqn_presets`.
 
 No field's meaning depends on another field. Where a number needs a unit, the unit is part of
 the value: ``train_every=Steps(4)`` (a gradient step every 4 environment steps) or
@@ -25,16 +26,8 @@ from tutorial_lib.errors import ArgumentError
 from tutorial_lib.schedules import linear_schedule, log10_schedule
 
 __all__ = [
-    "ACROBOT",
     "ACTIVATION_NAMES",
     "DEFAULT_RUN",
-    "GENERAL",
-    "GUIDE",
-    "GUIDE_RUN",
-    "MOUNTAINCAR",
-    "PRESETS",
-    "TUNED",
-    "TUNED_RUN",
     "DQNConfig",
     "Episodes",
     "GuideEpsilon",
@@ -44,7 +37,6 @@ __all__ = [
     "config_differences",
     "config_from_dict",
     "config_to_dict",
-    "preset_for",
 ]
 
 #: Activation names a :class:`DQNConfig` accepts (``"linear"`` means none).
@@ -159,6 +151,9 @@ class DQNConfig:
         batch_size: transitions per gradient step (fewer while the memory holds
             fewer, as in the guide).
         buffer_capacity: replay memory size, in transitions.
+        endings_per_batch: transitions of each batch drawn from the endings (the
+            transitions where an episode really ended, also kept in a memory of their
+            own; :func:`~tutorial_lib.replay.sample_with_endings`); 0: plain uniform replay.
         learning_starts: transitions in memory before the first gradient step.
         train_every: when a gradient step is due: ``Steps(n)``, every ``n``
             environment steps, or ``Episodes(n)``, after every ``n``-th episode
@@ -188,6 +183,7 @@ class DQNConfig:
     gamma: float = 0.99
     batch_size: int = 64
     buffer_capacity: int = 100_000
+    endings_per_batch: int = 0
     learning_starts: int = 1
     train_every: Steps | Episodes = Steps(1)
     target_update_every: Steps | None = None
@@ -207,6 +203,9 @@ class DQNConfig:
         check_positive_int("buffer_capacity", self.buffer_capacity)
         check_positive_int("batch_size", self.batch_size)
         _check_at_most("batch_size", self.batch_size, "buffer_capacity", self.buffer_capacity)
+        check_positive_int("endings_per_batch", self.endings_per_batch, minimum=0)
+        limit = self.batch_size - 1
+        _check_at_most("endings_per_batch", self.endings_per_batch, "batch_size - 1", limit)
         check_positive_int("learning_starts", self.learning_starts)
         _check_at_most(
             "learning_starts", self.learning_starts, "buffer_capacity", self.buffer_capacity
@@ -253,6 +252,10 @@ class RunConfig:
         eval_trigger: the training return from which ``"greedy_eval"`` tries its
             evaluation (``None``: the solved threshold itself).
         stop_when_solved: end training at the first solve.
+        greedy_every: every this many steps (at the end of the first episode past each
+            multiple), also record the greedy mean of ``eval_episodes`` fresh episodes, whatever
+            the solved rule: the run's greedy score along training
+            (:attr:`~tutorial_lib.dqn_run.TrainResult.greedy_means`); ``None``: no record.
     """
 
     env_id: str | None = "CartPole-v1"
@@ -264,6 +267,7 @@ class RunConfig:
     eval_episodes: int = 100
     eval_trigger: float | None = None
     stop_when_solved: bool = False
+    greedy_every: int | None = None
 
     def __post_init__(self):
         if self.max_episodes is None and self.max_steps is None:
@@ -279,6 +283,8 @@ class RunConfig:
         check_positive_int("eval_episodes", self.eval_episodes)
         if self.eval_trigger is not None:
             check_range("eval_trigger", self.eval_trigger, -math.inf, math.inf)
+        if self.greedy_every is not None:
+            check_positive_int("greedy_every", self.greedy_every)
 
     def threshold(self, spec):
         """The return that counts as solving on an env with this Gymnasium ``spec``:
@@ -379,36 +385,6 @@ def config_from_dict(kind, data):
     return kind(**data)
 
 
-# ---------------------------------------------------------------------------
-# Presets
-# ---------------------------------------------------------------------------
-
-#: The guide's recipe as its code ran it (Table 2, with the learning rate 0.01
-#: that the code used, not the 1.0 that the table prints). Keras's Adam had an
-#: epsilon of 1e-7 where torch's has 1e-8: a difference too small to matter here.
-GUIDE = DQNConfig(
-    hidden=(24, 48),
-    activation="tanh",
-    output_activation=None,
-    loss="mse",
-    lr=0.01,
-    lr_decay=0.01,
-    gamma=1.0,
-    batch_size=64,
-    buffer_capacity=100_000,
-    learning_starts=1,
-    train_every=Episodes(1),
-    target_update_every=None,
-    epsilon=GuideEpsilon(start=1.0, end=0.01, decay=0.995),
-    truncation_is_terminal=True,
-)
-
-#: The guide's protocol: 2 000 episodes of CartPole-v0, "solved" read off the
-#: mean of the last 100 training returns.
-GUIDE_RUN = RunConfig(
-    env_id="CartPole-v0", max_episodes=2000, solved_by="train_mean", solved_window=100
-)
-
 #: The protocol of a run given no ``run``, for any environment: a budget of 50 000 steps,
 #: solved when the mean training return of 100 episodes reaches the environment's
 #: ``reward_threshold`` (recorded, never solved if it has none), no early stop: the
@@ -417,82 +393,3 @@ DEFAULT_RUN = RunConfig(
     env_id=None, max_episodes=None, max_steps=50_000, solved_by="train_mean",
     stop_when_solved=False,
 )  # fmt: skip
-
-#: A tuned recipe for CartPole-v1: target network, Huber loss, a gradient step
-#: every 4 steps of experience, clipped gradients, 3-step returns, linear epsilon.
-#: Chosen by comparing variants over seeds 0-19; ``benchmarks/bench_dqn.py`` measures
-#: it on seeds 100-119, which no choice used. Double DQN is left out (one forward pass
-#: per update fewer); the fixes ladder of "Making DQN reliable" measures what that
-#: costs in steps.
-TUNED = DQNConfig(
-    hidden=(128, 128),
-    activation="relu",
-    output_activation=None,
-    loss="huber",
-    lr=5e-3,
-    lr_decay=0.0,
-    gamma=0.99,
-    batch_size=64,
-    buffer_capacity=50_000,
-    learning_starts=500,
-    train_every=Steps(4),
-    target_update_every=Steps(100),
-    double_dqn=False,
-    n_step=3,
-    max_grad_norm=10.0,
-    epsilon=LinearEpsilon(start=1.0, end=0.02, steps=3_000),
-    truncation_is_terminal=False,
-)
-
-#: The tuned protocol: at most 60 000 steps of CartPole-v1, solved when the
-#: greedy policy's mean over 100 fresh episodes reaches 475 (tried after each
-#: training episode that reaches 475), stopping there.
-TUNED_RUN = RunConfig(
-    env_id="CartPole-v1",
-    max_episodes=None,
-    max_steps=60_000,
-    solved_by="greedy_eval",
-    eval_episodes=100,
-    stop_when_solved=True,
-)
-
-#: :data:`TUNED` for an environment other than CartPole: the same recipe, exploring for
-#: 10 000 steps (down to epsilon = 0.05) instead of 3 000. CartPole rewards every step, so
-#: even a poor policy sees its reward; on Acrobot-v1 or LunarLander-v3 the reward that
-#: matters (the tip over the line, a soft landing) comes only after many right actions in a
-#: row, and 3 000 steps of exploration end before a random policy has found it. Chosen from
-#: one run of seed 0 on each; ``benchmarks/bench_transfer.py`` measures it on seeds 500-509.
-GENERAL = TUNED.replace(epsilon=LinearEpsilon(start=1.0, end=0.05, steps=10_000))
-
-#: :data:`GENERAL` with more, smaller updates for Acrobot-v1: a gradient step at every
-#: environment step (not every 4), a learning rate of 1e-3 (not 5e-3) and a target copied
-#: every 125 steps (not 100). Four times the gradient steps per environment step, in fewer
-#: environment steps: on tuning seeds 0-5, all six runs solved, after a median of 10 280
-#: steps, against 26 510 with :data:`GENERAL` (one of whose runs took 77 811).
-#: ``benchmarks/bench_transfer.py`` measures it on seeds 500-509.
-ACROBOT = GENERAL.replace(train_every=Steps(1), lr=1e-3, target_update_every=Steps(125))
-
-#: rl-baselines3-zoo's MountainCar-v0 settings, with the network held fixed for 16 steps
-#: between updates (one gradient step on 1 024 transitions every 16 steps; the zoo: 8 of 128)
-#: and exploration over 6 000 steps. Until the car first reaches the flag all actions look
-#: alike, and an update every 2 steps redraws the greedy actions every 2 steps: in eight runs
-#: so (tuning seeds 0-3) no episode reached the flag; this solved all six of seeds 0-5.
-#: ``benchmarks/bench_transfer.py`` measures it on seeds 500-509.
-MOUNTAINCAR = TUNED.replace(
-    hidden=(256, 256), lr=4e-3, gamma=0.98, batch_size=1024, buffer_capacity=10_000,
-    learning_starts=1000, train_every=Steps(16), target_update_every=Steps(600), n_step=1,
-    epsilon=LinearEpsilon(start=1.0, end=0.07, steps=6_000),
-)  # fmt: skip
-
-#: The recommended :class:`DQNConfig` of each environment the book has measured
-#: (``benchmarks/bench_transfer.py``); :func:`preset_for` gives :data:`GENERAL` for others.
-PRESETS = {"CartPole-v1": TUNED, "Acrobot-v1": ACROBOT, "MountainCar-v0": MOUNTAINCAR,
-           "LunarLander-v3": GENERAL}  # fmt: skip
-
-
-def preset_for(env_id):
-    """The recommended :class:`DQNConfig` for the Gymnasium id ``env_id``: its entry in
-    :data:`PRESETS`, else :data:`GENERAL`."""
-    if not isinstance(env_id, str):
-        raise ArgumentError(f"env_id must be a Gymnasium id (a str), got {env_id!r}")
-    return PRESETS.get(env_id, GENERAL)

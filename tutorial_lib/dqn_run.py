@@ -144,8 +144,12 @@ class TrainResult:
         eval_returns: returns of the last greedy evaluation (``solved_by=
             "greedy_eval"``), or ``None`` if none ran. An evaluation that could
             no longer pass stops early (``stop_below`` of :func:`evaluate`).
-        eval_time_s: seconds of those greedy evaluations, part of ``wall_time_s``
-            (and of ``solved_wall_time_s``, up to the solve).
+        eval_time_s: seconds of those greedy evaluations and of the record of
+            ``run.greedy_every``, part of ``wall_time_s`` (and of ``solved_wall_time_s``, up to
+            the solve).
+        greedy_means: with ``run.greedy_every``, one row ``(step, mean)`` per record: the
+            greedy mean of ``run.eval_episodes`` fresh episodes after that many steps; shape
+            ``(records, 2)`` (no rows without ``greedy_every``).
     """
 
     returns: np.ndarray
@@ -165,6 +169,7 @@ class TrainResult:
     stopped_by: str = "budget"
     eval_returns: np.ndarray | None = field(default=None, repr=False)
     eval_time_s: float = 0.0
+    greedy_means: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
 
     @property
     def solved(self):
@@ -255,6 +260,13 @@ class SolvedCheck:
         episodes = len(self.eval_returns)
         return solved_at(self.eval_returns, self.threshold, window=episodes) is not None
 
+    def greedy_mean(self, network, step):
+        """The greedy mean of ``run.eval_episodes`` fresh episodes (from seed 1 000 000 + step)."""
+        start = time.perf_counter()
+        returns = evaluate(network, self.eval_env, self.run.eval_episodes, 1_000_000 + step)
+        self.eval_time += time.perf_counter() - start
+        return float(returns.mean())
+
 
 class TrainLog:
     """What the loop records, the budget it must stay in, and the :class:`TrainResult`."""
@@ -268,6 +280,7 @@ class TrainLog:
         self.bar_total = run.max_episodes or run.max_steps
         self.solved_episode = self.solved_step = self.solved_time = None
         self.interrupted, self.start, self.wall = False, time.perf_counter(), 0.0
+        self.greedy_means, self.next_greedy = [], run.greedy_every
 
     def has_budget(self, step):
         return len(self.returns) < self.max_episodes and step < self.max_steps
@@ -280,6 +293,10 @@ class TrainLog:
         if self.solved_episode is None and self.solved_check(network, self.returns, episode):
             self.solved_episode, self.solved_step = episode + 1, step
             self.solved_time = time.perf_counter() - self.start
+        if self.next_greedy is not None and step >= self.next_greedy:
+            self.greedy_means.append((step, self.solved_check.greedy_mean(network, step)))
+            every = self.run.greedy_every
+            self.next_greedy = (step // every + 1) * every
 
     def stop(self):
         return self.solved_episode is not None and self.run.stop_when_solved
@@ -317,4 +334,5 @@ class TrainLog:
             stopped_by=self.stopped_by(steps),
             eval_returns=self.solved_check.eval_returns,
             eval_time_s=self.solved_check.eval_time,
+            greedy_means=np.asarray(self.greedy_means, dtype=float).reshape(-1, 2),
         )

@@ -4,6 +4,8 @@
 preallocated numpy arrays, sampled uniformly into a :class:`Batch` of torch
 tensors. :class:`NStepQueue` sits in front of it and turns an episode's
 one-step transitions into ``n``-step ones (the multi-step returns of "Making DQN reliable").
+:func:`sample_with_endings` draws a batch with some of its transitions from a second memory
+that keeps only the transitions that ended an episode.
 """
 
 import collections
@@ -15,7 +17,7 @@ import torch
 from tutorial_lib._validate import check_positive_int, check_range
 from tutorial_lib.errors import ArgumentError
 
-__all__ = ["Batch", "NStepQueue", "ReplayBuffer"]
+__all__ = ["Batch", "NStepQueue", "ReplayBuffer", "sample_with_endings"]
 
 
 @dataclass
@@ -92,6 +94,40 @@ class ReplayBuffer:
             next_obs=torch.from_numpy(self.next_obs[indices]),
             terminated=torch.from_numpy(self.terminated[indices]),
         )
+
+
+def sample_with_endings(memory, endings, batch_size, n_endings, rng):
+    """A batch of ``min(batch_size, len(memory))`` transitions, ``n_endings`` of them endings.
+
+    ``endings`` is a second :class:`ReplayBuffer` that holds only the transitions where an
+    episode really ended. Once an agent is good they are rare in ``memory`` (a batch drawn
+    uniformly may hold none), and a network trained without them forgets where failure lies.
+    While ``endings`` is empty, or with ``n_endings = 0``, the whole batch comes from
+    ``memory``: exactly ``memory.sample(min(batch_size, len(memory)), rng)``.
+
+    Args:
+        memory: the replay memory of all transitions.
+        endings: the memory of endings.
+        batch_size: transitions in the batch.
+        n_endings: how many of them to draw from ``endings``, ``0 <= n_endings < batch_size``.
+        rng: a ``numpy.random.Generator``.
+
+    Returns:
+        Batch: the transitions from ``memory`` first, then the endings.
+    """
+    check_positive_int("batch_size", batch_size)
+    check_positive_int("n_endings", n_endings, minimum=0)
+    if n_endings >= batch_size:
+        raise ArgumentError(f"n_endings must be < batch_size ({batch_size}), got {n_endings}")
+    size = min(batch_size, len(memory))
+    # at least one transition of the batch comes from the memory of everything
+    n_endings = min(n_endings, size - 1) if len(endings) else 0
+    batch = memory.sample(size - n_endings, rng)
+    if n_endings == 0:
+        return batch
+    extra = endings.sample(n_endings, rng)
+    names = ("obs", "actions", "rewards", "next_obs", "terminated")
+    return Batch(**{n: torch.cat([getattr(batch, n), getattr(extra, n)]) for n in names})
 
 
 class NStepQueue:

@@ -50,7 +50,7 @@ def run(args):
     from tutorial_lib.dqn import GUIDE, GUIDE_RUN, TUNED_RUN, preset_for, save_checkpoint, train_dqn
 
     protocol = with_budget({"tuned": TUNED_RUN, "guide": GUIDE_RUN}[args.recipe], args)
-    # the tuned recipe is the environment's recommended preset (TUNED on CartPole-v1)
+    # the tuned recipe is the environment's recommended preset (STABLE on CartPole-v1)
     config = preset_for(protocol.env_id) if args.recipe == "tuned" else GUIDE
     out = train_out_dir(args)
     result = train_dqn(

@@ -6,8 +6,9 @@ each fix does (:func:`plot_huber`; Baird's counterexample, :func:`baird_curves`;
 on CartPole, :func:`run_overestimation`, shipped by ``benchmarks/bench_overestimation.py`` and
 read by :func:`load_overestimation`); the fixes added one at a time (:mod:`tutorial_lib.experiments.ladder`, re-exported here); the tuned preset on held-out seeds
 (:func:`tuned_numbers`, on :func:`~tutorial_lib.experiments.runs.tuned_runs`), and one
-episode of the tuned agent (:func:`~tutorial_lib.experiments.runs.greedy_episode`); the last
-section's are :mod:`tutorial_lib.experiments.transfer`.
+episode of the tuned agent (:func:`~tutorial_lib.experiments.runs.greedy_episode`); staying
+solved, :mod:`tutorial_lib.experiments.stability` (re-exported here); the last section's are
+:mod:`tutorial_lib.experiments.transfer`.
 
 Each ``*_numbers`` function returns the numbers the page glues, keyed by their glue names
 (prefix ``reliable_``). :func:`items` yields all of it, as ``tutorial-lib figures`` wants.
@@ -24,7 +25,7 @@ from tutorial_lib._stats import median_or_nan, spaced
 from tutorial_lib._validate import check_choice, check_positive_int
 from tutorial_lib.dqn import GUIDE, TUNED, TUNED_RUN, RunConfig, train_dqn
 from tutorial_lib.dqn_fixes import baird_td, huber_gradient, huber_loss, start_state_values
-from tutorial_lib.experiments import CHECKPOINT_DIR, Item, transfer
+from tutorial_lib.experiments import CHECKPOINT_DIR, Item, stability, transfer
 from tutorial_lib.experiments.dqn import (
     GUIDE_STUDY_NAME,
     RELU_RELU,
@@ -58,6 +59,16 @@ from tutorial_lib.experiments.runs import (  # greedy_episode: re-exported
     map_in_processes,
     tuned_runs,
 )
+from tutorial_lib.experiments.stability import (  # re-exported: "Staying solved"
+    endings_budget,
+    endings_numbers,
+    endings_run,
+    load_stability,
+    plot_endings,
+    plot_stability,
+    stability_lines,
+    stability_numbers,
+)
 from tutorial_lib.gym_setup import even_frames, make_cartpole
 
 __all__ = [
@@ -77,6 +88,9 @@ __all__ = [
     "count_collapses",
     "diagnose_study",
     "diagnosis_numbers",
+    "endings_budget",
+    "endings_numbers",
+    "endings_run",
     "greedy_episode",
     "guide_to_start_changes",
     "items",
@@ -91,18 +105,23 @@ __all__ = [
     "ladder_table",
     "load_ladder",
     "load_overestimation",
+    "load_stability",
     "overestimation_numbers",
     "overestimation_run",
     "plot_baird",
     "plot_diagnosis",
+    "plot_endings",
     "plot_huber",
     "plot_ladder",
     "plot_ladder_profiles",
     "plot_overestimation",
+    "plot_stability",
     "run_ladder",
     "run_overestimation",
     "save_ladder",
     "save_overestimation",
+    "stability_lines",
+    "stability_numbers",
     "tuned_lines",
     "tuned_numbers",
 ]
@@ -474,4 +493,5 @@ def items(quick=False):
     yield Item(
         "tuned_agent", frames=even_frames(episode.frames, ANIMATION_FRAMES), fps=ANIMATION_FPS
     )
+    yield from stability.items(quick)  # "Staying solved"
     yield from transfer.items(quick)  # "Moving DQN to a new environment"

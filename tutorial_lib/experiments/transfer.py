@@ -15,13 +15,11 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
+from tutorial_lib import dqn_presets
 from tutorial_lib._stats import running_mean, spaced
 from tutorial_lib.dqn import (
-    ACROBOT,
     DEFAULT_RUN,
-    GENERAL,
-    MOUNTAINCAR,
-    TUNED,
+    DQNConfig,
     evaluate,
     preset_for,
     train_dqn,
@@ -68,8 +66,13 @@ SAMPLE_EVAL_SEED = 4_000_000
 #: The greedy agent's animation: frames per second, and at most this many frames.
 ANIMATION_FPS, ANIMATION_FRAMES = 50, 250
 
-#: The presets by the names the lines and plots print.
-PRESET_NAMES = {"ACROBOT": ACROBOT, "GENERAL": GENERAL, "MOUNTAINCAR": MOUNTAINCAR, "TUNED": TUNED}
+#: The presets by the names the lines and plots print: every recipe of
+#: :mod:`tutorial_lib.dqn_presets`.
+PRESET_NAMES = {
+    name: getattr(dqn_presets, name)
+    for name in dqn_presets.__all__
+    if isinstance(getattr(dqn_presets, name), DQNConfig)
+}
 
 
 def preset_name(env_id):
@@ -159,7 +162,8 @@ def transfer_lines(data):
             solved, steps, seconds, rescored = _summary(data[env_id][agent])
             lines.append(
                 f"{env_id:15s} {agent_name(env_id, agent):37s} solved {solved:2d}/{n}; "
-                f"median {steps:7.0f} steps, {seconds:5.1f} s; solved networks re-scored: median {rescored:6.1f}"
+                f"median {steps:7.0f} steps, {seconds:5.1f} s; "
+                f"solved networks re-scored: median {rescored:6.1f}"
             )
     return lines
 
