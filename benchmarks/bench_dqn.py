@@ -206,6 +206,8 @@ STABILITY_EVAL_SEED = 2_000_000
 #: The greedy score along each run that trains on after its first solve: recorded every this
 #: many steps (a record changes nothing in training).
 STABILITY_EVERY = 2_500
+#: CartPole-v1's solved line for a greedy mean of 100 episodes.
+STABILITY_THRESHOLD = 475.0
 STABILITY_FILE = (
     Path(__file__).resolve().parents[1] / "tutorial_lib/checkpoints/reliable_stability.npz"
 )
@@ -247,7 +249,7 @@ def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2, name="TU
         first = "never solved" if solved_step is None else f"first solved at {solved_step} steps"
         print(f"  seed {seed}: after {budget} steps {fixed:6.1f}; {first}, "
               f"{after} steps later {on:6.1f}")  # fmt: skip
-    threshold = 475.0
+    threshold = STABILITY_THRESHOLD
     fixed_ok = sum(r[0] >= threshold for r in rows)
     solved = [r for r in rows if r[1] is not None]
     on_ok = sum(r[2] >= threshold for r in solved)
@@ -279,7 +281,12 @@ def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2, name="TU
 def save_stability(arrays, budget, after, update=False):
     """Write the presets' stability runs to the book's shipped file; with ``update``, keep what
     it holds of the presets not measured now (it must be of the same budgets)."""
-    meta = {"budget": budget, "after": after, "every": STABILITY_EVERY, "threshold": 475.0}
+    meta = {
+        "budget": budget,
+        "after": after,
+        "every": STABILITY_EVERY,
+        "threshold": STABILITY_THRESHOLD,
+    }
     kept = {}
     if update and STABILITY_FILE.exists():
         with np.load(STABILITY_FILE) as old:

@@ -9,6 +9,7 @@ that keeps only the transitions that ended an episode.
 """
 
 import collections
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -126,7 +127,7 @@ def sample_with_endings(memory, endings, batch_size, n_endings, rng):
     if n_endings == 0:
         return batch
     extra = endings.sample(n_endings, rng)
-    names = ("obs", "actions", "rewards", "next_obs", "terminated")
+    names = [f.name for f in dataclasses.fields(Batch)]
     return Batch(**{n: torch.cat([getattr(batch, n), getattr(extra, n)]) for n in names})
 
 

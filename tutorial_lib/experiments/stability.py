@@ -11,6 +11,7 @@ where an episode ended become in the replay memory.
 
 from __future__ import annotations
 
+import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -137,7 +138,7 @@ def plot_stability(data):
             f"{s['after']}/{s['seeds']}",
             fontsize=10,
         )
-    axes[0].set_ylabel(f"greedy mean of {100} fresh episodes")
+    axes[0].set_ylabel("greedy mean of 100 fresh episodes")
     fig.suptitle(
         f"CartPole-v1, {len(data[PRESETS[0]]['seeds'])} held-out seeds, a greedy check every "
         f"{spaced(data['every'])} steps",
@@ -157,7 +158,8 @@ def endings_run(seed=ENDINGS_SEED, budget=30_000):
 def _endings(result):
     """Steps at each episode's end, and the endings (episodes that fell) among them so far."""
     ends = np.cumsum(result.lengths)
-    limit = 500  # CartPole-v1's time limit: an episode that lasts 500 steps did not fall
+    # an episode that lasts to the time limit did not fall
+    limit = gym.spec("CartPole-v1").max_episode_steps
     return ends, np.cumsum(result.lengths < limit)
 
 
@@ -171,7 +173,6 @@ def endings_numbers(result, batch_size=TUNED.batch_size):
         "reliable_endings_total": int(endings[-1]),
         "reliable_endings_half_steps": spaced(int(ends[half])),
         "reliable_endings_half": int(endings[half]),
-        "reliable_endings_late": int(endings[-1] - endings[half]),
         "reliable_endings_per_batch": float(batch_size * endings[-1] / steps),
         # the share of uniform batches with no ending at all, at the end of the run
         "reliable_endings_none": float(100 * (1 - endings[-1] / steps) ** batch_size),
