@@ -30,12 +30,12 @@ run ends with, not the one a check stopped at), over held-out seeds, two process
 
 With ``--save`` it writes the runs (the figures and each run's greedy score along training,
 recorded every 2 500 steps) to ``tutorial_lib/checkpoints/reliable_stability.npz``, the
-book's figure of "Making DQN reliable": ``--stability --preset TUNED STABLE --first-seed 400
+book's figure of "Making DQN reliable": ``--stability --preset TUNED STABLE --first-seed 420
 --save`` (``--update``: keep the file's runs of the presets not measured now).
 
 Usage: ``python benchmarks/bench_dqn.py [--preset TUNED] [--seeds 20] [--first-seed 100]
 [--sb3-seeds 20] [--sb3-first-seed 0] [--skip-tuned] [--skip-sb3] [--skip-study]``;
-``python benchmarks/bench_dqn.py --stability [--seeds 20] [--first-seed 400] [--target-every 100]
+``python benchmarks/bench_dqn.py --stability [--seeds 20] [--first-seed 420] [--target-every 100]
 [--preset TUNED STABLE] [--save]``
 """
 

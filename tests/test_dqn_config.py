@@ -340,19 +340,23 @@ def test_other_environments_get_tuned_exploring_for_longer():
         preset_for(None)
 
 
-def test_cartpoles_preset_is_tuned_with_endings_in_every_batch_and_acrobots_updates():
+def test_cartpoles_preset_is_tuned_with_endings_in_every_batch_and_smaller_updates():
     assert preset_for("CartPole-v1") is PRESETS["CartPole-v1"] is STABLE
     assert config_differences(TUNED, STABLE) == {
-        "lr": (5e-3, 1e-3),
+        "lr": (5e-3, 2e-3),
+        "lr_decay": (0.0, 1 / 15_000),
         "buffer_capacity": (50_000, 200_000),
         "endings_per_batch": (0, 4),
         "train_every": (Steps(4), Steps(1)),
         "target_update_every": (Steps(100), Steps(125)),
         "epsilon": (TUNED.epsilon, LinearEpsilon(start=1.0, end=0.1, steps=3_000)),
     }
-    # its updates are Acrobot's; no other preset draws endings
-    assert {n: getattr(STABLE, n) for n in ("train_every", "lr", "target_update_every")} == {
-        n: getattr(ACROBOT, n) for n in ("train_every", "lr", "target_update_every")
+    # "half of it after 15 000 updates, a third after 30 000"
+    assert STABLE.lr / (1 + STABLE.lr_decay * 15_000) == pytest.approx(STABLE.lr / 2)
+    assert STABLE.lr / (1 + STABLE.lr_decay * 30_000) == pytest.approx(STABLE.lr / 3)
+    # its update schedule is Acrobot's; no other preset draws endings
+    assert {n: getattr(STABLE, n) for n in ("train_every", "target_update_every")} == {
+        n: getattr(ACROBOT, n) for n in ("train_every", "target_update_every")
     }
     others = (GUIDE, TUNED, GENERAL, ACROBOT, MOUNTAINCAR)
     assert all(config.endings_per_batch == 0 for config in others)

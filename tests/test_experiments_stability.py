@@ -24,8 +24,9 @@ def test_the_file_holds_both_presets_on_the_held_out_seeds(data):
     )  # fmt: skip
     for preset in stability.PRESETS:
         runs = data[preset]
-        # seeds 400-419: neither the ladder's (0-19) nor the bench's speed seeds (100-119)
-        assert runs["seeds"].tolist() == list(range(400, 420))
+        # seeds 420-439, which no choice used (STABLE was chosen on seeds 0-19; 100-119 and
+        # 400-419 measured earlier recipes)
+        assert runs["seeds"].tolist() == list(range(420, 440))
         assert runs["fixed"].shape == runs["after"].shape == runs["first"].shape == (20,)
         assert ((0 < runs["fixed"]) & (runs["fixed"] <= 500)).all()
         # a first solve within TUNED_RUN's budget, and a score after it exactly when solved
@@ -58,8 +59,8 @@ def test_the_pages_claims_are_the_files(data):
     # and keeps more seeds solved than TUNED, at both instants and along the runs
     assert tuned["fixed"] < stable["fixed"] and tuned["after"] < stable["after"]
     assert tuned["share"] < stable["share"]
-    # "it pays for this in speed": its median first solve takes more steps than TUNED's
-    assert stable["median_first"] > tuned["median_first"]
+    # "its first solve even comes a little sooner": fewer steps than TUNED's, at the median
+    assert stable["median_first"] < tuned["median_first"]
     # TUNED's greedy score falls after the first solve, sometimes below half, and climbs back
     fell_far = climbed_back = False
     runs = data["TUNED"]
@@ -74,8 +75,8 @@ def test_the_pages_claims_are_the_files(data):
     numbers = stability.stability_numbers(data)
     assert numbers["reliable_stability_tuned_fixed"] == tuned["fixed"]
     assert numbers["reliable_stability_stable_after"] == stable["after"]
-    assert numbers["reliable_stability_first_seed"] == 400
-    assert numbers["reliable_stability_last_seed"] == 419
+    assert numbers["reliable_stability_first_seed"] == 420
+    assert numbers["reliable_stability_last_seed"] == 439
     lines = stability.stability_lines(data)
     assert len(lines) == 2 and lines[1].startswith("STABLE ")
     assert f"{stable['after']}/20" in lines[1]
@@ -85,9 +86,12 @@ def test_the_pages_claims_are_the_files(data):
 
 
 def test_the_page_describes_the_presets_as_they_are():
-    # "TUNED with 4 endings in each batch of 64 ... a memory of 200 000 ... ending at 0.1"
+    # "TUNED with 4 endings in each batch of 64 ... a memory of 200 000 ... ending at 0.1 ...
+    # a gradient step at every environment step ... 2e-3 ... halved after 15 000 updates"
     assert STABLE.endings_per_batch == 4 and STABLE.batch_size == TUNED.batch_size == 64
     assert STABLE.buffer_capacity == 200_000 and STABLE.epsilon.end == 0.1
+    assert STABLE.train_every.n == 1 and TUNED.train_every.n == 4
+    assert STABLE.lr == 2e-3 and STABLE.lr / (1 + STABLE.lr_decay * 15_000) == 1e-3
     assert TUNED.epsilon.end == 0.02 and TUNED.endings_per_batch == 0
     # "its memory of 50 000 transitions still holds every one" of the 30 000 steps
     assert TUNED.buffer_capacity >= stability.endings_budget()

@@ -97,15 +97,19 @@ TUNED_RUN = RunConfig(
 #: balances, the transitions where an episode ended become rare in its memory (one run: about
 #: 160 in its first 30 000 steps) and most batches hold none: the network forgets where failure
 #: lies, and its greedy policy falls apart and recovers. So 4 transitions of each batch are
-#: endings (``endings_per_batch``), with a memory of 200 000, exploration ending at 0.1 (more
-#: endings) and :data:`ACROBOT`'s smaller updates (a gradient step every environment step, lr
-#: 1e-3, the target copied every 125 steps). Chosen on tuning seeds 0-19, one run of 80 000
-#: steps each with a greedy check every 2 500: solved after 50 000 steps, and 50 000 steps after
-#: the first solve, on 19 of 20 each (TUNED with 8 endings per batch and its own updates: 18 and
-#: 18). ``benchmarks/bench_dqn.py --stability`` measures it on seeds 400-419.
+#: endings (``endings_per_batch``), with a memory of 200 000 and exploration ending at 0.1 (more
+#: endings), and more, smaller updates: a gradient step at every environment step, the target
+#: copied every 125, and a learning rate of 2e-3 that decays (``lr_decay``: half of it after
+#: 15 000 updates, a third after 30 000). Chosen on tuning seeds 0-19 with the protocol of
+#: ``benchmarks/bench_dqn.py --stability``: solved after a fixed 50 000 steps on 19 of 20, and
+#: 50 000 steps after the first solve on 20 of 20, the first solve after a median of 7 352
+#: steps. The same with a constant 1e-3 kept as many solved but took 12 287; a constant 2e-3
+#: (target every 100, 8 endings) solved sooner, 7 882, and kept 16 and 19 of 20. The stability
+#: bench measures it on seeds 420-439.
 STABLE = TUNED.replace(
-    train_every=Steps(1), lr=1e-3, target_update_every=Steps(125), buffer_capacity=200_000,
-    epsilon=LinearEpsilon(start=1.0, end=0.1, steps=3_000), endings_per_batch=4,
+    train_every=Steps(1), lr=2e-3, lr_decay=1 / 15_000, target_update_every=Steps(125),
+    buffer_capacity=200_000, epsilon=LinearEpsilon(start=1.0, end=0.1, steps=3_000),
+    endings_per_batch=4,
 )  # fmt: skip
 
 #: :data:`TUNED` for an environment other than CartPole: the same recipe, exploring for

@@ -35,14 +35,14 @@ __all__ = [
     "stability_numbers",
 ]
 
-#: ``benchmarks/bench_dqn.py --stability --preset TUNED STABLE --first-seed 400 --save``
+#: ``benchmarks/bench_dqn.py --stability --preset TUNED STABLE --first-seed 420 --save``
 #: writes this file.
 STABILITY_FILE = CHECKPOINT_DIR / "reliable_stability.npz"
 
 #: The presets the file holds, old then new.
 PRESETS = ("TUNED", "STABLE")
 
-#: The seed of the run trained at build (a held-out seed of the file's, 400-419: the run only
+#: The seed of the run trained at build (a seed no choice used, not the file's: the run only
 #: shows a mechanism, it scores nothing).
 ENDINGS_SEED = 400
 
