@@ -45,7 +45,6 @@ import os
 import platform
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -53,6 +52,7 @@ import torch
 from tutorial_lib import dqn
 from tutorial_lib.dqn import TUNED, TUNED_RUN, Steps, evaluate, train_dqn
 from tutorial_lib.experiments import dqn as dqn_experiments
+from tutorial_lib.experiments import stability
 from tutorial_lib.experiments.runs import map_in_processes
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
@@ -208,9 +208,6 @@ STABILITY_EVAL_SEED = 2_000_000
 STABILITY_EVERY = 2_500
 #: CartPole-v1's solved line for a greedy mean of 100 episodes.
 STABILITY_THRESHOLD = 475.0
-STABILITY_FILE = (
-    Path(__file__).resolve().parents[1] / "tutorial_lib/checkpoints/reliable_stability.npz"
-)
 
 
 def stability_job(job):
@@ -249,33 +246,28 @@ def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2, name="TU
         first = "never solved" if solved_step is None else f"first solved at {solved_step} steps"
         print(f"  seed {seed}: after {budget} steps {fixed:6.1f}; {first}, "
               f"{after} steps later {on:6.1f}")  # fmt: skip
-    threshold = STABILITY_THRESHOLD
-    fixed_ok = sum(r[0] >= threshold for r in rows)
-    solved = [r for r in rows if r[1] is not None]
-    on_ok = sum(r[2] >= threshold for r in solved)
-    steps = [r[1] for r in solved]
-    print(
-        f"  the network after a fixed {budget}-step budget is solved on {fixed_ok}/{len(rows)} seeds"
-    )
-    print(f"  solved by the shipped protocol on {len(solved)}/{len(rows)}, median "
-          f"{np.median(steps) if steps else float('nan'):.0f} steps; still solved {after} steps "
-          f"after the first solve on {on_ok}/{len(rows)}")  # fmt: skip
-    share = [np.mean(r[3][r[3][:, 0] >= r[1], 1] >= threshold) for r in solved]
-    print(f"  greedy records (every {STABILITY_EVERY} steps) at or above {threshold:.0f} after the "
-          f"first solve: {np.mean(share) if share else float('nan'):.2f} of them (mean over seeds),"
-          f" lowest seed {min(share, default=float('nan')):.2f}")  # fmt: skip
-    print(f"  ({time.perf_counter() - start:.0f} s)")
     longest = max((len(r[3]) for r in rows), default=0)
     curves = np.full((len(rows), longest, 2), np.nan)
     for i, r in enumerate(rows):
         curves[i, : len(r[3])] = r[3]
-    return {
-        f"{name}/seeds": np.array(seeds),
-        f"{name}/fixed": np.array([r[0] for r in rows]),
-        f"{name}/first": np.array([np.nan if r[1] is None else r[1] for r in rows]),
-        f"{name}/after": np.array([r[2] for r in rows]),
-        f"{name}/curves": curves,
+    runs = {
+        "seeds": np.array(seeds),
+        "fixed": np.array([r[0] for r in rows]),
+        "first": np.array([np.nan if r[1] is None else r[1] for r in rows]),
+        "after": np.array([r[2] for r in rows]),
+        "curves": curves,
     }
+    s = stability.summary(runs, STABILITY_THRESHOLD)  # the figures the book's page gives
+    print(f"  the network after a fixed {budget}-step budget is solved on {s['fixed']}/"
+          f"{s['seeds']} seeds")  # fmt: skip
+    print(f"  solved by the shipped protocol on {s['solved']}/{s['seeds']}, median "
+          f"{s['median_first']:.0f} steps; still solved {after} steps after the first solve on "
+          f"{s['after']}/{s['seeds']}")  # fmt: skip
+    print(f"  greedy records (every {STABILITY_EVERY} steps) at or above "
+          f"{STABILITY_THRESHOLD:.0f} after the first solve: {s['share']:.2f} of them (mean over "
+          f"seeds), lowest seed {s['lowest_share']:.2f}")  # fmt: skip
+    print(f"  ({time.perf_counter() - start:.0f} s)")
+    return {f"{name}/{key}": value for key, value in runs.items()}
 
 
 def save_stability(arrays, budget, after, update=False):
@@ -287,16 +279,16 @@ def save_stability(arrays, budget, after, update=False):
         "every": STABILITY_EVERY,
         "threshold": STABILITY_THRESHOLD,
     }
-    kept = {}
-    if update and STABILITY_FILE.exists():
-        with np.load(STABILITY_FILE) as old:
+    path, kept = stability.STABILITY_FILE, {}
+    if update and path.exists():
+        with np.load(path) as old:
             if any(old[k].item() != v for k, v in meta.items()):
-                raise SystemExit(f"{STABILITY_FILE} holds other budgets: re-run every preset")
+                raise SystemExit(f"{path} holds other budgets: re-run every preset")
             measured = {key.split("/")[0] for key in arrays}
             kept = {k: old[k] for k in old.files if "/" in k and k.split("/")[0] not in measured}
     arrays = kept | arrays
-    np.savez_compressed(STABILITY_FILE, **arrays, **{k: np.array(v) for k, v in meta.items()})
-    print(f"saved {STABILITY_FILE}: {sorted({key.split('/')[0] for key in arrays})}")
+    np.savez_compressed(path, **arrays, **{k: np.array(v) for k, v in meta.items()})
+    print(f"saved {path}: {sorted({key.split('/')[0] for key in arrays})}")
 
 
 def ratios(sb3, ours, draws=10_000):

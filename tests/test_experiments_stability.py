@@ -52,8 +52,8 @@ def test_the_records_fall_where_greedy_every_puts_them(data):
 
 
 def test_the_pages_claims_are_the_files(data):
-    tuned = stability._summary(data, "TUNED")
-    stable = stability._summary(data, "STABLE")
+    tuned = stability.summary(data["TUNED"], data["threshold"])
+    stable = stability.summary(data["STABLE"], data["threshold"])
     # STABLE meets the targets: 18 of 20 at both instants, every seed solved
     assert stable["fixed"] >= 18 and stable["after"] >= 18 and stable["solved"] == 20
     # and keeps more seeds solved than TUNED, at both instants and along the runs

@@ -250,22 +250,22 @@ class SolvedCheck:
             return solved_at(returns[-window:], self.threshold, window) is not None
         if returns[-1] < self.trigger:
             return False
-        start = time.perf_counter()
         # fresh episodes, never the training ones: from seed 10 000 + episode
-        self.eval_returns = evaluate(
-            network, self.eval_env, self.run.eval_episodes, 10_000 + episode, self.threshold
-        )
-        self.eval_time += time.perf_counter() - start
+        self.eval_returns = self._evaluate(network, 10_000 + episode, self.threshold)
         # the book's rule again: the mean of these episodes reaches the threshold
         episodes = len(self.eval_returns)
         return solved_at(self.eval_returns, self.threshold, window=episodes) is not None
 
     def greedy_mean(self, network, step):
         """The greedy mean of ``run.eval_episodes`` fresh episodes (from seed 1 000 000 + step)."""
+        return float(self._evaluate(network, 1_000_000 + step).mean())
+
+    def _evaluate(self, network, seed, stop_below=None):
+        """:func:`evaluate` on the run's evaluation env, its time added to ``eval_time``."""
         start = time.perf_counter()
-        returns = evaluate(network, self.eval_env, self.run.eval_episodes, 1_000_000 + step)
+        returns = evaluate(network, self.eval_env, self.run.eval_episodes, seed, stop_below)
         self.eval_time += time.perf_counter() - start
-        return float(returns.mean())
+        return returns
 
 
 class TrainLog:

@@ -33,6 +33,7 @@ __all__ = [
     "plot_stability",
     "stability_lines",
     "stability_numbers",
+    "summary",
 ]
 
 #: ``benchmarks/bench_dqn.py --stability --preset TUNED STABLE --first-seed 420 --save``
@@ -62,8 +63,11 @@ def load_stability(path=STABILITY_FILE):
     return out
 
 
-def _summary(data, preset):
-    runs, threshold = data[preset], data["threshold"]
+def summary(runs, threshold):
+    """One preset's figures from its ``runs`` (the arrays of :func:`load_stability`): the seeds,
+    those solved at the end of the fixed budget (``fixed``), at the first solve (``solved``) and
+    after it (``after``), the median first solve, and the share of the greedy records at or
+    above ``threshold`` after the first solve (``share``: the mean over seeds; ``lowest_share``)."""
     solved = ~np.isnan(runs["first"])
     shares = []
     for i in np.flatnonzero(solved):
@@ -77,6 +81,7 @@ def _summary(data, preset):
         "after": int(np.sum(runs["after"][solved] >= threshold)),
         "median_first": float(np.median(runs["first"][solved])) if solved.any() else np.nan,
         "share": float(np.mean(shares)) if shares else np.nan,
+        "lowest_share": min(shares, default=np.nan),
     }
 
 
@@ -84,7 +89,7 @@ def stability_lines(data):
     """One line per preset: the two figures, the seeds solved and the median first solve."""
     lines = []
     for preset in PRESETS:
-        s = _summary(data, preset)
+        s = summary(data[preset], data["threshold"])
         lines.append(
             f"{preset:7s} solved at the end of {spaced(data['budget'])} steps: {s['fixed']}/"
             f"{s['seeds']}; still solved {spaced(data['after'])} steps after the first solve: "
@@ -106,7 +111,7 @@ def stability_numbers(data):
         "reliable_stability_last_seed": int(data[PRESETS[0]]["seeds"][-1]),
     }
     for preset in PRESETS:
-        s = _summary(data, preset)
+        s = summary(data[preset], data["threshold"])
         prefix = f"reliable_stability_{preset.lower()}"
         numbers[f"{prefix}_seeds"] = s["seeds"]
         numbers[f"{prefix}_fixed"] = s["fixed"]
@@ -123,7 +128,8 @@ def plot_stability(data):
     fig, axes = plt.subplots(1, len(PRESETS), figsize=(10, 3.8), sharey=True)
     threshold = data["threshold"]
     for ax, preset in zip(axes, PRESETS, strict=True):
-        runs, s = data[preset], _summary(data, preset)
+        runs = data[preset]
+        s = summary(runs, threshold)
         for i, first in enumerate(runs["first"]):
             if np.isnan(first):
                 continue
