@@ -369,10 +369,10 @@ def main():
         sb3_solved, sb3_times = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
         if times and sb3_times:
             # The first pair is the least favourable to us: our checks count (they decide
-            # when TUNED stops), SB3's do not, and SB3 is checked more often. The second is
+            # when our run stops), SB3's do not, and SB3 is checked more often. The second is
             # like for like: each is checked whenever its policy can have changed (after each
             # of our episodes, after each SB3 burst), and no check counts.
-            print(f"speed-up, TUNED as shipped (with its checks): {ratios(sb3_times, times)}")
+            print(f"speed-up, {name} as shipped (with its checks): {ratios(sb3_times, times)}")
             print(f"speed-up, like for like (no check counted): {ratios(sb3_times, oracle)}")
     if pin:
         os.sched_setaffinity(0, cpus)  # the study's target is for the 2-core machine

@@ -10,6 +10,13 @@ The chapter reads three shipped files from ``tutorial_lib/checkpoints/``. To mak
     # 3. trials per hour with 1, 2 and 4 workers (a few minutes)
     python benchmarks/bench_tune.py --scaling --save
 
+The chapter's second search (``--design reliable``: STABLE's wider space, the 75th percentile of
+8 seeds, successive halving over seeds), and its best against STABLE::
+
+    tutorial-lib tune --study cartpole-dqn-reliable --design reliable --trials 120 --workers 2 \\
+        --seeds 8 --max-steps 20000 --storage tutorial_lib/checkpoints/tune_reliable_study.log
+    python benchmarks/bench_tune.py --heldout --design reliable --save
+
 Without ``--save`` the figures are printed and nothing is written. Remove the study file first to
 start a new search (running step 1 again adds 60 trials to the shipped one).
 """
@@ -28,17 +35,24 @@ from tutorial_lib import tune
 from tutorial_lib.experiments import tuning
 
 
-def heldout(save, jobs):
-    study = tuning.load_study()
-    print(f"study {tuning.STUDY_NAME}: {len(study.trials)} trials, best: {study.best_params}")
+def heldout(save, jobs, design):
+    if design == "median":
+        path, name, out = tuning.STUDY_FILE, tuning.STUDY_NAME, tuning.HELDOUT_FILE
+    else:
+        path, name = tuning.RELIABLE_STUDY_FILE, tuning.RELIABLE_STUDY_NAME
+        out = tuning.RELIABLE_HELDOUT_FILE
+    study = tuning.load_study(path, name)
+    print(f"study {name}: {len(study.trials)} trials, best: {study.best_params}")
     start = time.perf_counter()
-    data = tuning.compare_on_held_out(study.best_params, jobs=jobs)
+    data = tuning.compare_on_held_out(study.best_params, jobs=jobs, design=design)
     print(f"trained {2 * len(data['seeds'])} runs in {time.perf_counter() - start:.0f} s")
-    for name, value in tuning.heldout_numbers(data).items():
-        print(f"  {name} = {value}")
+    for key, value in tuning.heldout_numbers(data).items():
+        print(f"  {key} = {value}")
+    print(f"  searched, seconds per seed: {[round(float(s), 1) for s in data['searched_wall_s']]}")
+    print(f"  searched, steps per seed: {data['searched_solved_step'].tolist()}")
     if save:
-        tuning.save_heldout(data)
-        print(f"wrote {tuning.HELDOUT_FILE}")
+        tuning.save_heldout(data, out)
+        print(f"wrote {out}")
 
 
 def fixed_params(n_trials, seed=0):
@@ -97,6 +111,8 @@ def scaling(save, workers_list, n_trials, max_steps):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--heldout", action="store_true", help="best of the study against TUNED")
+    parser.add_argument("--design", choices=("median", "reliable"), default="median",
+                        help="which search --heldout judges (reliable: against STABLE)")  # fmt: skip
     parser.add_argument("--scaling", action="store_true", help="trials per hour against workers")
     parser.add_argument("--save", action="store_true", help="write the shipped files")
     parser.add_argument("--jobs", type=int, default=2, help="processes for --heldout")
@@ -107,7 +123,7 @@ def main():
     if not (args.heldout or args.scaling):
         parser.error("say --heldout, --scaling or both")
     if args.heldout:
-        heldout(args.save, args.jobs)
+        heldout(args.save, args.jobs, args.design)
     if args.scaling:
         scaling(args.save, args.workers, args.trials, args.max_steps)
 

@@ -20,7 +20,7 @@ import pytest
 from postgres import postgres_server
 
 from tutorial_lib import tune, tune_workers
-from tutorial_lib.dqn import TUNED, LinearEpsilon, Steps
+from tutorial_lib.dqn import STABLE, TUNED, LinearEpsilon, Steps
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMAND = [sys.executable, "-m", "tutorial_lib", "tune"]
@@ -121,6 +121,86 @@ def test_objective_reports_after_each_seed_so_the_pruner_can_stop_it():
     trial = study.trials[0]
     assert trial.state == optuna.trial.TrialState.PRUNED
     assert trial.user_attrs["steps"] == [150]  # stopped after the first of three seeds
+
+
+# ---------------------------------------------------------------- the second search ("reliable")
+
+
+def test_the_reliable_space_holds_stable_and_maps_its_four_new_numbers():
+    assert tune.config_from_params(tune.STABLE_PARAMS, "reliable") == STABLE
+    params = {**tune.STABLE_PARAMS, "lr_halved_after": 0, "epsilon_end": 0.02,
+              "learning_starts": 100, "endings_per_batch": 0, "train_every": 4}  # fmt: skip
+    config = tune.config_from_params(params, "reliable")
+    assert config.lr_decay == 0.0  # 0: a constant rate
+    assert config.epsilon == LinearEpsilon(start=1.0, end=0.02, steps=3_000)
+    assert (config.learning_starts, config.endings_per_batch) == (100, 0)
+    assert config.train_every == Steps(4)
+    assert config.buffer_capacity == STABLE.buffer_capacity  # not searched: STABLE's
+    halved = tune.config_from_params({**params, "lr_halved_after": 5_000}, "reliable")
+    assert 1 / (1 + halved.lr_decay * 5_000) == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="search space cartpole-dqn-reliable/1"):
+        tune.config_from_params({**params, "train_every": 8}, "reliable")  # not in this space
+    first_space = {k: v for k, v in tune.STABLE_PARAMS.items() if k != "endings_per_batch"}
+    with pytest.raises(ValueError, match="search space cartpole-dqn-reliable/1"):
+        tune.config_from_params(first_space, "reliable")  # a number of the space is missing
+
+
+def test_the_reliable_score_is_the_75th_percentile():
+    steps = [1_000, 2_000, 3_000, 20_000]  # one slow seed in four
+    assert tune.score(steps) == 2_500.0  # the median does not see it
+    assert tune.score(steps, "reliable") == 3_000 + 0.25 * 17_000  # the quantile does
+    assert tune.score([7], "reliable") == 7.0
+    with pytest.raises(ValueError, match="design must be one of median, reliable; got 'mean'"):
+        tune.score(steps, "mean")
+    with pytest.raises(ValueError, match="design must be one of"):
+        tune.make_pruner("quantile")
+
+
+def _report(study, values):
+    """A trial reporting ``values`` at steps 0, 1, ...; whether the pruner stops it after each."""
+    trial = study.ask()
+    stops = []
+    for step, value in enumerate(values):
+        trial.report(value, step=step)
+        stops.append(trial.should_prune())
+    return stops
+
+
+def test_successive_halving_keeps_the_better_half_at_two_three_and_five_seeds():
+    study = optuna.create_study(direction="minimize", pruner=tune.make_pruner("reliable"))
+    # the first trial has no rival at any rung: it goes on
+    assert _report(study, [5, 5, 5, 5, 5, 5]) == [False] * 6
+    # a better one goes on, and a worse one is stopped at the first rung (step 1, two seeds)
+    assert _report(study, [4, 4, 4, 4, 4, 4]) == [False] * 6
+    assert _report(study, [1, 9]) == [False, True]
+    # better at the first rung, worse than the half at the second (step 2, three seeds)
+    assert _report(study, [3, 3, 9]) == [False, False, True]
+    # steps 3 and 5 are no rungs: a bad value there stops nothing until the rung at step 4
+    assert _report(study, [1, 1, 1, 50, 1, 50]) == [False, False, False, False, False, False]
+    assert _report(study, [1, 1, 1, 1, 50]) == [False, False, False, False, True]
+
+
+def test_a_reliable_study_starts_from_stable_and_refuses_the_first_design(tmp_path):
+    storage = tune.open_storage(tmp_path / "r.log")
+    study = tune.create_study("r", storage, n_seeds=2, max_steps=300, design="reliable")
+    assert study.user_attrs["search_space"] == tune.RELIABLE_SEARCH_SPACE
+    study.optimize(
+        lambda t: tune.objective(t, tune.tuning_seeds(2), max_steps=300, design="reliable"),
+        n_trials=1,
+    )
+    first = study.trials[0]
+    assert first.params == tune.STABLE_PARAMS  # the hand-tuned recipe is trial 0
+    assert first.user_attrs["steps"] == [300, 300]  # far too few steps: both at the budget
+    assert first.value == 300.0
+    with pytest.raises(
+        tune.TuneError, match="search space cartpole-dqn-reliable/1.*cartpole-dqn/2"
+    ):
+        tune.create_study("r", storage, n_seeds=2, max_steps=300)
+    with pytest.raises(ValueError, match="design must be one of"):
+        tune.create_study("x", storage, design="fast")
+    assert (
+        len(tune.create_study("r", storage, 2, 300, "reliable").trials) == 1
+    )  # not enqueued twice
 
 
 def test_steps_to_solve_checks_its_budget():
@@ -340,6 +420,17 @@ def test_two_workers_share_one_journal_study_and_a_second_run_resumes_it(tmp_pat
     assert again.returncode == 0, again.stderr
     assert "demo' in runs/tune/demo.log: 6 trials" in again.stdout
     assert [t.number for t in load("demo", journal).trials] == list(range(6))
+
+
+def test_the_command_runs_the_reliable_search(tmp_path):
+    result = run_tune("--study", "r", "--trials", "2", "--design", "reliable", *TINY, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "75% quantile 300 steps to solve" in result.stdout
+    study = load("r", tmp_path / "runs" / "tune" / "r.log")
+    assert study.trials[0].params == tune.STABLE_PARAMS
+    assert "endings_per_batch" in study.trials[1].params  # drawn from the second space
+    bad = run_tune("--study", "r", "--trials", "1", "--design", "mean", *TINY, cwd=tmp_path)
+    assert bad.returncode == 2 and "invalid choice: 'mean'" in bad.stderr
 
 
 def test_two_commands_share_one_postgres_study(tmp_path):

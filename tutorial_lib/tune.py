@@ -10,6 +10,10 @@ whose names this one re-exports:
   number of environment steps to solve returned, an unsolved seed counting at its budget), the
   sampler and pruner, and where a study lives (:func:`open_storage`: a journal file by default,
   or any database URL Optuna's RDB storage accepts);
+- two designs of the search (:data:`DESIGNS`): ``"median"``, the one above, and ``"reliable"``,
+  the chapter's second search (:func:`suggest_reliable_config`, a space around
+  :data:`~tutorial_lib.dqn.STABLE` that starts from it, the 75th percentile of the seeds'
+  steps, successive halving over seeds);
 - this module: :func:`create_study` and :func:`tune`, ``workers`` processes that share the
   study (``tutorial-lib tune`` is :func:`tune` from a terminal);
 - :mod:`tutorial_lib.tune_workers`: the worker processes: how they start with Ctrl-C ignored,
@@ -38,11 +42,16 @@ from tutorial_lib._validate import check_positive_int
 from tutorial_lib.errors import ArgumentError
 from tutorial_lib.tune_search import (  # re-exported: the search is part of this module's API
     DEFAULT_MAX_STEPS,
+    DESIGNS,
     ENV_ID,
+    RELIABLE_QUANTILE,
+    RELIABLE_SEARCH_SPACE,
     REPORT_SEEDS,
     SEARCH_SPACE,
+    STABLE_PARAMS,
     TUNING_SEED_START,
     TuneError,
+    check_design,
     check_study_name,
     config_from_params,
     default_storage_path,
@@ -51,9 +60,13 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     objective,
     open_storage,
     optuna,  # as tune_search imports it: without the `tune` extra, it says what to install
+    score,
+    search_space,
     shown,
     steps_to_solve,
+    suggest,
     suggest_config,
+    suggest_reliable_config,
     tuning_seeds,
 )
 from tutorial_lib.tune_workers import (
@@ -66,9 +79,13 @@ from tutorial_lib.tune_workers import (
 
 __all__ = [
     "DEFAULT_MAX_STEPS",
+    "DESIGNS",
     "ENV_ID",
+    "RELIABLE_QUANTILE",
+    "RELIABLE_SEARCH_SPACE",
     "REPORT_SEEDS",
     "SEARCH_SPACE",
+    "STABLE_PARAMS",
     "TUNING_SEED_START",
     "TuneError",
     "TuneSummary",
@@ -81,27 +98,32 @@ __all__ = [
     "objective",
     "open_storage",
     "recover_dead_trials",
+    "score",
+    "search_space",
     "steps_to_solve",
+    "suggest",
     "suggest_config",
+    "suggest_reliable_config",
     "tune",
     "tuning_seeds",
 ]
 
 
-def _protocol(seeds, max_steps):
+def _protocol(seeds, max_steps, design):
     return {
-        "search_space": SEARCH_SPACE,
+        "search_space": search_space(design),
         "env_id": ENV_ID,
         "seeds": len(seeds),
         "max_steps": int(max_steps),
     }
 
 
-def create_study(study_name, storage, n_seeds=3, max_steps=DEFAULT_MAX_STEPS):
+def create_study(study_name, storage, n_seeds=3, max_steps=DEFAULT_MAX_STEPS, design="median"):
     """Create the study ``study_name`` in ``storage``, or load it to continue it.
 
     A study remembers its search space, seeds and budget; continuing it with others would mix
-    values that cannot be compared, so that is refused.
+    values that cannot be compared, so that is refused. A new ``"reliable"`` study starts from
+    the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`.
 
     Args:
         study_name: the study's name: letters, digits, '-', '_' and '.', not starting with
@@ -109,28 +131,34 @@ def create_study(study_name, storage, n_seeds=3, max_steps=DEFAULT_MAX_STEPS):
         storage: a storage from :func:`open_storage`.
         n_seeds: seeds per trial.
         max_steps: step budget of each seed.
+        design: ``"median"`` or ``"reliable"`` (:data:`DESIGNS`): the search space, score
+            and pruner.
 
     Returns:
-        optuna.Study: the study, minimising the median steps to solve.
+        optuna.Study: the study, minimising the score of the steps to solve.
 
     Raises:
         TuneError: the name is not a name (e.g. a path), or the study exists with another search
             space, seeds or budget.
     """
     check_study_name(study_name)
-    protocol = _protocol(tuning_seeds(n_seeds), check_positive_int("max_steps", max_steps))
+    protocol = _protocol(
+        tuning_seeds(n_seeds), check_positive_int("max_steps", max_steps), check_design(design)
+    )
     study = optuna.create_study(
         study_name=study_name,
         storage=storage,
         direction="minimize",
         sampler=make_sampler(),
-        pruner=make_pruner(),
+        pruner=make_pruner(design),
         load_if_exists=True,
     )
     stored = {key: study.user_attrs.get(key) for key in protocol}
     if all(value is None for value in stored.values()) and not study.trials:
         for key, value in protocol.items():
             study.set_user_attr(key, value)
+        if design == "reliable":
+            study.enqueue_trial(STABLE_PARAMS)
         return study
     if study.direction != optuna.study.StudyDirection.MINIMIZE or stored != protocol:
         raise TuneError(
@@ -188,6 +216,7 @@ def tune(
     storage=None,
     max_steps=DEFAULT_MAX_STEPS,
     progress=True,
+    design="median",
 ):
     """Run ``trials`` more trials of the study ``study_name``, in ``workers`` processes.
 
@@ -206,6 +235,8 @@ def tune(
             :func:`default_storage_path`.
         max_steps: step budget of each seed.
         progress: show a progress bar of finished trials.
+        design: ``"median"`` (the default) or ``"reliable"``: the search space, score and
+            pruner (:data:`DESIGNS`).
 
     Optuna's own log is set to warnings only.
 
@@ -214,13 +245,14 @@ def tune(
     """
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # the bar and the summary say it all
     check_study_name(study_name)  # before anything is written
+    check_design(design)
     trials = check_positive_int("trials", trials)
     workers = check_positive_int("workers", workers)
     if workers > trials:
         raise ArgumentError(f"workers must be at most trials ({trials}), got {workers}")
     spec = str(default_storage_path(study_name) if storage is None else storage)
     opened = open_storage(spec)
-    study = create_study(study_name, opened, seeds, max_steps)
+    study = create_study(study_name, opened, seeds, max_steps, design)
     recovered = recover_dead_trials(study, opened)
     shares = [trials // workers + (i < trials % workers) for i in range(workers)]
     start, before = time.perf_counter(), _finished(study)
@@ -228,7 +260,9 @@ def tune(
     context = multiprocessing.get_context("spawn")  # a forked torch can hang on its threads
     processes = [
         context.Process(
-            target=run_worker, args=(study_name, spec, share, seeds, max_steps), daemon=True
+            target=run_worker,
+            args=(study_name, spec, share, seeds, max_steps, design),
+            daemon=True,
         )
         for share in shares
     ]
@@ -265,8 +299,13 @@ def best_summary(study):
         return "no trial has finished yet"
     steps = best.user_attrs.get("steps", [])
     params = ", ".join(f"{k}={_fmt(v)}" for k, v in sorted(best.params.items()))
+    measure = (
+        "median"
+        if study.user_attrs.get("search_space") != RELIABLE_SEARCH_SPACE
+        else (f"{RELIABLE_QUANTILE:.0%} quantile")
+    )
     return (
-        f"best: trial {best.number}, median {best.value:,.0f} steps to solve "
+        f"best: trial {best.number}, {measure} {best.value:,.0f} steps to solve "
         f"(seeds: {', '.join(f'{s:,}' for s in steps)})\n  {params}"
     )
 

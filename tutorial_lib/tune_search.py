@@ -1,7 +1,8 @@
 """Tuning the DQN: the search space, a trial's objective, and where a study lives.
 
 The part of :mod:`tutorial_lib.tune` that a worker process runs (:mod:`tutorial_lib.tune_workers`),
-so both import it: :func:`suggest_config` (the search space), :func:`objective` (one trial),
+so both import it: :func:`suggest_config` (the search space; :func:`suggest_reliable_config`,
+the second search's), :func:`objective` (one trial),
 the sampler and pruner, and :func:`open_storage` (a journal file, or a database with
 Optuna's heartbeat). Every name is re-exported by :mod:`tutorial_lib.tune`.
 
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from tutorial_lib._validate import check_positive_int
-from tutorial_lib.dqn import TUNED, TUNED_RUN, LinearEpsilon, Steps, train_dqn
+from tutorial_lib.dqn import STABLE, TUNED, TUNED_RUN, LinearEpsilon, Steps, train_dqn
 from tutorial_lib.errors import ArgumentError, TutorialLibError
 
 try:
@@ -35,6 +36,18 @@ ENV_ID = "CartPole-v1"
 #: The name of the search space below; a study remembers it, and a study made with another
 #: space (or other seeds or budget) refuses to be continued with this one.
 SEARCH_SPACE = "cartpole-dqn/2"
+
+#: The name of the second search's space (:func:`suggest_reliable_config`); its objective is the
+#: 75th percentile and its pruner successive halving (:func:`objective`, :func:`make_pruner`).
+RELIABLE_SEARCH_SPACE = "cartpole-dqn-reliable/1"
+
+#: The two searches: ``"median"``, the first (:func:`suggest_config`, the median over seeds,
+#: the median stopping rule) and ``"reliable"``, the second (:func:`suggest_reliable_config`, the
+#: 75th percentile over seeds, successive halving over seeds).
+DESIGNS = ("median", "reliable")
+
+#: The quantile of the steps to solve over seeds that the second search minimises.
+RELIABLE_QUANTILE = 0.75
 
 #: Tuning seeds are ``200, 201, ...`` (:func:`tuning_seeds`): never the seeds a result is
 #: reported on.
@@ -110,12 +123,82 @@ def suggest_config(trial):
     )
 
 
-def config_from_params(params):
-    """The :class:`~tutorial_lib.dqn.DQNConfig` of a trial's ``params`` (e.g. ``study.best_params``)."""
+def suggest_reliable_config(trial):
+    """The second search's space: :data:`~tutorial_lib.dqn.STABLE` with eleven numbers drawn.
+
+    STABLE's memory of 200 000 transitions, Huber loss, ReLU and clipping at 10 stay. Drawn: the
+    seven of :func:`suggest_config` (``train_every`` now 1, 2 or 4), and four that STABLE added:
+
+    - ``lr_halved_after``: gradient steps after which the learning rate is halved (its
+      ``lr_decay`` is one over it); 0 keeps it constant.
+    - ``epsilon_end``, where exploration ends.
+    - ``learning_starts``, the transitions in memory before the first gradient step.
+    - ``endings_per_batch``, the transitions of each batch drawn from the memory of endings.
+
+    Args:
+        trial: an ``optuna.Trial`` (or ``optuna.trial.FixedTrial``).
+
+    Returns:
+        DQNConfig: the configuration to train.
+    """
+    width = trial.suggest_categorical("width", [64, 128, 256])
+    halved_after = trial.suggest_categorical("lr_halved_after", [0, 5_000, 15_000, 45_000])
+    epsilon = LinearEpsilon(
+        start=1.0,
+        end=trial.suggest_categorical("epsilon_end", [0.02, 0.05, 0.1]),
+        steps=trial.suggest_int("exploration_steps", 500, 5_000, step=500),
+    )
+    return STABLE.replace(
+        lr=trial.suggest_float("lr", 3e-4, 1e-2, log=True),
+        lr_decay=0.0 if halved_after == 0 else 1 / halved_after,
+        hidden=(width, width),
+        batch_size=trial.suggest_categorical("batch_size", [32, 64, 128]),
+        target_update_every=Steps(trial.suggest_int("target_update_every", 50, 2_000, log=True)),
+        epsilon=epsilon,
+        n_step=trial.suggest_categorical("n_step", [1, 3, 5]),
+        train_every=Steps(trial.suggest_categorical("train_every", [1, 2, 4])),
+        learning_starts=trial.suggest_categorical("learning_starts", [100, 250, 500, 1_000]),
+        endings_per_batch=trial.suggest_categorical("endings_per_batch", [0, 4, 8]),
+    )
+
+
+#: STABLE as a point of :func:`suggest_reliable_config`'s space: the second search's first trial.
+STABLE_PARAMS = {
+    "width": 128, "lr_halved_after": 15_000, "epsilon_end": 0.1, "exploration_steps": 3_000,
+    "lr": 2e-3, "batch_size": 64, "target_update_every": 125, "n_step": 3, "train_every": 1,
+    "learning_starts": 500, "endings_per_batch": 4,
+}  # fmt: skip
+
+
+def check_design(design):
+    """``design`` if it is one of :data:`DESIGNS`; :class:`ArgumentError` if not."""
+    if design not in DESIGNS:
+        raise ArgumentError(f"design must be one of {', '.join(DESIGNS)}; got {design!r}")
+    return design
+
+
+def search_space(design="median"):
+    """The name of the search space of ``design``, which a study remembers."""
+    return SEARCH_SPACE if check_design(design) == "median" else RELIABLE_SEARCH_SPACE
+
+
+def suggest(trial, design="median"):
+    """The config ``trial`` draws from the search space of ``design``: :func:`suggest_config`
+    for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"``."""
+    if check_design(design) == "median":
+        return suggest_config(trial)
+    return suggest_reliable_config(trial)
+
+
+def config_from_params(params, design="median"):
+    """The :class:`~tutorial_lib.dqn.DQNConfig` of a trial's ``params`` (e.g. ``study.best_params``)
+    in the search space of ``design``."""
     try:
-        return suggest_config(optuna.trial.FixedTrial(dict(params)))
+        return suggest(optuna.trial.FixedTrial(dict(params)), design)
     except ValueError as error:
-        raise ArgumentError(f"params do not fit the search space {SEARCH_SPACE}: {error}") from None
+        raise ArgumentError(
+            f"params do not fit the search space {search_space(design)}: {error}"
+        ) from None
 
 
 def steps_to_solve(config, seed, max_steps=DEFAULT_MAX_STEPS):
@@ -132,31 +215,40 @@ def steps_to_solve(config, seed, max_steps=DEFAULT_MAX_STEPS):
     return result.solved_step if result.solved else max_steps
 
 
-def objective(trial, seeds, max_steps=DEFAULT_MAX_STEPS):
-    """One trial: train the drawn config on each seed in turn; the median steps to solve.
+def score(steps, design="median"):
+    """A trial's value from its seeds' steps to solve: their median, or (``"reliable"``) their
+    75th percentile, which one slow seed in four already raises."""
+    if check_design(design) == "median":
+        return float(np.median(steps))
+    return float(np.quantile(steps, RELIABLE_QUANTILE))
 
-    After each seed the median so far is reported to Optuna, and the trial stops early
-    (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) finds its best value so far
-    worse than the complete trials at the same seed. Each seed's steps are kept in the trial's
-    ``steps`` attribute.
+
+def objective(trial, seeds, max_steps=DEFAULT_MAX_STEPS, design="median"):
+    """One trial: train the drawn config on each seed in turn; its score over the seeds.
+
+    After each seed the score so far is reported to Optuna, and the trial stops early
+    (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) says so. Each seed's steps are
+    kept in the trial's ``steps`` attribute.
 
     Args:
         trial: the ``optuna.Trial``.
         seeds: the seeds to train, in order (:func:`tuning_seeds`).
         max_steps: the step budget of each seed.
+        design: ``"median"`` (the space of :func:`suggest_config`, the median) or
+            ``"reliable"`` (:func:`suggest_reliable_config`, the 75th percentile).
 
     Returns:
-        float: the median steps to solve over ``seeds`` (lower is better).
+        float: :func:`score` of the steps to solve over ``seeds`` (lower is better).
     """
-    config = suggest_config(trial)
+    config = suggest(trial, design)
     steps = []
     for i, seed in enumerate(seeds):
         steps.append(steps_to_solve(config, seed, max_steps))
         trial.set_user_attr("steps", steps)
-        trial.report(float(np.median(steps)), step=i)
+        trial.report(score(steps, design), step=i)
         if trial.should_prune():
             raise optuna.TrialPruned()
-    return float(np.median(steps))
+    return score(steps, design)
 
 
 def make_sampler(seed=None):
@@ -167,15 +259,23 @@ def make_sampler(seed=None):
     return optuna.samplers.TPESampler(n_startup_trials=8, constant_liar=True, seed=seed)
 
 
-def make_pruner():
-    """The pruner: Optuna's median stopping rule, checked after every seed.
+def make_pruner(design="median"):
+    """The pruner: the median stopping rule, or (``"reliable"``) successive halving over seeds.
 
-    After seed ``i`` it stops the trial if the best value the trial has reported so far (the
-    lowest of its medians after seeds 0 .. i) is worse than the median of the values the
-    complete trials reported after their seed ``i``. It prunes nothing until 5 trials are
-    complete.
+    ``"median"``: after seed ``i`` it stops the trial if the best value the trial has reported
+    so far (the lowest of its medians after seeds 0 .. i) is worse than the median of the
+    values the complete trials reported after their seed ``i``. It prunes nothing until 5
+    trials are complete.
+
+    ``"reliable"``: seeds are the budget that successive halving shares out. At rungs after 2,
+    3 and 5 seeds (steps 1, 2 and 4), a trial goes on only if its value there is in the better
+    half of all the values reported at that rung so far; so half the trials stop after 2 seeds,
+    and only the best eighth trains every seed. A value equal to the rung's cut goes on: while
+    most trials fail every seed, a trial at the budget ties with the cut and is not stopped.
     """
-    return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
+    if check_design(design) == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
+    return optuna.pruners.SuccessiveHalvingPruner(min_resource=1, reduction_factor=2)
 
 
 # ---------------------------------------------------------------------------

@@ -75,7 +75,7 @@ def start_workers(processes):
         signal.signal(signal.SIGINT, previous)
 
 
-def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
+def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps, design="median"):
     """One worker: load the study and run ``n_trials`` trials of it (in a process of its own)."""
     import threading
 
@@ -93,7 +93,7 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
         study_name=study_name,
         storage=storage,
         sampler=tune_search.make_sampler(),
-        pruner=tune_search.make_pruner(),
+        pruner=tune_search.make_pruner(design),
     )
     seeds = tune_search.tuning_seeds(n_seeds)
     tag = worker_tag()
@@ -101,11 +101,11 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps):
     def tagged_objective(trial):
         # Draw every hyperparameter before the trial is tagged as this worker's: a trial
         # queued again after its worker died then repeats the whole point, not part of it.
-        # (objective's own suggest_config gets the same values back.) A worker killed before
-        # the tag leaves an untagged trial, which recover_dead_trials fails after a grace period.
-        tune_search.suggest_config(trial)
+        # (objective's own draw gets the same values back.) A worker killed before the tag
+        # leaves an untagged trial, which recover_dead_trials fails after a grace period.
+        tune_search.suggest(trial, design)
         trial.set_user_attr("worker", tag)
-        return tune_search.objective(trial, seeds, max_steps)
+        return tune_search.objective(trial, seeds, max_steps, design)
 
     # A worker ignores Ctrl-C (see start_workers); the command passes it on once, as SIGTERM.
     # Optuna then marks the running trial failed, and the worker ends quietly.

@@ -13,8 +13,9 @@ def add_parser(commands):
         description=(
             "Add --trials trials to the Optuna study --study, run by --workers processes that "
             "share it through its storage. Each trial trains the DQN on CartPole-v1 for --seeds "
-            "seeds (200, 201, ...) in turn; its value is the median steps to solve, an unsolved "
-            "seed counting as --max-steps. Run again, it continues the study. With a database "
+            "seeds (200, 201, ...) in turn; its value is the median steps to solve (--design "
+            "reliable: a wider space, the 75th percentile, successive halving over seeds), an "
+            "unsolved seed counting as --max-steps. Run again, it continues the study. With a database "
             "--storage, the same command on other machines joins the same study."
         ),
     )
@@ -46,6 +47,13 @@ def add_parser(commands):
         metavar="S",
         help="step budget of each seed (default 30000)",
     )
+    parser.add_argument(
+        "--design",
+        choices=("median", "reliable"),
+        default="median",
+        help="the search: median (the median over seeds, the median stopping rule) or reliable "
+        "(STABLE's wider space, the 75th percentile, successive halving; default median)",
+    )
     parser.set_defaults(run=run)
 
 
@@ -63,6 +71,7 @@ def run(args):
         seeds=args.seeds,
         storage=args.storage,
         max_steps=args.max_steps,
+        design=args.design,
     )
     counts = ", ".join(f"{n} {state.lower()}" for state, n in sorted(summary.counts().items()))
     print(
