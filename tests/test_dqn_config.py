@@ -26,6 +26,7 @@ from tutorial_lib.dqn_presets import (
     GUIDE_RUN,
     MOUNTAINCAR,
     PRESETS,
+    SEARCHED,
     STABLE,
     TUNED,
     TUNED_RUN,
@@ -295,6 +296,7 @@ _PRESETS = [
     ("tutorial_lib.dqn_presets", "ACROBOT"),
     ("tutorial_lib.dqn_presets", "MOUNTAINCAR"),
     ("tutorial_lib.dqn_presets", "STABLE"),
+    ("tutorial_lib.dqn_presets", "SEARCHED"),
     ("tutorial_lib.swing", "SWING"),
     ("tutorial_lib.swing", "SWING_RUN"),
 ]
@@ -360,6 +362,21 @@ def test_cartpoles_preset_is_tuned_with_endings_in_every_batch_and_smaller_updat
     }
     others = (GUIDE, TUNED, GENERAL, ACROBOT, MOUNTAINCAR)
     assert all(config.endings_per_batch == 0 for config in others)
+
+
+def test_searched_is_the_second_searchs_point_around_stable():
+    assert config_differences(STABLE, SEARCHED) == {
+        "hidden": ((128, 128), (256, 256)),
+        "lr": (2e-3, 0.007289510349408332),
+        "lr_decay": (1 / 15_000, 1 / 45_000),
+        "batch_size": (64, 128),
+        "learning_starts": (500, 100),
+        "target_update_every": (Steps(125), Steps(60)),
+        "epsilon": (STABLE.epsilon, LinearEpsilon(start=1.0, end=0.05, steps=1_500)),
+        "endings_per_batch": (4, 8),
+    }
+    # "halves only after 45 000 updates"
+    assert SEARCHED.lr / (1 + SEARCHED.lr_decay * 45_000) == pytest.approx(SEARCHED.lr / 2)
 
 
 def test_mountaincars_preset_is_the_zoos_with_its_network_held_for_16_steps():

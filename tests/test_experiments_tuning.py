@@ -14,7 +14,7 @@ from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 
 from tutorial_lib import tune
-from tutorial_lib.dqn import TUNED_RUN
+from tutorial_lib.dqn import SEARCHED, TUNED_RUN
 from tutorial_lib.experiments import runs, tuning
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "08_tuning.md"
@@ -197,37 +197,44 @@ def test_items_give_every_number_the_page_quotes():
     assert len(quoted) >= 25
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [
-        "history", "noise", "heldout", "importances"
+        "history", "noise", "heldout", "importances", "second_noise", "second_heldout"
     ]  # fmt: skip
 
 
-def test_the_page_quotes_at_most_about_thirty_glued_numbers():
+def test_the_page_quotes_at_most_about_twenty_five_glued_numbers_per_search():
+    # two searches, each told by its own figures: no wall of numbers
     quoted = GLUE_ROLE.findall(PAGE.read_text(encoding="utf-8"))
-    assert 20 <= len(quoted) <= 32, len(quoted)
+    assert 30 <= len(quoted) <= 50, len(quoted)
 
 
 #: Report seeds of the search's best trained again, and the false-failure rate of the band.
 RERUNS, RATE = 3, 1e-3
 
 
-def test_the_searchs_best_solves_the_report_seeds_again_where_the_shipped_runs_did():
-    """Three report seeds of the search's best configuration, trained again, land where the
+@pytest.mark.parametrize(
+    "path, design",
+    [(tuning.HELDOUT_FILE, "median"), (tuning.RELIABLE_HELDOUT_FILE, "reliable")],
+    ids=["first search", "second search"],
+)
+def test_the_searchs_best_solves_the_report_seeds_again_where_the_shipped_runs_did(path, design):
+    """Three report seeds of each search's best configuration, trained again, land where the
     shipped twenty did.
 
     On the machine that wrote the file the re-runs give its steps to the last bit; on another
     processor each is a fresh draw of the configuration (torch's kernels round differently,
     and a solve is found at the first greedy check that passes). So the median of the three
     is compared with the band in which the median of three fresh draws of the shipped runs'
-    log-normal falls with probability 0.999 (``tests/bands.py``): **this test fails on one
+    log-normal falls with probability 0.999 (``tests/bands.py``): **each case fails on one
     machine in 1 000** whose kernels differ from ours, if steps to solve are log-normal across
     seeds. The shipped configuration solved every report seed (checked), so the band is fitted
     to all of them.
     """
-    data = tuning.load_heldout()
+    data = tuning.load_heldout(path)
+    assert data["design"] == design
     shipped = data["searched_solved_step"]
     assert (shipped > 0).all(), "the search's best no longer solves every report seed"
     low, high = median_band(shipped, RERUNS, RATE)
-    config = tune.config_from_params(json.loads(data["params"]))
+    config = tune.config_from_params(json.loads(data["params"]), design)
     reruns = runs.tuned_runs([int(s) for s in data["seeds"][:RERUNS]], jobs=2, config=config)
     steps = [r.solved_step if r.solved else math.inf for r in reruns]
     assert low <= np.median(steps) <= high, (steps, shipped.tolist(), (low, high))
@@ -327,3 +334,91 @@ def test_the_curse_numbers_count_held_out_seeds_over_the_search_budget():
     numbers = tuning.curse_numbers(study, data)
     assert numbers["tuning_curse_ratio"] == 25_000 / 3_000
     assert numbers["tuning_heldout_over_budget"] == 2  # 25 000 and the unsolved one
+
+
+# ---------------------------------------------------------------- the second search's helpers
+
+
+def test_a_reliable_comparison_names_stable_and_orders_by_the_quantile():
+    study = study_of([[2_000, 2_100, 2_200, 9_000], [3_000, 3_000, 3_100, 3_200]], seeds=4)
+    study.set_user_attr("search_space", tune.RELIABLE_SEARCH_SPACE)
+    assert tuning.design_of(study) == "reliable"
+    data = heldout([10_000, 9_000], [5_000, -1])
+    data = {k.replace("tuned_", "stable_"): v for k, v in data.items()}
+    data |= {"design": "reliable", "hand": "stable"}
+    numbers = tuning.heldout_numbers(data, "tuning_second")
+    assert (
+        numbers["tuning_second_stable_solved"] == 2
+        and numbers["tuning_second_searched_solved"] == 1
+    )
+    assert (
+        numbers["tuning_second_verdict"]
+        == "the search did not beat the hand-tuned preset on these seeds"
+    )
+    figure = tuning.plot_trial_noise(study, data)
+    labels = [t.get_text() for t in figure.axes[0].get_xticklabels()]
+    # by the median trial 0 (2 150) would come first; by the 75th percentile trial 1 (3 125)
+    assert labels == ["1", "0", "best,\nheld out"]
+    assert "75th percentile" in figure.axes[0].get_xlabel()
+    labels = [t.get_text() for t in tuning.plot_heldout(data).axes[0].get_xticklabels()]
+    assert labels == ["STABLE (by hand)", "best of the search"]
+
+
+def test_the_first_searchs_file_loads_as_a_comparison_with_tuned():
+    data = tuning.load_heldout()
+    assert (data["design"], data["hand"]) == ("median", "tuned")
+
+
+def test_halving_numbers_count_where_trials_stopped():
+    study = optuna.create_study(direction="minimize")
+    study.set_user_attr("seeds", 8)
+    for steps, state in [([1] * 8, "COMPLETE"), ([1, 2], "PRUNED"), ([1, 2], "PRUNED"),
+                         ([1, 2, 3], "PRUNED"), ([1] * 5, "PRUNED")]:  # fmt: skip
+        study.add_trial(optuna.trial.create_trial(
+            state=optuna.trial.TrialState[state], value=1.0 if state == "COMPLETE" else None,
+            user_attrs={"steps": steps},
+        ))  # fmt: skip
+    numbers = tuning.halving_numbers(study)
+    assert [numbers[f"tuning_second_stopped_at_{k}"] for k in (2, 3, 5)] == [2, 1, 1]
+    assert numbers["tuning_second_seed_share"] == (8 + 2 + 2 + 3 + 5) / (8 * 5)
+
+
+def test_staying_numbers_name_the_command_for_a_preset_not_measured():
+    with pytest.raises(KeyError, match="--stability --preset GUIDE --update --save"):
+        tuning.staying_numbers(("GUIDE",))
+
+
+def test_the_page_says_searched_stays_solved_less_often_than_stable():
+    numbers = tuning.staying_numbers()
+    searched = (numbers["tuning_second_stays_searched_fixed"],
+                numbers["tuning_second_stays_searched_after"])  # fmt: skip
+    stable = (numbers["tuning_second_stays_stable_fixed"],
+              numbers["tuning_second_stays_stable_after"])  # fmt: skip
+    assert numbers["tuning_second_stays_seeds"] == 20
+    # "but trained on after its first solve, on only ...": fewer than STABLE, and fewer than
+    # the 18 of 20 that staying solved asks for
+    assert searched[1] < stable[1] and searched[1] < 18
+    assert searched[0] <= stable[0]
+
+
+def test_the_shipped_second_study_is_its_design_and_started_from_stable():
+    study = tuning.load_study(tuning.RELIABLE_STUDY_FILE, tuning.RELIABLE_STUDY_NAME)
+    assert study.user_attrs["search_space"] == tune.RELIABLE_SEARCH_SPACE
+    assert (study.user_attrs["seeds"], study.user_attrs["max_steps"]) == (8, 20_000)
+    assert study.trials[0].params == tune.STABLE_PARAMS  # it started from the hand-tuned recipe
+    assert [t.number for t in study.trials] == list(range(len(study.trials)))
+    assert len(study.trials) >= 100
+    state = optuna.trial.TrialState
+    for trial in study.get_trials(states=(state.COMPLETE,)):
+        steps = trial.user_attrs["steps"]
+        assert len(steps) == 8 and all(0 < s <= 20_000 for s in steps)
+        assert trial.value == tune.score(steps, "reliable")
+    pruned = study.get_trials(states=(state.PRUNED,))
+    assert {len(t.user_attrs["steps"]) for t in pruned} <= {2, 3, 5}  # the rungs
+    assert len(pruned) > len(study.trials) / 3
+    # the shipped comparison is of this study's best, against STABLE, on the report seeds
+    data = tuning.load_heldout(tuning.RELIABLE_HELDOUT_FILE)
+    assert json.loads(data["params"]) == study.best_params
+    assert (data["design"], data["hand"]) == ("reliable", "stable")
+    assert list(data["seeds"]) == list(tune.REPORT_SEEDS)
+    assert tune.config_from_params(study.best_params, "reliable") == SEARCHED

@@ -71,6 +71,7 @@ PAGE_OF = {
     "ladder": "reliable",
     "stability": "reliable",
     "transfer": "reliable",
+    "tuning_heldout": "tuning",
 }
 
 #: Modules longer than this need a docstring that says why they must be one file.

@@ -10,9 +10,9 @@ or a student needs is importable from here:
   :class:`Episodes` and the epsilon schedules :class:`LinearEpsilon` and
   :class:`GuideEpsilon`;
 - :mod:`tutorial_lib.dqn_presets` -- the recipes: :data:`GUIDE` and :data:`TUNED` (with their
-  protocols :data:`GUIDE_RUN` and :data:`TUNED_RUN`), :data:`GENERAL`, :data:`ACROBOT`,
-  :data:`MOUNTAINCAR`, and :data:`PRESETS` with :func:`preset_for`, the recommended recipe of
-  an environment;
+  protocols :data:`GUIDE_RUN` and :data:`TUNED_RUN`), :data:`STABLE`, :data:`SEARCHED`,
+  :data:`GENERAL`, :data:`ACROBOT`, :data:`MOUNTAINCAR`, and :data:`PRESETS` with
+  :func:`preset_for`, the recommended recipe of an environment;
 - :mod:`tutorial_lib.dqn_network` -- the network (:class:`QNetwork`), acting greedily,
   and checkpoints;
 - :mod:`tutorial_lib.replay` -- the memory (:class:`ReplayBuffer`, fed through
@@ -60,6 +60,7 @@ from tutorial_lib.dqn_presets import (
     GUIDE_RUN,
     MOUNTAINCAR,
     PRESETS,
+    SEARCHED,
     STABLE,
     TUNED,
     TUNED_RUN,
@@ -78,6 +79,7 @@ __all__ = [
     "GUIDE_RUN",
     "MOUNTAINCAR",
     "PRESETS",
+    "SEARCHED",
     "STABLE",
     "TUNED",
     "TUNED_RUN",

@@ -23,6 +23,7 @@ __all__ = [
     "GUIDE_RUN",
     "MOUNTAINCAR",
     "PRESETS",
+    "SEARCHED",
     "STABLE",
     "TUNED",
     "TUNED_RUN",
@@ -110,6 +111,23 @@ STABLE = TUNED.replace(
     train_every=Steps(1), lr=2e-3, lr_decay=1 / 15_000, target_update_every=Steps(125),
     buffer_capacity=200_000, epsilon=LinearEpsilon(start=1.0, end=0.1, steps=3_000),
     endings_per_batch=4,
+)  # fmt: skip
+
+#: The best of the second search of "Tuning the DQN" (``tutorial-lib tune --design reliable``,
+#: trial 83 of 120): :data:`STABLE` with its numbers as the search drew them (the learning rate
+#: to every digit, so that it is exactly the trial's point). Wider layers (256), a larger batch
+#: (128, 8 of them endings), a higher rate that halves only after 45 000 updates, learning from
+#: the 100th transition, exploration over 1 500 steps down to 0.05, the target copied every 60.
+#: Chosen on tuning seeds 200-207 only (75th percentile 2 130 steps to solve); measured on the
+#: report seeds 300-319 (``benchmarks/bench_tune.py --heldout --design reliable``), on seeds
+#: 100-119 (``benchmarks/bench_dqn.py --preset SEARCHED``) and, staying solved, on 420-439
+#: (``--stability``). The quickest of the presets to a first solve in steps; it stays solved
+#: less often than :data:`STABLE` (the search scored only the first solve), which remains the
+#: recommended recipe.
+SEARCHED = STABLE.replace(
+    hidden=(256, 256), lr=0.007289510349408332, lr_decay=1 / 45_000, batch_size=128,
+    learning_starts=100, target_update_every=Steps(60),
+    epsilon=LinearEpsilon(start=1.0, end=0.05, steps=1_500), endings_per_batch=8,
 )  # fmt: skip
 
 #: :data:`TUNED` for an environment other than CartPole: the same recipe, exploring for

@@ -1,10 +1,11 @@
-"""Tuning the DQN, the page's experiments: the shipped Optuna study, its plots, the held-out comparison, scaling.
+"""Tuning the DQN, the page's experiments: the shipped Optuna studies, their plots, the held-out comparisons, scaling.
 
-The search takes longer than a page may (tens of minutes on two cores), so the study is shipped
-in ``tutorial_lib/checkpoints/`` as the journal file Optuna wrote, together with the held-out
-comparison and the scaling measurement; ``benchmarks/bench_tune.py`` regenerates all three (its
-docstring has the commands). The page reads them, draws them with Optuna's own matplotlib
-plots, and re-trains one held-out seed of the search's best configuration at build time to show
+A search takes longer than a page may (tens of minutes on two cores), so each of the page's two
+studies is shipped in ``tutorial_lib/checkpoints/`` as the journal file Optuna wrote, together
+with its held-out comparison (:mod:`tutorial_lib.experiments.tuning_heldout`, whose names this
+module re-exports) and the scaling measurement; ``benchmarks/bench_tune.py`` regenerates them
+(its docstring has the commands). The page reads them, draws them with Optuna's own matplotlib
+plots, and re-trains one held-out seed of a search's best configuration at build time to show
 the shipped numbers come from this code.
 """
 
@@ -19,18 +20,37 @@ from pathlib import Path
 
 import numpy as np
 
-from tutorial_lib.dqn import TUNED, TUNED_RUN
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
-from tutorial_lib.experiments.runs import held_out_means, load_shipped, tuned_runs
+from tutorial_lib.experiments.tuning_heldout import (  # re-exported: the page reads them here
+    HELD_OUT_EPISODES,
+    HELDOUT_FILE,
+    RELIABLE_HELDOUT_FILE,
+    _steps,
+    _tune,
+    compare_on_held_out,
+    heldout_numbers,
+    load_heldout,
+    plot_heldout,
+    rerun_numbers,
+    rerun_seed,
+    save_heldout,
+    staying_numbers,
+)
 
 __all__ = [
     "HELDOUT_FILE",
+    "HELD_OUT_EPISODES",
+    "RELIABLE_HELDOUT_FILE",
+    "RELIABLE_STUDY_FILE",
+    "RELIABLE_STUDY_NAME",
     "SCALING_FILE",
     "STUDY_FILE",
     "STUDY_NAME",
     "compare_on_held_out",
     "complete_steps",
     "curse_numbers",
+    "design_of",
+    "halving_numbers",
     "heldout_numbers",
     "items",
     "load_heldout",
@@ -47,6 +67,8 @@ __all__ = [
     "rerun_seed",
     "save_heldout",
     "scaling_numbers",
+    "seed_share",
+    "staying_numbers",
     "study_numbers",
 ]
 
@@ -54,20 +76,12 @@ __all__ = [
 STUDY_FILE = CHECKPOINT_DIR / "tune_study.log"
 #: Its name in that file.
 STUDY_NAME = "cartpole-dqn"
-#: The search's best configuration against ``TUNED`` on the report seeds.
-HELDOUT_FILE = CHECKPOINT_DIR / "tune_heldout.npz"
+#: The second search: ``tutorial-lib tune --design reliable --study cartpole-dqn-reliable``.
+RELIABLE_STUDY_FILE = CHECKPOINT_DIR / "tune_reliable_study.log"
+#: Its name in that file.
+RELIABLE_STUDY_NAME = "cartpole-dqn-reliable"
 #: Trials per hour for 1 and 2 workers (``benchmarks/bench_tune.py --scaling``).
 SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
-
-#: Greedy episodes each final network is scored on after training, from
-#: :data:`~tutorial_lib.experiments.runs.HELD_OUT_EVAL_SEED`.
-HELD_OUT_EPISODES = 100
-
-
-def _tune():
-    from tutorial_lib import tune  # needs Optuna, the `tune` extra
-
-    return tune
 
 
 def load_study(path=STUDY_FILE, name=STUDY_NAME):
@@ -92,32 +106,41 @@ def load_study(path=STUDY_FILE, name=STUDY_NAME):
     return optuna.load_study(study_name=name, storage=memory)
 
 
-def study_numbers(study):
-    """Glued numbers of the study: its trials by state, the best value and its hyperparameters."""
+def design_of(study):
+    """The design of a study's search, from the search space it remembers: ``"median"`` or
+    ``"reliable"``."""
+    space = study.user_attrs.get("search_space", _tune().SEARCH_SPACE)
+    return "reliable" if space == _tune().RELIABLE_SEARCH_SPACE else "median"
+
+
+def study_numbers(study, prefix="tuning"):
+    """Glued numbers of the study: its trials by state, the best value and its hyperparameters
+    (named ``<prefix>_...``)."""
     import optuna
 
     states = [t.state for t in study.trials]
     state = optuna.trial.TrialState
     best = study.best_trial
     numbers = {
-        "tuning_trials": len(states),
-        "tuning_complete": states.count(state.COMPLETE),
-        "tuning_pruned": states.count(state.PRUNED),
-        "tuning_failed": states.count(state.FAIL),
-        "tuning_seeds": int(study.user_attrs["seeds"]),
-        "tuning_max_steps": int(study.user_attrs["max_steps"]),
-        "tuning_best_trial": best.number,
-        "tuning_best_value": float(best.value),
-        "tuning_search_hours": _search_hours(study),
-        "tuning_first_tuning_seed": _tune().TUNING_SEED_START,
+        "trials": len(states),
+        "complete": states.count(state.COMPLETE),
+        "pruned": states.count(state.PRUNED),
+        "failed": states.count(state.FAIL),
+        "seeds": int(study.user_attrs["seeds"]),
+        "max_steps": int(study.user_attrs["max_steps"]),
+        "best_trial": best.number,
+        "best_value": float(best.value),
+        "best_median": float(np.median(best.user_attrs["steps"])),
+        "search_hours": _search_hours(study),
+        "first_tuning_seed": _tune().TUNING_SEED_START,
     }
     for name, value in best.params.items():
-        numbers[f"tuning_best_{name}"] = float(value) if isinstance(value, float) else int(value)
+        numbers[f"best_{name}"] = float(value) if isinstance(value, float) else int(value)
     every = best.params["train_every"]
-    numbers["tuning_best_train_every_text"] = (
+    numbers["best_train_every_text"] = (
         "every environment step" if every == 1 else f"every {every} environment steps"
     )
-    return numbers
+    return {f"{prefix}_{name}": value for name, value in numbers.items()}
 
 
 def _search_hours(study):
@@ -230,13 +253,30 @@ def lenient_trial(study):
     }
 
 
+def seed_share(study):
+    """The seeds the search trained, as a share of every trial's seeds (1: nothing pruned)."""
+    trained = sum(len(t.user_attrs.get("steps", [])) for t in study.trials)
+    return trained / (int(study.user_attrs["seeds"]) * len(study.trials))
+
+
+def halving_numbers(study, prefix="tuning_second"):
+    """Successive halving, counted: the share of seeds trained, and the trials stopped after 2,
+    3 and 5 seeds (``<prefix>_stopped_at_<k>``)."""
+    import optuna
+
+    pruned = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.PRUNED,))
+    stopped = [len(t.user_attrs.get("steps", [])) for t in pruned]
+    numbers = {f"{prefix}_seed_share": seed_share(study)}
+    for k in (2, 3, 5):
+        numbers[f"{prefix}_stopped_at_{k}"] = stopped.count(k)
+    return numbers
+
+
 def pruning_numbers(study):
     """How many seeds the search trained against all of them; the trial the pruner spared."""
-    n_seeds = int(study.user_attrs["seeds"])
-    trained = sum(len(t.user_attrs.get("steps", [])) for t in study.trials)
     spared = lenient_trial(study)
     return {
-        "tuning_seed_share": trained / (n_seeds * len(study.trials)),
+        "tuning_seed_share": seed_share(study),
         "tuning_lenient_trial": spared["number"],
         "tuning_lenient_first": spared["first"],
         "tuning_lenient_value": spared["value"],
@@ -252,19 +292,22 @@ def plot_trial_noise(study, data):
     import matplotlib.pyplot as plt
 
     steps = complete_steps(study)
-    order = sorted(steps, key=lambda number: (np.median(steps[number]), number))
+    design = design_of(study)
+    score = {number: _tune().score(steps[number], design) for number in steps}
+    order = sorted(steps, key=lambda number: (score[number], number))
     budget = int(study.user_attrs["max_steps"])
     figure, axis = plt.subplots(figsize=(10, 3.8))
     for x, number in enumerate(order):
         axis.scatter(np.full(len(steps[number]), x), steps[number], s=14, color="C0")
-        axis.hlines(np.median(steps[number]), x - 0.35, x + 0.35, color="k")
+        axis.hlines(score[number], x - 0.35, x + 0.35, color="k")
     held_out = _steps(data, "searched")
     x = len(order) + 1
     axis.scatter(np.full(len(held_out), x), held_out, s=14, color="C3")
-    axis.hlines(np.median(held_out), x - 0.35, x + 0.35, color="C3")
+    axis.hlines(_tune().score(held_out, design), x - 0.35, x + 0.35, color="C3")
     axis.axhline(budget, color="grey", ls=":", label=f"search budget ({budget:,} steps)")
     axis.set_xticks([*range(len(order)), x], [*map(str, order), "best,\nheld out"], fontsize=7)
-    axis.set_xlabel("complete trials, best median first (number of the trial)")
+    statistic = "median" if design == "median" else "75th percentile"
+    axis.set_xlabel(f"complete trials, best {statistic} first (number of the trial)")
     axis.set_ylabel("steps until solved")
     axis.set_title("Every seed of every complete trial; the winner again on the report seeds")
     axis.legend(loc="upper left")
@@ -272,162 +315,20 @@ def plot_trial_noise(study, data):
     return figure
 
 
-# ---------------------------------------------------------------------------
-# The search's best against TUNED on seeds no search used
-# ---------------------------------------------------------------------------
+def curse_numbers(study, data, prefix="tuning"):
+    """The best trial's value on its tuning seeds beside the same statistic on the held-out seeds.
 
-
-def compare_on_held_out(best_params, seeds=None, jobs=2):
-    """Train ``TUNED`` and the search's best config on each report seed; score both.
-
-    Both train under :data:`~tutorial_lib.dqn.TUNED_RUN` (60 000 steps at most, solved when the
-    greedy mean over 100 episodes reaches 475), and each final network is then scored on 100
-    fresh greedy episodes no decision used.
-
-    Args:
-        best_params: the best trial's ``params``.
-        seeds: the seeds (default :data:`tutorial_lib.tune.REPORT_SEEDS`).
-        jobs: processes to train in.
-
-    Returns:
-        dict: ``seeds``, and for ``tuned`` and ``searched``: ``solved_step`` (-1 unsolved),
-        ``wall_s`` and ``held_out`` arrays; ``params`` (the best params as JSON).
-    """
-    tune = _tune()
-    seeds = list(tune.REPORT_SEEDS if seeds is None else seeds)
-    searched = tune.config_from_params(best_params)
-    data = {"seeds": np.array(seeds), "params": json.dumps(dict(best_params), sort_keys=True)}
-    for name, config in (("tuned", TUNED), ("searched", searched)):
-        runs = tuned_runs(seeds=seeds, jobs=jobs, config=config)
-        data[f"{name}_solved_step"] = np.array([_solved_step(r) for r in runs])
-        data[f"{name}_wall_s"] = np.array([r.wall_time_s for r in runs])
-        data[f"{name}_held_out"] = held_out_means(runs, episodes=HELD_OUT_EPISODES)
-    return data
-
-
-def _solved_step(run):
-    return run.solved_step if run.solved else -1
-
-
-def save_heldout(data, path=HELDOUT_FILE):
-    """Write :func:`compare_on_held_out`'s result."""
-    np.savez(path, **data)
-
-
-def load_heldout(path=HELDOUT_FILE):
-    """Read :func:`save_heldout`'s file (a missing one names the command that writes it)."""
-    with load_shipped(path, "bench_tune.py --heldout") as file:
-        data = {key: file[key] for key in file.files}
-    data["params"] = str(data["params"])
-    return data
-
-
-def _steps(data, name):
-    """Steps to solve, an unsolved run counted at the budget."""
-    steps = data[f"{name}_solved_step"].astype(float)
-    return np.where(steps < 0, TUNED_RUN.max_steps, steps)
-
-
-def heldout_numbers(data):
-    """Glued numbers of the comparison: solved runs, median steps and held-out scores of each."""
-    numbers = {"tuning_report_seeds": len(data["seeds"]),
-               "tuning_report_first": int(data["seeds"][0]),
-               "tuning_report_last": int(data["seeds"][-1])}  # fmt: skip
-    for name in ("tuned", "searched"):
-        solved = data[f"{name}_solved_step"] >= 0
-        numbers[f"tuning_{name}_solved"] = int(solved.sum())
-        numbers[f"tuning_{name}_median_steps"] = float(np.median(_steps(data, name)))
-        numbers[f"tuning_{name}_median_s"] = float(np.median(data[f"{name}_wall_s"]))
-        numbers[f"tuning_{name}_heldout_median"] = float(np.median(data[f"{name}_held_out"]))
-        numbers[f"tuning_{name}_heldout_min"] = float(np.min(data[f"{name}_held_out"]))
-    quicker = _steps(data, "searched") < _steps(data, "tuned")
-    numbers["tuning_searched_quicker_seeds"] = int(quicker.sum())
-    numbers["tuning_verdict"] = _verdict(numbers)
-    return numbers
-
-
-def _verdict(n):
-    """One sentence: did the search beat the hand-tuned preset on the held-out seeds?"""
-    fewer = n["tuning_searched_median_steps"] < n["tuning_tuned_median_steps"]
-    solved = (n["tuning_searched_solved"] > n["tuning_tuned_solved"]) - (
-        n["tuning_searched_solved"] < n["tuning_tuned_solved"]
-    )
-    if fewer and solved >= 0:
-        return "the search's configuration beat the hand-tuned preset on these seeds"
-    if not fewer and solved <= 0:
-        return "the search did not beat the hand-tuned preset on these seeds"
-    return "neither configuration beat the other on both counts"
-
-
-def curse_numbers(study, data):
-    """The best trial's value on its tuning seeds beside its median on the held-out seeds.
-
-    ``tuning_curse_ratio`` is held-out median steps / tuning-seed median steps: above 1 when the
-    best of many trials was partly luck on the seeds that chose it.
-    ``tuning_heldout_over_budget`` counts the held-out seeds that took more steps than the
+    ``<prefix>_curse_ratio`` is the held-out score / the tuning-seed score, each the study's
+    statistic (the median, or the 75th percentile of the second search): above 1 when the best
+    of many trials was partly luck on the seeds that chose it.
+    ``<prefix>_heldout_over_budget`` counts the held-out seeds that took more steps than the
     search's budget per seed (the search would have counted them as failures).
     """
     steps = _steps(data, "searched")
+    held_out = _tune().score(steps, design_of(study))  # the statistic that chose it
     return {
-        "tuning_curse_ratio": float(np.median(steps)) / float(study.best_value),
-        "tuning_heldout_over_budget": int((steps > int(study.user_attrs["max_steps"])).sum()),
-    }
-
-
-def plot_heldout(data):
-    """Steps to solve and held-out score of each report seed, the two configs side by side."""
-    import matplotlib.pyplot as plt
-
-    figure, (steps_axis, score_axis) = plt.subplots(1, 2, figsize=(10, 3.8))
-    names = (("tuned", "TUNED (by hand)"), ("searched", "best of the search"))
-    for x, (name, label) in enumerate(names):
-        steps, scores = _steps(data, name), data[f"{name}_held_out"]
-        jitter = np.linspace(-0.15, 0.15, len(steps))
-        steps_axis.scatter(x + jitter, steps, s=18, label=label)
-        steps_axis.hlines(np.median(steps), x - 0.3, x + 0.3, color="k")
-        score_axis.scatter(x + jitter, scores, s=18)
-        score_axis.hlines(np.median(scores), x - 0.3, x + 0.3, color="k")
-    for axis in (steps_axis, score_axis):
-        axis.set_xticks([0, 1], [label for _, label in names])
-        axis.set_xlim(-0.6, 1.6)
-    steps_axis.axhline(TUNED_RUN.max_steps, color="grey", ls=":", label="budget (unsolved)")
-    steps_axis.set_ylabel("steps until solved")
-    steps_axis.set_title(f"{len(data['seeds'])} held-out seeds (line: median)")
-    score_axis.axhline(475, color="grey", ls="--", label="475")
-    score_axis.set_ylabel("mean return, 100 fresh greedy episodes")
-    score_axis.set_title("The final networks, scored afterwards")
-    score_axis.legend(loc="lower right")
-    figure.tight_layout()
-    return figure
-
-
-def rerun_seed(data, index=None):
-    """Re-train the searched config on one report seed now, as the page does at build time.
-
-    Args:
-        data: the shipped comparison (:func:`load_heldout`).
-        index: which report seed (``None``: the one the shipped run solved in the fewest
-            steps, so that the page's build stays short).
-    """
-    config = _tune().config_from_params(json.loads(data["params"]))
-    if index is None:
-        solved = np.where(data["searched_solved_step"] > 0, data["searched_solved_step"], np.inf)
-        index = int(np.argmin(solved))
-    seed = int(data["seeds"][index])
-    (run,) = tuned_runs(seeds=[seed], jobs=1, config=config)
-    return {"seed": seed, "solved_step": _solved_step(run)}
-
-
-def rerun_numbers(data, rerun):
-    """Glued numbers of :func:`rerun_seed` beside the shipped run of the same seed."""
-    shipped = int(data["searched_solved_step"][list(data["seeds"]).index(rerun["seed"])])
-    return {
-        "tuning_rerun_seed": rerun["seed"],
-        "tuning_rerun_steps": rerun["solved_step"],
-        "tuning_rerun_shipped_steps": shipped,
-        "tuning_rerun_same": "the same number of steps"
-        if rerun["solved_step"] == shipped
-        else "a different number of steps (this machine's CPU kernels round differently)",
+        f"{prefix}_curse_ratio": held_out / float(study.best_value),
+        f"{prefix}_heldout_over_budget": int((steps > int(study.user_attrs["max_steps"])).sum()),
     }
 
 
@@ -475,4 +376,18 @@ def items(quick=False):
     yield Item("rerun", numbers=rerun_numbers(data, rerun_seed(data)))  # a few seconds
     yield Item("importances", figure=plot_importances(study))
     yield Item("scaling", numbers=scaling_numbers(load_scaling()))
+    second = load_study(RELIABLE_STUDY_FILE, RELIABLE_STUDY_NAME)
+    second_data = load_heldout(RELIABLE_HELDOUT_FILE)
+    yield Item(
+        "second_noise",
+        figure=plot_trial_noise(second, second_data),
+        numbers=study_numbers(second, "tuning_second") | halving_numbers(second),
+    )
+    yield Item(
+        "second_heldout",
+        figure=plot_heldout(second_data),
+        numbers=heldout_numbers(second_data, "tuning_second")
+        | curse_numbers(second, second_data, "tuning_second")
+        | staying_numbers(),
+    )
     yield Item("page_time", numbers={"tuning_page_time": time.perf_counter() - t0})
