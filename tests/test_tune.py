@@ -561,6 +561,36 @@ def test_ctrl_c_stops_every_worker_and_keeps_the_study(tmp_path):
     assert np.all([s.is_finished() for s in states])
 
 
+def test_a_sigterm_between_trials_fails_the_next_trial_instead_of_leaving_one_running(
+    monkeypatch,
+):
+    """Ctrl-C reaches a worker as SIGTERM. Raised while Optuna creates a trial, before the
+    objective runs, it would leave that trial "running" with no worker; so between trials it is
+    only noted, and the next trial stops as it starts, inside the objective."""
+    monkeypatch.setattr(tune_workers, "_STOP_REQUESTED", False)
+    monkeypatch.setattr(tune_workers, "_IN_OBJECTIVE", False)
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        tune_workers._stop_worker(signal.SIGTERM, None)  # between trials: noted, not raised
+        assert tune_workers._STOP_REQUESTED
+
+        def objective(trial):
+            with tune_workers._stoppable():
+                return 1.0
+
+        study = optuna.create_study()
+        with pytest.raises(KeyboardInterrupt):
+            study.optimize(objective, n_trials=3)
+        assert [t.state for t in study.trials] == [optuna.trial.TrialState.FAIL]
+        assert not tune_workers._IN_OBJECTIVE
+        # inside the objective a SIGTERM stops the trial at once
+        monkeypatch.setattr(tune_workers, "_STOP_REQUESTED", False)
+        with pytest.raises(KeyboardInterrupt), tune_workers._stoppable():
+            tune_workers._stop_worker(signal.SIGTERM, None)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def test_a_lock_left_by_a_killed_writer_is_cleared(tmp_path, monkeypatch):
     # A worker killed while writing leaves Optuna's lock (a symbolic link to the journal)
     # behind; after its grace period (30 s) the next writer clears it, whatever the

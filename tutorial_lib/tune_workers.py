@@ -99,13 +99,14 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps, design="m
     tag = worker_tag()
 
     def tagged_objective(trial):
-        # Draw every hyperparameter before the trial is tagged as this worker's: a trial
-        # queued again after its worker died then repeats the whole point, not part of it.
-        # (objective's own draw gets the same values back.) A worker killed before the tag
-        # leaves an untagged trial, which recover_dead_trials fails after a grace period.
-        tune_search.suggest(trial, design)
-        trial.set_user_attr("worker", tag)
-        return tune_search.objective(trial, seeds, max_steps, design)
+        with _stoppable():  # a SIGTERM from here on stops this trial, which Optuna marks failed
+            # Draw every hyperparameter before the trial is tagged as this worker's: a trial
+            # queued again after its worker died then repeats the whole point, not part of it.
+            # (objective's own draw gets the same values back.) A worker killed before the tag
+            # leaves an untagged trial, which recover_dead_trials fails after a grace period.
+            tune_search.suggest(trial, design)
+            trial.set_user_attr("worker", tag)
+            return tune_search.objective(trial, seeds, max_steps, design)
 
     # A worker ignores Ctrl-C (see start_workers); the command passes it on once, as SIGTERM.
     # Optuna then marks the running trial failed, and the worker ends quietly.
@@ -120,14 +121,35 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps, design="m
 
 
 _STOP_REQUESTED = False
+_IN_OBJECTIVE = False
 
 
 def _stop_worker(signum, frame):
-    """SIGTERM in a worker: stop the running trial as Ctrl-C would (once)."""
+    """SIGTERM in a worker: stop the running trial as Ctrl-C would (once).
+
+    Only inside the objective, where Optuna catches the interruption and marks the trial
+    failed. Between trials (Optuna creating the next one, or telling the last one's value), an
+    interruption would leave a trial "running" that no worker runs; there it is only noted, and
+    the next trial stops as it starts (:func:`_stoppable`).
+    """
     global _STOP_REQUESTED
     signal.signal(signum, signal.SIG_IGN)
     _STOP_REQUESTED = True
-    raise KeyboardInterrupt
+    if _IN_OBJECTIVE:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _stoppable():
+    """The objective's body: a SIGTERM now, or one noted before it began, stops the trial."""
+    global _IN_OBJECTIVE
+    _IN_OBJECTIVE = True  # first, so that a SIGTERM from here on raises at once
+    try:
+        if _STOP_REQUESTED:
+            raise KeyboardInterrupt
+        yield
+    finally:
+        _IN_OBJECTIVE = False
 
 
 def interrupt_workers(processes, grace_s=30):
