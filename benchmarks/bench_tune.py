@@ -111,7 +111,7 @@ def scaling(save, workers_list, n_trials, max_steps):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--heldout", action="store_true", help="best of the study against TUNED")
-    parser.add_argument("--design", choices=("median", "reliable"), default="median",
+    parser.add_argument("--design", choices=tune.DESIGNS, default="median",
                         help="which search --heldout judges (reliable: against STABLE)")  # fmt: skip
     parser.add_argument("--scaling", action="store_true", help="trials per hour against workers")
     parser.add_argument("--save", action="store_true", help="write the shipped files")

@@ -342,7 +342,7 @@ def test_the_curse_numbers_count_held_out_seeds_over_the_search_budget():
 def test_a_reliable_comparison_names_stable_and_orders_by_the_quantile():
     study = study_of([[2_000, 2_100, 2_200, 9_000], [3_000, 3_000, 3_100, 3_200]], seeds=4)
     study.set_user_attr("search_space", tune.RELIABLE_SEARCH_SPACE)
-    assert tuning.design_of(study) == "reliable"
+    assert tune.design_of(study) == "reliable"
     data = heldout([10_000, 9_000], [5_000, -1])
     data = {k.replace("tuned_", "stable_"): v for k, v in data.items()}
     data |= {"design": "reliable", "hand": "stable"}

@@ -184,6 +184,8 @@ def test_a_reliable_study_starts_from_stable_and_refuses_the_first_design(tmp_pa
     storage = tune.open_storage(tmp_path / "r.log")
     study = tune.create_study("r", storage, n_seeds=2, max_steps=300, design="reliable")
     assert study.user_attrs["search_space"] == tune.RELIABLE_SEARCH_SPACE
+    assert tune.design_of(study) == "reliable"
+    assert tune.design_of(optuna.create_study()) == "median"  # a study that remembers no space
     study.optimize(
         lambda t: tune.objective(t, tune.tuning_seeds(2), max_steps=300, design="reliable"),
         n_trials=1,

@@ -55,6 +55,7 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     check_study_name,
     config_from_params,
     default_storage_path,
+    design_of,
     make_pruner,
     make_sampler,
     objective,
@@ -93,6 +94,7 @@ __all__ = [
     "config_from_params",
     "create_study",
     "default_storage_path",
+    "design_of",
     "make_pruner",
     "make_sampler",
     "objective",
@@ -299,11 +301,7 @@ def best_summary(study):
         return "no trial has finished yet"
     steps = best.user_attrs.get("steps", [])
     params = ", ".join(f"{k}={_fmt(v)}" for k, v in sorted(best.params.items()))
-    measure = (
-        "median"
-        if study.user_attrs.get("search_space") != RELIABLE_SEARCH_SPACE
-        else (f"{RELIABLE_QUANTILE:.0%} quantile")
-    )
+    measure = "median" if design_of(study) == "median" else f"{RELIABLE_QUANTILE:.0%} quantile"
     return (
         f"best: trial {best.number}, {measure} {best.value:,.0f} steps to solve "
         f"(seeds: {', '.join(f'{s:,}' for s in steps)})\n  {params}"

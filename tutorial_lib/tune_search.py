@@ -182,6 +182,13 @@ def search_space(design="median"):
     return SEARCH_SPACE if check_design(design) == "median" else RELIABLE_SEARCH_SPACE
 
 
+def design_of(study):
+    """The design of a study's search, from the search space it remembers (``"median"`` if it
+    remembers none)."""
+    space = study.user_attrs.get("search_space", SEARCH_SPACE)
+    return "reliable" if space == RELIABLE_SEARCH_SPACE else "median"
+
+
 def suggest(trial, design="median"):
     """The config ``trial`` draws from the search space of ``design``: :func:`suggest_config`
     for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"``."""

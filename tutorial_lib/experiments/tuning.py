@@ -49,7 +49,6 @@ __all__ = [
     "compare_on_held_out",
     "complete_steps",
     "curse_numbers",
-    "design_of",
     "halving_numbers",
     "heldout_numbers",
     "items",
@@ -106,13 +105,6 @@ def load_study(path=STUDY_FILE, name=STUDY_NAME):
     return optuna.load_study(study_name=name, storage=memory)
 
 
-def design_of(study):
-    """The design of a study's search, from the search space it remembers: ``"median"`` or
-    ``"reliable"``."""
-    space = study.user_attrs.get("search_space", _tune().SEARCH_SPACE)
-    return "reliable" if space == _tune().RELIABLE_SEARCH_SPACE else "median"
-
-
 def study_numbers(study, prefix="tuning"):
     """Glued numbers of the study: its trials by state, the best value and its hyperparameters
     (named ``<prefix>_...``)."""
@@ -130,7 +122,6 @@ def study_numbers(study, prefix="tuning"):
         "max_steps": int(study.user_attrs["max_steps"]),
         "best_trial": best.number,
         "best_value": float(best.value),
-        "best_median": float(np.median(best.user_attrs["steps"])),
         "search_hours": _search_hours(study),
         "first_tuning_seed": _tune().TUNING_SEED_START,
     }
@@ -292,7 +283,7 @@ def plot_trial_noise(study, data):
     import matplotlib.pyplot as plt
 
     steps = complete_steps(study)
-    design = design_of(study)
+    design = _tune().design_of(study)
     score = {number: _tune().score(steps[number], design) for number in steps}
     order = sorted(steps, key=lambda number: (score[number], number))
     budget = int(study.user_attrs["max_steps"])
@@ -325,7 +316,7 @@ def curse_numbers(study, data, prefix="tuning"):
     search's budget per seed (the search would have counted them as failures).
     """
     steps = _steps(data, "searched")
-    held_out = _tune().score(steps, design_of(study))  # the statistic that chose it
+    held_out = _tune().score(steps, _tune().design_of(study))  # the statistic that chose it
     return {
         f"{prefix}_curse_ratio": held_out / float(study.best_value),
         f"{prefix}_heldout_over_budget": int((steps > int(study.user_attrs["max_steps"])).sum()),
