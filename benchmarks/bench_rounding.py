@@ -12,7 +12,9 @@ network this size, ``1e-5`` and ``1e-4`` ten and a hundred times that.
 Usage: ``python benchmarks/bench_rounding.py [--trials 150]`` (about 4 minutes per level).
 ``--start 20000 --seeds 0 1 2 3`` does the same for every seed's shipped network
 (``swing_dqn_seed_<seed>.pt``) on the first five held-out starts, the replay of
-``tests/test_swing.py::test_every_seeds_network_replays_its_held_out_scores``.
+``tests/test_swing.py::test_every_seeds_network_replays_its_held_out_scores``; with
+``--stem swing_tuned`` for the searched recipe's networks (``swing_tuned_seed_<seed>.pt``), the
+replay of ``tests/test_experiments_swing_tuned.py``.
 """
 
 import argparse
@@ -23,7 +25,6 @@ from torch import nn
 
 from tutorial_lib.dqn import greedy_policy, load_checkpoint
 from tutorial_lib.experiments import CHECKPOINT_DIR
-from tutorial_lib.experiments.swing_dqn import SEED_NETWORK_FILE
 from tutorial_lib.swing import evaluate_swing
 
 
@@ -48,12 +49,15 @@ def main():
     parser.add_argument(
         "--seeds", type=int, nargs="*", help="every seed's network instead of swing_dqn.pt"
     )
+    parser.add_argument(
+        "--stem", default="swing_dqn", help="with --seeds: the networks <stem>_seed_<seed>.pt"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     files = (
         ["swing_dqn.pt"]
         if args.seeds is None
-        else [SEED_NETWORK_FILE.format(seed=seed) for seed in args.seeds]
+        else [f"{args.stem}_seed_{seed}.pt" for seed in args.seeds]
     )
     for name in files:
         network, _, _ = load_checkpoint(CHECKPOINT_DIR / name)

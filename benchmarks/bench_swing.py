@@ -6,7 +6,7 @@ Prints the figures quoted in the chapter's closing note:
   registered env with Gymnasium's wrappers), per CPU second and per wall
   second, target 20 000 (``--no-train`` stops after this and the controller);
 - the largest angle the hand-written pumping controller reaches in 60 s;
-- for each DQN seed (preset ``tutorial_lib.swing.SWING``): training wall time,
+- for each DQN seed (``--preset``, ``tutorial_lib.swing.SWING`` by default): training wall time,
   the wall time until a training episode first swung to 20 and 45 degrees,
   and the greedy policy's largest angle over evaluation episodes. With
   ``--jobs`` above 1 the seeds train side by side and share the cores, so
@@ -21,6 +21,11 @@ starts. The chapter reports only the held-out scores.
 ``--save`` also writes the chapter's checkpoints and learning curves::
 
     python benchmarks/bench_swing.py --seeds 0 1 2 3 --save --jobs 2
+    python benchmarks/bench_swing.py --preset SWING_TUNED --seeds 0 1 2 3 --save --jobs 2
+
+``--preset`` is ``SWING`` (trained on 20 s episodes, the default) or ``SWING_TUNED`` (the swing
+search's best, ``tutorial-lib tune --design swing``, trained on 60 s episodes); the second writes
+``swing_tuned*`` files instead of ``swing_dqn*`` ones.
 
 (``tutorial_lib/checkpoints/swing_dqn.pt``: the network of the seed with the best greedy
 amplitude on the evaluation starts; ``swing_dqn_seed_<seed>.pt``: every seed's final
@@ -28,7 +33,7 @@ network; ``swing_dqn_runs.npz``: every seed's curves and scores). ``--rescore`` 
 shipped per-seed networks on the held-out starts again and rewrites only those arrays of the
 runs file (no training; about a minute)::
 
-    python benchmarks/bench_swing.py --rescore
+    python benchmarks/bench_swing.py --rescore [--preset SWING_TUNED]
 
 The chapter reads these files, and ``tests/test_swing.py`` re-trains the first
 episodes and re-scores the networks, within a stated band.
@@ -45,10 +50,13 @@ import torch
 
 from tutorial_lib.dqn import load_checkpoint, save_checkpoint
 from tutorial_lib.experiments import CHECKPOINT_DIR
-from tutorial_lib.experiments.swing_dqn import HELD_OUT_SEEDS, SEED_NETWORK_FILE
+from tutorial_lib.experiments.swing_dqn import HELD_OUT_SEEDS
 from tutorial_lib.swing import (
+    LONG_EPISODE_STEPS,
     SWING,
     SWING_RUN,
+    SWING_TUNED,
+    TRAIN_EPISODE_STEPS,
     PumpingController,
     SwingEnv,
     evaluate_swing,
@@ -63,6 +71,12 @@ from tutorial_lib.swing import (
 EVAL_EPISODES, EVAL_SEED = 5, 1000
 EVAL_SEEDS = list(range(EVAL_SEED, EVAL_SEED + EVAL_EPISODES))
 assert not set(EVAL_SEEDS) & set(HELD_OUT_SEEDS)  # the held-out starts chose nothing
+
+#: The presets: (config, steps of a training episode, the stem of the files ``--save`` writes).
+PRESETS = {
+    "SWING": (SWING, TRAIN_EPISODE_STEPS, "swing_dqn"),
+    "SWING_TUNED": (SWING_TUNED, LONG_EPISODE_STEPS, "swing_tuned"),
+}
 
 
 def held_out_arrays(policies):
@@ -79,14 +93,13 @@ def held_out_arrays(policies):
     }
 
 
-def rescore():
+def rescore(stem):
     """Score the shipped per-seed networks on the held-out starts; rewrite only those arrays."""
-    path = CHECKPOINT_DIR / "swing_dqn_runs.npz"
+    path = CHECKPOINT_DIR / f"{stem}_runs.npz"
     with np.load(path) as file:
         runs = {key: file[key] for key in file.files}
     networks = [
-        load_checkpoint(CHECKPOINT_DIR / SEED_NETWORK_FILE.format(seed=int(seed)))[0]
-        for seed in runs["seeds"]
+        load_checkpoint(CHECKPOINT_DIR / f"{stem}_seed_{int(seed)}.pt")[0] for seed in runs["seeds"]
     ]
     runs.update(held_out_arrays([greedy_policy(network) for network in networks]))
     np.savez_compressed(path, **runs)
@@ -116,6 +129,10 @@ def steps_per_second(env, steps=50_000):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
+    parser.add_argument("--preset", choices=PRESETS, default="SWING", help="the recipe to train")
+    parser.add_argument(
+        "--episode-steps", type=int, help="steps of a training episode, instead of the preset's"
+    )
     parser.add_argument("--save", action="store_true", help="write the checkpoint and curves")
     parser.add_argument("--jobs", type=int, default=1, help="seeds trained at the same time")
     parser.add_argument("--no-train", action="store_true", help="speed and controller only")
@@ -124,8 +141,13 @@ def main():
     )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    config, episode_steps, stem = PRESETS[args.preset]
+    if args.episode_steps is not None:
+        if args.save:
+            parser.error("--episode-steps changes the recipe: its runs are not saved (no --save)")
+        episode_steps = args.episode_steps
     if args.rescore:
-        rescore()
+        rescore(stem)
         return
 
     (bare, bare_cpu), (wrapped, wrapped_cpu) = (
@@ -151,7 +173,8 @@ def main():
     # One process per seed, a few at a time (each trains on one torch thread).
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=args.jobs, mp_context=context) as pool:
-        trained = list(pool.map(_train, args.seeds))
+        jobs = len(args.seeds)
+        trained = list(pool.map(_train, args.seeds, [config] * jobs, [episode_steps] * jobs))
     for seed, (run, greedy) in zip(args.seeds, trained, strict=True):
         t20, t45 = run.time_to_reach(20.0), run.time_to_reach(45.0)
         print(
@@ -164,15 +187,26 @@ def main():
         if best is None or greedy.mean() > best[2].mean():
             best = (seed, run, greedy)
 
+    held_out = held_out_arrays([greedy_policy(r.result.network) for _, r, _ in runs])
+    ctrl_rope = held_out["controller_heldout_rope_deg"].mean()
+    ctrl_com = held_out["controller_heldout_com_deg"].mean()
+    print(f"controller, held-out starts: peak rope angle {ctrl_rope:.1f} deg, "
+          f"centre-of-mass amplitude {ctrl_com:.1f} deg")  # fmt: skip
+    rows = zip(args.seeds, held_out["heldout_rope_deg"], held_out["heldout_com_deg"], strict=True)
+    for s, rope, com in rows:
+        print(f"DQN seed {s}, held-out starts: peak rope angle {rope.mean():.1f} deg "
+              f"({100 * rope.mean() / ctrl_rope:.0f}% of the controller; lowest start "
+              f"{rope.min():.1f}), centre-of-mass amplitude {com.mean():.1f} deg "
+              f"({100 * com.mean() / ctrl_com:.0f}%)")  # fmt: skip
+
     if args.save:
         seed, run, greedy = best
-        save_checkpoint(CHECKPOINT_DIR / "swing_dqn.pt", run.result.network, SWING, SWING_RUN)
+        save_checkpoint(CHECKPOINT_DIR / f"{stem}.pt", run.result.network, config, SWING_RUN)
         for s, r, _ in runs:
-            path = CHECKPOINT_DIR / SEED_NETWORK_FILE.format(seed=s)
-            save_checkpoint(path, r.result.network, SWING, SWING_RUN)
-        held_out = held_out_arrays([greedy_policy(r.result.network) for _, r, _ in runs])
+            path = CHECKPOINT_DIR / f"{stem}_seed_{s}.pt"
+            save_checkpoint(path, r.result.network, config, SWING_RUN)
         np.savez_compressed(
-            CHECKPOINT_DIR / "swing_dqn_runs.npz",
+            CHECKPOINT_DIR / f"{stem}_runs.npz",
             seeds=np.array([s for s, _, _ in runs]),
             max_angles_deg=np.array([r.max_angles_deg for _, r, _ in runs]),
             returns=np.array([r.result.returns for _, r, _ in runs]),
@@ -191,18 +225,19 @@ def main():
                     "train_wall_s": [r.result.wall_time_s for _, r, _ in runs],
                     "time_to_20_s": [r.time_to_reach(20.0) for _, r, _ in runs],
                     "time_to_45_s": [r.time_to_reach(45.0) for _, r, _ in runs],
+                    "episode_steps": episode_steps,
                 }
             ),
         )
         print(
-            f"saved swing_dqn.pt (seed {seed}), every seed's network and swing_dqn_runs.npz "
+            f"saved {stem}.pt (seed {seed}), every seed's network and {stem}_runs.npz "
             f"in {CHECKPOINT_DIR}"
         )
 
 
-def _train(seed):
+def _train(seed, config, episode_steps):
     torch.set_num_threads(1)
-    run = train_swing_dqn(seed)
+    run = train_swing_dqn(seed, config, episode_steps=episode_steps)
     policy = greedy_policy(run.result.network)
     return run, evaluate_swing(policy, EVAL_EPISODES, EVAL_SEED)["peak_rope_deg"]
 

@@ -299,6 +299,7 @@ _PRESETS = [
     ("tutorial_lib.dqn_presets", "SEARCHED"),
     ("tutorial_lib.swing", "SWING"),
     ("tutorial_lib.swing", "SWING_RUN"),
+    ("tutorial_lib.swing", "SWING_TUNED"),
 ]
 
 

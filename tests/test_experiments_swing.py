@@ -37,6 +37,9 @@ NAMES = [
     "action_shares",
     "posture_by_phase",
     "comparison",
+    "controller_early",
+    "tuned_seeds",
+    "tuned_replay",
 ]
 
 
@@ -63,7 +66,7 @@ def test_items_come_in_page_order_with_unique_names(quick_items):
 
 def test_every_figure_has_axes_with_data(quick_items):
     figures = [item.figure for item in quick_items if item.figure is not None]
-    assert len(figures) == 7
+    assert len(figures) == 8
     for fig in figures:
         assert isinstance(fig, Figure)
         drawn = [ax.lines or ax.patches or ax.images or ax.collections for ax in fig.axes]

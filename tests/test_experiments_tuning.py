@@ -197,14 +197,15 @@ def test_items_give_every_number_the_page_quotes():
     assert len(quoted) >= 25
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [
-        "history", "noise", "heldout", "importances", "second_noise", "second_heldout"
+        "history", "noise", "heldout", "importances", "second_noise", "second_heldout",
+        "swing_history",
     ]  # fmt: skip
 
 
 def test_the_page_quotes_at_most_about_twenty_five_glued_numbers_per_search():
-    # two searches, each told by its own figures: no wall of numbers
+    # three searches, each told by its own figures: no wall of numbers
     quoted = GLUE_ROLE.findall(PAGE.read_text(encoding="utf-8"))
-    assert 30 <= len(quoted) <= 50, len(quoted)
+    assert 40 <= len(quoted) <= 65, len(quoted)
 
 
 #: Report seeds of the search's best trained again, and the false-failure rate of the band.
@@ -422,3 +423,27 @@ def test_the_shipped_second_study_is_its_design_and_started_from_stable():
     assert (data["design"], data["hand"]) == ("reliable", "stable")
     assert list(data["seeds"]) == list(tune.REPORT_SEEDS)
     assert tune.config_from_params(study.best_params, "reliable") == SEARCHED
+
+
+def test_the_shipped_swing_study_is_its_design_and_started_from_swing():
+    from tutorial_lib.swing import SWING_TUNED
+
+    study = tuning.load_study(tuning.SWING_STUDY_FILE, tuning.SWING_STUDY_NAME)
+    assert tune.design_of(study) == "swing"
+    assert study.direction == optuna.study.StudyDirection.MAXIMIZE
+    assert (study.user_attrs["seeds"], study.user_attrs["max_steps"]) == (4, 120_000)
+    assert study.user_attrs["env_id"] == "tutorial_lib/Swing-v0"
+    assert study.trials[0].params == tune.SWING_PARAMS  # it started from the chapter's recipe
+    state = optuna.trial.TrialState
+    assert not study.get_trials(states=(state.RUNNING, state.WAITING))
+    for trial in study.get_trials(states=(state.COMPLETE,)):
+        amplitudes = trial.user_attrs["amplitudes"]
+        assert len(amplitudes) == 4 and all(0 < a <= 180 for a in amplitudes)  # an arccos
+        assert trial.value == tune.score(amplitudes, "swing")
+    pruned = study.get_trials(states=(state.PRUNED,))
+    assert {len(t.user_attrs["amplitudes"]) for t in pruned} <= {2, 3}  # the rungs
+    assert study.best_value > study.trials[0].value  # the search found better than SWING
+    assert tune.config_from_params(study.best_params, "swing") == SWING_TUNED
+    numbers = tuning.swing_search_numbers(study)
+    assert numbers["tuning_swing_first_value"] == study.trials[0].value
+    assert 0 < numbers["tuning_swing_seed_share"] < 1  # halving stopped some trials early

@@ -59,6 +59,7 @@ LIBRARY = {
     "tutorial_lib.swing_physics": "swing",
     "tutorial_lib.swing_control": "swing",
     "tutorial_lib.swing": "swing",
+    "tutorial_lib.tune_swing": "tuning",
     "tutorial_lib.tune_search": "tuning",
     "tutorial_lib.tune_workers": "tuning",
     "tutorial_lib.tune": "tuning",
@@ -68,6 +69,7 @@ LIBRARY = {
 SHARED_EXPERIMENTS = {"runs", "plots", "diagrams"}
 PAGE_OF = {
     "swing_dqn": "swing",
+    "swing_tuned": "swing",
     "ladder": "reliable",
     "stability": "reliable",
     "transfer": "reliable",

@@ -115,9 +115,12 @@ def test_pip_install_gives_the_library_alone(tmp_path):
     assert shipped["swing_seeds"] >= 3 and 0 <= shipped["agent_action"] <= 4
     assert shipped["tune_files"] == [True, True, True] and shipped["tune_report_seeds"] == 20
     tune_modules = [m for m in found["modules"] if m.startswith("tutorial_lib.tune")]
-    assert sorted(shipped["tune_errors"]) == tune_modules == [
+    assert sorted(shipped["tune_errors"]) == [
         "tutorial_lib.tune", "tutorial_lib.tune_search", "tutorial_lib.tune_workers"
     ]  # fmt: skip
+    # the swing's search space and a seed's amplitude need no Optuna (a trial is duck-typed)
+    assert tune_modules == [*sorted(shipped["tune_errors"])[:2], "tutorial_lib.tune_swing",
+                            "tutorial_lib.tune_workers"]  # fmt: skip
     assert all("pip install 'tutorial_lib[tune]'" in e for e in shipped["tune_errors"].values())
     assert found["absent"] == BOOK_TOOLS, "book tools installed with the library"
 

@@ -150,7 +150,9 @@ def test_the_reliable_score_is_the_75th_percentile():
     assert tune.score(steps) == 2_500.0  # the median does not see it
     assert tune.score(steps, "reliable") == 3_000 + 0.25 * 17_000  # the quantile does
     assert tune.score([7], "reliable") == 7.0
-    with pytest.raises(ValueError, match="design must be one of median, reliable; got 'mean'"):
+    with pytest.raises(
+        ValueError, match="design must be one of median, reliable, swing; got 'mean'"
+    ):
         tune.score(steps, "mean")
     with pytest.raises(ValueError, match="design must be one of"):
         tune.make_pruner("quantile")

@@ -57,10 +57,12 @@ __all__ = [
     "ACTION_MEANINGS",
     "COM_WINDOW_S",
     "CONTROL_HZ",
+    "LONG_EPISODE_STEPS",
     "OBSERVATION_MEANINGS",
     "REWARDS",
     "SWING",
     "SWING_RUN",
+    "SWING_TUNED",
     "TRAIN_EPISODE_STEPS",
     "AmplitudeRecorder",
     "CustomReward",
@@ -177,6 +179,21 @@ SWING = DQNConfig(
 #: 20 s, :data:`TRAIN_EPISODE_STEPS`); the swing has no solved threshold.
 SWING_RUN = RunConfig(env_id="tutorial_lib/Swing-v0", max_episodes=None, max_steps=120_000)
 
+#: The recipe the swing's search found (``tutorial-lib tune --design swing``, the chapter
+#: "Tuning the DQN", its best trial, number 10): SWING with a longer horizon (a discount of
+#: 0.995, about 200 steps or 6.7 s ahead), three-step returns, two layers of 256 units, batches
+#: of 128, a gradient step every 2 environment steps at a smaller rate, and epsilon down to
+#: 0.01 over 40 000 steps, as SWING's. Train it on 60 s episodes, ``train_swing_dqn(seed,
+#: SWING_TUNED, episode_steps=LONG_EPISODE_STEPS)``, on SWING's budget, :data:`SWING_RUN`.
+SWING_TUNED = SWING.replace(
+    hidden=(256, 256),
+    lr=0.00019879228589570627,  # the trial's own rate, every digit
+    gamma=0.995,
+    batch_size=128,
+    train_every=Steps(2),
+    n_step=3,
+)
+
 
 @dataclass
 class SwingTraining:
@@ -200,10 +217,16 @@ class SwingTraining:
         return float(self.episode_end_s[reached[0]]) if len(reached) else None
 
 
-#: Length of a training episode, in steps (20 s): three times as many starts from near
-#: rest as 60 s episodes in the same budget. Evaluation episodes last the registered 60 s.
-#: (Training on 60 s episodes, ``episode_steps=1800``, is not among the shipped runs.)
+#: Length of a training episode of :data:`SWING`, in steps (20 s): three times as many starts
+#: from near rest as 60 s episodes in the same budget. Evaluation episodes last the registered
+#: 60 s.
 TRAIN_EPISODE_STEPS = 600
+
+#: Length of a training episode of :data:`SWING_TUNED`: the registered 60 s (1 800 steps). In
+#: 20 s from near rest even the hand-written controller swings only to about 20 degrees (half
+#: its minute's angle), so an agent trained on 20 s episodes never meets the large swings it
+#: is scored on.
+LONG_EPISODE_STEPS = 1_800
 
 
 def train_swing_dqn(

@@ -10,10 +10,12 @@ whose names this one re-exports:
   number of environment steps to solve returned, an unsolved seed counting at its budget), the
   sampler and pruner, and where a study lives (:func:`open_storage`: a journal file by default,
   or any database URL Optuna's RDB storage accepts);
-- two designs of the search (:data:`DESIGNS`): ``"median"``, the one above, and ``"reliable"``,
+- three designs of the search (:data:`DESIGNS`): ``"median"``, the one above, ``"reliable"``,
   the chapter's second search (:func:`suggest_reliable_config`, a space around
   :data:`~tutorial_lib.dqn.STABLE` that starts from it, the 75th percentile of the seeds'
-  steps, successive halving over seeds);
+  steps, successive halving over seeds), and ``"swing"``, the swing's DQN
+  (:mod:`tutorial_lib.tune_swing`: a space around :data:`~tutorial_lib.swing.SWING`, a seed's
+  centre-of-mass amplitude, the lower quartile over seeds, maximised);
 - this module: :func:`create_study` and :func:`tune`, ``workers`` processes that share the
   study (``tutorial-lib tune`` is :func:`tune` from a terminal);
 - :mod:`tutorial_lib.tune_workers`: the worker processes: how they start with Ctrl-C ignored,
@@ -54,8 +56,11 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     check_design,
     check_study_name,
     config_from_params,
+    default_max_steps,
     default_storage_path,
     design_of,
+    direction_of,
+    env_of,
     make_pruner,
     make_sampler,
     objective,
@@ -63,12 +68,21 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     optuna,  # as tune_search imports it: without the `tune` extra, it says what to install
     score,
     search_space,
+    seed_value,
     shown,
     steps_to_solve,
     suggest,
     suggest_config,
     suggest_reliable_config,
     tuning_seeds,
+)
+from tutorial_lib.tune_swing import (  # re-exported: the swing's search
+    SWING_PARAMS,
+    SWING_QUANTILE,
+    SWING_SEARCH_SPACE,
+    TUNING_STARTS,
+    suggest_swing_config,
+    swing_amplitude,
 )
 from tutorial_lib.tune_workers import (
     interrupt_workers,
@@ -87,14 +101,21 @@ __all__ = [
     "REPORT_SEEDS",
     "SEARCH_SPACE",
     "STABLE_PARAMS",
+    "SWING_PARAMS",
+    "SWING_QUANTILE",
+    "SWING_SEARCH_SPACE",
     "TUNING_SEED_START",
+    "TUNING_STARTS",
     "TuneError",
     "TuneSummary",
     "best_summary",
     "config_from_params",
     "create_study",
+    "default_max_steps",
     "default_storage_path",
     "design_of",
+    "direction_of",
+    "env_of",
     "make_pruner",
     "make_sampler",
     "objective",
@@ -102,10 +123,13 @@ __all__ = [
     "recover_dead_trials",
     "score",
     "search_space",
+    "seed_value",
     "steps_to_solve",
     "suggest",
     "suggest_config",
     "suggest_reliable_config",
+    "suggest_swing_config",
+    "swing_amplitude",
     "tune",
     "tuning_seeds",
 ]
@@ -114,43 +138,45 @@ __all__ = [
 def _protocol(seeds, max_steps, design):
     return {
         "search_space": search_space(design),
-        "env_id": ENV_ID,
+        "env_id": env_of(design),
         "seeds": len(seeds),
         "max_steps": int(max_steps),
     }
 
 
-def create_study(study_name, storage, n_seeds=3, max_steps=DEFAULT_MAX_STEPS, design="median"):
+def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"):
     """Create the study ``study_name`` in ``storage``, or load it to continue it.
 
     A study remembers its search space, seeds and budget; continuing it with others would mix
     values that cannot be compared, so that is refused. A new ``"reliable"`` study starts from
-    the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`.
+    the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`; a new ``"swing"`` study
+    starts from the swing's preset, :data:`SWING_PARAMS`.
 
     Args:
         study_name: the study's name: letters, digits, '-', '_' and '.', not starting with
             '.', at most 100 characters.
         storage: a storage from :func:`open_storage`.
         n_seeds: seeds per trial.
-        max_steps: step budget of each seed.
-        design: ``"median"`` or ``"reliable"`` (:data:`DESIGNS`): the search space, score
-            and pruner.
+        max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``.
+        design: ``"median"``, ``"reliable"`` or ``"swing"`` (:data:`DESIGNS`): the search
+            space, score and pruner.
 
     Returns:
-        optuna.Study: the study, minimising the score of the steps to solve.
+        optuna.Study: the study, minimising the score of the steps to solve (on the swing:
+        maximising the score of the amplitudes).
 
     Raises:
         TuneError: the name is not a name (e.g. a path), or the study exists with another search
             space, seeds or budget.
     """
     check_study_name(study_name)
-    protocol = _protocol(
-        tuning_seeds(n_seeds), check_positive_int("max_steps", max_steps), check_design(design)
-    )
+    check_design(design)
+    max_steps = default_max_steps(design) if max_steps is None else max_steps
+    protocol = _protocol(tuning_seeds(n_seeds), check_positive_int("max_steps", max_steps), design)
     study = optuna.create_study(
         study_name=study_name,
         storage=storage,
-        direction="minimize",
+        direction=direction_of(design),
         sampler=make_sampler(),
         pruner=make_pruner(design),
         load_if_exists=True,
@@ -159,10 +185,10 @@ def create_study(study_name, storage, n_seeds=3, max_steps=DEFAULT_MAX_STEPS, de
     if all(value is None for value in stored.values()) and not study.trials:
         for key, value in protocol.items():
             study.set_user_attr(key, value)
-        if design == "reliable":
-            study.enqueue_trial(STABLE_PARAMS)
+        if design != "median":
+            study.enqueue_trial(STABLE_PARAMS if design == "reliable" else SWING_PARAMS)
         return study
-    if study.direction != optuna.study.StudyDirection.MINIMIZE or stored != protocol:
+    if study.direction.name.lower() != direction_of(design) or stored != protocol:
         raise TuneError(
             f"study {study_name!r} exists with {_describe(stored)}; this run asks for "
             f"{_describe(protocol)}. Use the study's settings, or a new --study name"
@@ -216,7 +242,7 @@ def tune(
     workers=1,
     seeds=3,
     storage=None,
-    max_steps=DEFAULT_MAX_STEPS,
+    max_steps=None,
     progress=True,
     design="median",
 ):
@@ -235,10 +261,11 @@ def tune(
         seeds: seeds per trial (:func:`tuning_seeds`).
         storage: a journal-file path or a database URL (:func:`open_storage`); ``None``:
             :func:`default_storage_path`.
-        max_steps: step budget of each seed.
+        max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``
+            (30 000 on CartPole, 120 000 on the swing).
         progress: show a progress bar of finished trials.
-        design: ``"median"`` (the default) or ``"reliable"``: the search space, score and
-            pruner (:data:`DESIGNS`).
+        design: ``"median"`` (the default), ``"reliable"`` or ``"swing"``: the search space,
+            score and pruner (:data:`DESIGNS`).
 
     Optuna's own log is set to warnings only.
 
@@ -248,6 +275,7 @@ def tune(
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # the bar and the summary say it all
     check_study_name(study_name)  # before anything is written
     check_design(design)
+    max_steps = default_max_steps(design) if max_steps is None else max_steps
     trials = check_positive_int("trials", trials)
     workers = check_positive_int("workers", workers)
     if workers > trials:
@@ -299,8 +327,15 @@ def best_summary(study):
         best = study.best_trial
     except ValueError:
         return "no trial has finished yet"
-    steps = best.user_attrs.get("steps", [])
     params = ", ".join(f"{k}={_fmt(v)}" for k, v in sorted(best.params.items()))
+    if design_of(study) == "swing":
+        amplitudes = best.user_attrs.get("amplitudes", [])
+        return (
+            f"best: trial {best.number}, {SWING_QUANTILE:.0%} quantile {best.value:.1f} degrees "
+            f"of centre-of-mass amplitude (seeds: {', '.join(f'{a:.1f}' for a in amplitudes)})"
+            f"\n  {params}"
+        )
+    steps = best.user_attrs.get("steps", [])
     measure = "median" if design_of(study) == "median" else f"{RELIABLE_QUANTILE:.0%} quantile"
     return (
         f"best: trial {best.number}, {measure} {best.value:,.0f} steps to solve "

@@ -22,6 +22,14 @@ import numpy as np
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.dqn import STABLE, TUNED, TUNED_RUN, LinearEpsilon, Steps, train_dqn
 from tutorial_lib.errors import ArgumentError, TutorialLibError
+from tutorial_lib.tune_swing import (
+    SWING_ENV_ID,
+    SWING_MAX_STEPS,
+    SWING_QUANTILE,
+    SWING_SEARCH_SPACE,
+    suggest_swing_config,
+    swing_amplitude,
+)
 
 try:
     import optuna
@@ -41,10 +49,12 @@ SEARCH_SPACE = "cartpole-dqn/2"
 #: 75th percentile and its pruner successive halving (:func:`objective`, :func:`make_pruner`).
 RELIABLE_SEARCH_SPACE = "cartpole-dqn-reliable/1"
 
-#: The two searches: ``"median"``, the first (:func:`suggest_config`, the median over seeds,
-#: the median stopping rule) and ``"reliable"``, the second (:func:`suggest_reliable_config`, the
-#: 75th percentile over seeds, successive halving over seeds).
-DESIGNS = ("median", "reliable")
+#: The searches: ``"median"``, the first (:func:`suggest_config`, the median over seeds, the
+#: median stopping rule), ``"reliable"``, the second (:func:`suggest_reliable_config`, the 75th
+#: percentile over seeds, successive halving over seeds), and ``"swing"``, the swing's
+#: (:func:`~tutorial_lib.tune_swing.suggest_swing_config`, the lower quartile of the seeds'
+#: amplitudes, maximised, successive halving over seeds).
+DESIGNS = ("median", "reliable", "swing")
 
 #: The quantile of the steps to solve over seeds that the second search minimises.
 RELIABLE_QUANTILE = 0.75
@@ -177,24 +187,47 @@ def check_design(design):
     return design
 
 
+_SPACES = {"median": SEARCH_SPACE, "reliable": RELIABLE_SEARCH_SPACE, "swing": SWING_SEARCH_SPACE}
+
+
 def search_space(design="median"):
     """The name of the search space of ``design``, which a study remembers."""
-    return SEARCH_SPACE if check_design(design) == "median" else RELIABLE_SEARCH_SPACE
+    return _SPACES[check_design(design)]
 
 
 def design_of(study):
     """The design of a study's search, from the search space it remembers (``"median"`` if it
     remembers none)."""
     space = study.user_attrs.get("search_space", SEARCH_SPACE)
-    return "reliable" if space == RELIABLE_SEARCH_SPACE else "median"
+    return next((design for design, name in _SPACES.items() if name == space), "median")
+
+
+def env_of(design="median"):
+    """The environment the trials of ``design`` train on."""
+    return SWING_ENV_ID if check_design(design) == "swing" else ENV_ID
+
+
+def direction_of(design="median"):
+    """``"minimize"`` (steps to solve, CartPole's searches) or ``"maximize"`` (the swing's
+    amplitude)."""
+    return "maximize" if check_design(design) == "swing" else "minimize"
+
+
+def default_max_steps(design="median"):
+    """The step budget of each seed unless told otherwise: :data:`DEFAULT_MAX_STEPS` on
+    CartPole, the swing's 120 000 steps (:data:`~tutorial_lib.tune_swing.SWING_MAX_STEPS`)."""
+    return SWING_MAX_STEPS if check_design(design) == "swing" else DEFAULT_MAX_STEPS
 
 
 def suggest(trial, design="median"):
     """The config ``trial`` draws from the search space of ``design``: :func:`suggest_config`
-    for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"``."""
+    for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"``,
+    :func:`~tutorial_lib.tune_swing.suggest_swing_config` for ``"swing"``."""
     if check_design(design) == "median":
         return suggest_config(trial)
-    return suggest_reliable_config(trial)
+    if design == "reliable":
+        return suggest_reliable_config(trial)
+    return suggest_swing_config(trial)
 
 
 def config_from_params(params, design="median"):
@@ -222,40 +255,58 @@ def steps_to_solve(config, seed, max_steps=DEFAULT_MAX_STEPS):
     return result.solved_step if result.solved else max_steps
 
 
-def score(steps, design="median"):
-    """A trial's value from its seeds' steps to solve: their median, or (``"reliable"``) their
-    75th percentile, which one slow seed in four already raises."""
+def seed_value(config, seed, max_steps=None, design="median"):
+    """One seed's result: its steps to solve (:func:`steps_to_solve`), or on the swing its
+    amplitude (:func:`~tutorial_lib.tune_swing.swing_amplitude`); ``max_steps=None`` is
+    :func:`default_max_steps` of ``design``."""
+    max_steps = default_max_steps(design) if max_steps is None else max_steps
+    if design == "swing":
+        return swing_amplitude(config, seed, max_steps)
+    return steps_to_solve(config, seed, max_steps)
+
+
+def score(values, design="median"):
+    """A trial's value from its seeds' values: the median of the steps to solve, or
+    (``"reliable"``) their 75th percentile, which one slow seed in four already raises, or
+    (``"swing"``) the lower quartile of the amplitudes, which one weak seed in four lowers."""
     if check_design(design) == "median":
-        return float(np.median(steps))
-    return float(np.quantile(steps, RELIABLE_QUANTILE))
+        return float(np.median(values))
+    if design == "reliable":
+        return float(np.quantile(values, RELIABLE_QUANTILE))
+    return float(np.quantile(values, SWING_QUANTILE))
 
 
-def objective(trial, seeds, max_steps=DEFAULT_MAX_STEPS, design="median"):
+def objective(trial, seeds, max_steps=None, design="median"):
     """One trial: train the drawn config on each seed in turn; its score over the seeds.
 
     After each seed the score so far is reported to Optuna, and the trial stops early
-    (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) says so. Each seed's steps are
-    kept in the trial's ``steps`` attribute.
+    (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) says so. Each seed's value
+    (:func:`seed_value`) is kept in the trial's ``steps`` attribute (on the swing: its
+    ``amplitudes``).
 
     Args:
         trial: the ``optuna.Trial``.
         seeds: the seeds to train, in order (:func:`tuning_seeds`).
-        max_steps: the step budget of each seed.
-        design: ``"median"`` (the space of :func:`suggest_config`, the median) or
-            ``"reliable"`` (:func:`suggest_reliable_config`, the 75th percentile).
+        max_steps: the step budget of each seed (``None``: :func:`default_max_steps`).
+        design: ``"median"`` (the space of :func:`suggest_config`, the median),
+            ``"reliable"`` (:func:`suggest_reliable_config`, the 75th percentile) or
+            ``"swing"`` (:func:`~tutorial_lib.tune_swing.suggest_swing_config`, the lower
+            quartile of the amplitudes).
 
     Returns:
-        float: :func:`score` of the steps to solve over ``seeds`` (lower is better).
+        float: :func:`score` of the seeds' values (steps: lower is better; the swing's
+        amplitudes: higher is better).
     """
     config = suggest(trial, design)
-    steps = []
+    name = "amplitudes" if design == "swing" else "steps"
+    values = []
     for i, seed in enumerate(seeds):
-        steps.append(steps_to_solve(config, seed, max_steps))
-        trial.set_user_attr("steps", steps)
-        trial.report(score(steps, design), step=i)
+        values.append(seed_value(config, seed, max_steps, design))
+        trial.set_user_attr(name, values)
+        trial.report(score(values, design), step=i)
         if trial.should_prune():
             raise optuna.TrialPruned()
-    return score(steps, design)
+    return score(values, design)
 
 
 def make_sampler(seed=None):
@@ -267,7 +318,8 @@ def make_sampler(seed=None):
 
 
 def make_pruner(design="median"):
-    """The pruner: the median stopping rule, or (``"reliable"``) successive halving over seeds.
+    """The pruner: the median stopping rule, or (``"reliable"``, ``"swing"``) successive halving
+    over seeds.
 
     ``"median"``: after seed ``i`` it stops the trial if the best value the trial has reported
     so far (the lowest of its medians after seeds 0 .. i) is worse than the median of the

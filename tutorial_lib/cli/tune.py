@@ -15,7 +15,9 @@ def add_parser(commands):
             "share it through its storage. Each trial trains the DQN on CartPole-v1 for --seeds "
             "seeds (200, 201, ...) in turn; its value is the median steps to solve (--design "
             "reliable: a wider space, the 75th percentile, successive halving over seeds), an "
-            "unsolved seed counting as --max-steps. Run again, it continues the study. With a database "
+            "unsolved seed counting as --max-steps. --design swing searches the swing's DQN "
+            "instead: each seed trains on the swing, and the value is the lower quartile of the "
+            "seeds' centre-of-mass amplitudes, maximised. Run again, it continues the study. With a database "
             "--storage, the same command on other machines joins the same study."
         ),
     )
@@ -43,16 +45,17 @@ def add_parser(commands):
     parser.add_argument(
         "--max-steps",
         type=positive_int,
-        default=30_000,
+        default=None,
         metavar="S",
-        help="step budget of each seed (default 30000)",
+        help="step budget of each seed (default 30000; 120000 with --design swing)",
     )
     parser.add_argument(
         "--design",
-        choices=("median", "reliable"),
+        choices=("median", "reliable", "swing"),
         default="median",
-        help="the search: median (the median over seeds, the median stopping rule) or reliable "
-        "(STABLE's wider space, the 75th percentile, successive halving; default median)",
+        help="the search: median (the median over seeds, the median stopping rule), reliable "
+        "(STABLE's wider space, the 75th percentile, successive halving) or swing (the swing's "
+        "DQN, the lower quartile of the amplitudes, successive halving; default median)",
     )
     parser.set_defaults(run=run)
 

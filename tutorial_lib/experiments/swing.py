@@ -6,8 +6,9 @@ The page ``book/07_swing.md`` calls these functions and glues the numbers they r
 (:func:`robot_postures`, :func:`apex_turns`, :func:`exploit_table`,
 :func:`controller_study`, :func:`phase_sweep`) run the library's controllers and episodes
 (:mod:`tutorial_lib.swing_control`) over starts and settings; the second half, the
-shipped DQN agent, is in :mod:`tutorial_lib.experiments.swing_dqn`, whose names this
-module re-exports.
+shipped DQN agent, is in :mod:`tutorial_lib.experiments.swing_dqn`, and the last section,
+the recipe a search found, in :mod:`tutorial_lib.experiments.swing_tuned`; this module
+re-exports both.
 
 Every score the page reports is played on the held-out starts :data:`HELD_OUT_SEEDS`
 (reset seeds 20 000 to 20 019), which no decision used; seed 0 serves the illustrations
@@ -52,6 +53,15 @@ from tutorial_lib.experiments.swing_dqn import (  # re-exported: the page's seco
     torso_switches,
     verdict_numbers,
 )
+from tutorial_lib.experiments.swing_tuned import (  # re-exported: the page's last section
+    controller_early_numbers,
+    load_tuned_agent,
+    load_tuned_runs,
+    plot_tuned_seeds,
+    tuned_items,
+    tuned_numbers,
+    tuned_replay_numbers,
+)
 from tutorial_lib.swing import (
     CONTROL_HZ,
     Jiggler,
@@ -80,6 +90,7 @@ __all__ = [
     "apex_turns",
     "checkpoint_files",
     "checkpoint_numbers",
+    "controller_early_numbers",
     "controller_numbers",
     "controller_study",
     "demo_episodes",
@@ -91,6 +102,8 @@ __all__ = [
     "items",
     "load_agent",
     "load_runs",
+    "load_tuned_agent",
+    "load_tuned_runs",
     "natural_frequency",
     "peak_angles",
     "pendulum_numbers",
@@ -103,11 +116,15 @@ __all__ = [
     "plot_posture_by_phase",
     "plot_robot",
     "plot_training_curves",
+    "plot_tuned_seeds",
     "posture_by_phase",
     "posture_numbers",
     "robot_postures",
     "seed_numbers",
     "torso_switches",
+    "tuned_items",
+    "tuned_numbers",
+    "tuned_replay_numbers",
     "verdict_numbers",
 ]
 
@@ -474,3 +491,4 @@ def items(quick=False):
         figure=plot_comparison(runs, scores),
         numbers=verdict_numbers(runs),
     )
+    yield from tuned_items(runs, held_out)

@@ -46,22 +46,25 @@ __all__ = [
     "SCALING_FILE",
     "STUDY_FILE",
     "STUDY_NAME",
+    "SWING_HISTORY_LABEL",
+    "SWING_STUDY_FILE",
+    "SWING_STUDY_NAME",
     "compare_on_held_out",
     "complete_steps",
     "curse_numbers",
     "halving_numbers",
     "heldout_numbers",
     "items",
+    "lenient_trial",
     "load_heldout",
     "load_scaling",
-    "lenient_trial",
     "load_study",
     "objective_numbers",
-    "pruning_numbers",
     "plot_heldout",
     "plot_history",
     "plot_importances",
     "plot_trial_noise",
+    "pruning_numbers",
     "rerun_numbers",
     "rerun_seed",
     "save_heldout",
@@ -69,6 +72,8 @@ __all__ = [
     "seed_share",
     "staying_numbers",
     "study_numbers",
+    "swing_heldout_numbers",
+    "swing_search_numbers",
 ]
 
 #: The shipped study: Optuna's journal file of ``tutorial-lib tune --study cartpole-dqn``.
@@ -79,6 +84,12 @@ STUDY_NAME = "cartpole-dqn"
 RELIABLE_STUDY_FILE = CHECKPOINT_DIR / "tune_reliable_study.log"
 #: Its name in that file.
 RELIABLE_STUDY_NAME = "cartpole-dqn-reliable"
+#: The swing's search: ``tutorial-lib tune --design swing --study swing-dqn``.
+SWING_STUDY_FILE = CHECKPOINT_DIR / "tune_swing_study.log"
+#: Its name in that file.
+SWING_STUDY_NAME = "swing-dqn"
+#: The label of the swing search's history plot.
+SWING_HISTORY_LABEL = "lower quartile of amplitudes, degrees (higher is better)"
 #: Trials per hour for 1 and 2 workers (``benchmarks/bench_tune.py --scaling``).
 SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
 
@@ -153,13 +164,13 @@ def _optuna_plot(function, study, **kwargs):
     return figure
 
 
-def plot_history(study):
+def plot_history(study, ylabel="median steps to solve (lower is better)"):
     """Optuna's optimisation history: each trial's value and the best so far."""
     import optuna.visualization.matplotlib as plots
 
     figure = _optuna_plot(plots.plot_optimization_history, study)
     axis = figure.axes[0]
-    axis.set_ylabel("median steps to solve (lower is better)")
+    axis.set_ylabel(ylabel)
     axis.set_title("Each finished trial, and the best so far")
     return figure
 
@@ -260,6 +271,32 @@ def halving_numbers(study, prefix="tuning_second"):
     numbers = {f"{prefix}_seed_share": seed_share(study)}
     for k in (2, 3, 5):
         numbers[f"{prefix}_stopped_at_{k}"] = stopped.count(k)
+    return numbers
+
+
+def swing_search_numbers(study):
+    """The swing search's glued numbers (``tuning_swing_...``): :func:`study_numbers`, the
+    share of the seeds its trials had that it trained, and the value of its first trial
+    (``SWING`` on 60 s episodes), the lower quartile of centre-of-mass amplitudes in degrees."""
+    trained = sum(len(t.user_attrs.get("amplitudes", [])) for t in study.trials)
+    return study_numbers(study, "tuning_swing") | {
+        "tuning_swing_seed_share": trained / (int(study.user_attrs["seeds"]) * len(study.trials)),
+        "tuning_swing_first_value": float(study.trials[0].value),
+    }
+
+
+def swing_heldout_numbers():
+    """The searched swing recipe on the held-out starts (``tuning_swing_heldout_...``): the
+    numbers the swing's page glues as ``swing_tuned_...``, from the same shipped runs."""
+    from tutorial_lib.experiments.swing_dqn import load_runs
+    from tutorial_lib.experiments.swing_tuned import load_tuned_runs, tuned_numbers
+
+    tuned = load_tuned_runs()
+    numbers = tuned_numbers(tuned, load_runs())
+    numbers = {
+        f"tuning_swing_heldout_{k.removeprefix('swing_tuned_')}": v for k, v in numbers.items()
+    }
+    numbers["tuning_swing_heldout_ctrl_deg"] = float(tuned["controller_heldout_rope_deg"].mean())
     return numbers
 
 
@@ -380,5 +417,11 @@ def items(quick=False):
         numbers=heldout_numbers(second_data, "tuning_second")
         | curse_numbers(second, second_data, "tuning_second")
         | staying_numbers(),
+    )
+    swing = load_study(SWING_STUDY_FILE, SWING_STUDY_NAME)
+    yield Item(
+        "swing_history",
+        figure=plot_history(swing, SWING_HISTORY_LABEL),
+        numbers=swing_search_numbers(swing) | swing_heldout_numbers(),
     )
     yield Item("page_time", numbers={"tuning_page_time": time.perf_counter() - t0})
