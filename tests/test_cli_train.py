@@ -25,7 +25,7 @@ from tutorial_lib.dqn import (
     preset_for,
 )
 from tutorial_lib.qtable import TUNED_CONFIG, cartpole_discretizer
-from tutorial_lib.swing import SWING, SWING_RUN
+from tutorial_lib.swing import SWING, SWING_RUN, SWING_TUNED
 
 
 def read_metrics(path):
@@ -193,6 +193,21 @@ def test_train_swing(tmp_path, capsys):
     assert 0 < largest < 90
     assert rows[0]["wall_time_s"] > 0
     check_png(out / "learning_curve.png", 800, 560)  # two panels: returns and angles
+
+
+def test_train_swing_with_the_searched_recipe_trains_on_60_s_episodes(tmp_path, capsys):
+    out = tmp_path / "tuned"
+    status, text, _ = run(capsys, "train", "swing", "--preset", "SWING_TUNED", "--max-episodes",
+                          "1", "--out", out, "--no-progress")  # fmt: skip
+    assert status == 0 and "1800 steps" in text
+    network, config, run_config = load_checkpoint(out / "checkpoint.pt")
+    assert config == SWING_TUNED and network.hidden == (256, 256)
+    assert run_config == SWING_RUN.replace(max_episodes=1, max_steps=None)
+    rows, _ = read_metrics(out / "metrics.csv")
+    assert len(rows) == 1 and rows[0]["length"] == 1800  # one 60 s training episode
+    status, text, err = run(capsys, "train", "swing", "--preset", "FAST")
+    assert_one_line_error(status, text, err)
+    assert "invalid choice: 'FAST'" in err
 
 
 def test_a_swing_run_too_short_for_an_episode(tmp_path, capsys):

@@ -28,6 +28,13 @@ def add_parser(kinds):
         ),
     )
     parser.add_argument(
+        "--preset",
+        default="SWING",
+        choices=["SWING", "SWING_TUNED"],
+        help="the recipe: SWING, on 20 s training episodes (default), or SWING_TUNED, the "
+        "swing search's best, on 60 s episodes (about three times the training time)",
+    )
+    parser.add_argument(
         "--reward",
         default="amplitude_gain",
         choices=["amplitude_gain", "apex", "apex_theta2"],
@@ -40,16 +47,20 @@ def add_parser(kinds):
 
 def run(args):
     """Train the swing's DQN; write its checkpoint, metrics (with the angles) and plot."""
+    from tutorial_lib import swing
     from tutorial_lib.dqn import save_checkpoint
-    from tutorial_lib.swing import SWING, SWING_RUN, train_swing_dqn
 
-    protocol = with_budget(SWING_RUN, args)
+    config = getattr(swing, args.preset)
+    tuned = args.preset == "SWING_TUNED"
+    episode_steps = swing.LONG_EPISODE_STEPS if tuned else swing.TRAIN_EPISODE_STEPS
+    protocol = with_budget(swing.SWING_RUN, args)
     out = train_out_dir(args)
-    training = train_swing_dqn(
-        args.seed, SWING, protocol, progress=args.progress, reward=args.reward
-    )
+    training = swing.train_swing_dqn(
+        args.seed, config, protocol, progress=args.progress, reward=args.reward,
+        episode_steps=episode_steps,
+    )  # fmt: skip
     result = training.result
-    save_checkpoint(checkpoint_path(out, DQN_CHECKPOINT), result.network, SWING, protocol)
+    save_checkpoint(checkpoint_path(out, DQN_CHECKPOINT), result.network, config, protocol)
     n = min(len(result.returns), len(training.max_angles_deg))
     columns = dqn_columns(result, n)
     columns["max_angle_deg"] = training.max_angles_deg[:n]
