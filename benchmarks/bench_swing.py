@@ -50,13 +50,10 @@ import torch
 
 from tutorial_lib.dqn import load_checkpoint, save_checkpoint
 from tutorial_lib.experiments import CHECKPOINT_DIR
-from tutorial_lib.experiments.swing_dqn import HELD_OUT_SEEDS
+from tutorial_lib.experiments.swing_dqn import EVAL_SEEDS, HELD_OUT_SEEDS
 from tutorial_lib.swing import (
-    LONG_EPISODE_STEPS,
-    SWING,
+    SWING_RECIPES,
     SWING_RUN,
-    SWING_TUNED,
-    TRAIN_EPISODE_STEPS,
     PumpingController,
     SwingEnv,
     evaluate_swing,
@@ -68,15 +65,11 @@ from tutorial_lib.swing import (
 #: The starts that choose the shipped network: every final network (and the controller) is
 #: scored on 5 episodes from seed 1000, by the book's seeding rule (episode i from
 #: reset(seed=1000 + i)), and the best one is shipped. The chapter reports none of these scores.
-EVAL_EPISODES, EVAL_SEED = 5, 1000
-EVAL_SEEDS = list(range(EVAL_SEED, EVAL_SEED + EVAL_EPISODES))
+EVAL_EPISODES, EVAL_SEED = len(EVAL_SEEDS), EVAL_SEEDS.start
 assert not set(EVAL_SEEDS) & set(HELD_OUT_SEEDS)  # the held-out starts chose nothing
 
-#: The presets: (config, steps of a training episode, the stem of the files ``--save`` writes).
-PRESETS = {
-    "SWING": (SWING, TRAIN_EPISODE_STEPS, "swing_dqn"),
-    "SWING_TUNED": (SWING_TUNED, LONG_EPISODE_STEPS, "swing_tuned"),
-}
+#: The stem of the files ``--save`` writes for each recipe of ``SWING_RECIPES``.
+STEMS = {"SWING": "swing_dqn", "SWING_TUNED": "swing_tuned"}
 
 
 def held_out_arrays(policies):
@@ -129,7 +122,7 @@ def steps_per_second(env, steps=50_000):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
-    parser.add_argument("--preset", choices=PRESETS, default="SWING", help="the recipe to train")
+    parser.add_argument("--preset", choices=STEMS, default="SWING", help="the recipe to train")
     parser.add_argument(
         "--episode-steps", type=int, help="steps of a training episode, instead of the preset's"
     )
@@ -141,7 +134,7 @@ def main():
     )
     args = parser.parse_args()
     torch.set_num_threads(1)
-    config, episode_steps, stem = PRESETS[args.preset]
+    (config, episode_steps), stem = SWING_RECIPES[args.preset], STEMS[args.preset]
     if args.episode_steps is not None:
         if args.save:
             parser.error("--episode-steps changes the recipe: its runs are not saved (no --save)")

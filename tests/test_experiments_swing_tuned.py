@@ -131,7 +131,7 @@ def test_a_missing_runs_file_names_the_command_that_writes_it(tmp_path):
 
 
 def test_the_replay_numbers_are_the_means_of_the_dqns_scores():
-    scores = {"DQN": {"peak_rope_deg": np.array([40.0, 50.0]), "com_deg": np.array([30.0, 34.0])}}
+    scores = {"peak_rope_deg": np.array([40.0, 50.0]), "com_deg": np.array([30.0, 34.0])}
     assert experiments.tuned_replay_numbers(scores) == {
         "swing_tuned_ckpt_deg": 45.0,
         "swing_tuned_ckpt_com_deg": 32.0,

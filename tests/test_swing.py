@@ -314,3 +314,22 @@ def test_every_seeds_network_replays_its_held_out_scores():
         for measure, key in [("peak_rope_deg", "heldout_rope_deg"), ("com_deg", "heldout_com_deg")]:
             shipped = runs[key][row][:REPLAYED_STARTS].mean()
             assert abs(scores[measure].mean() - shipped) <= GREEDY_BAND_DEG, (seed, measure)
+
+
+def test_each_recipe_comes_with_its_training_episodes_and_one_set_of_selection_starts():
+    from tutorial_lib.experiments import swing_dqn
+    from tutorial_lib.swing import (
+        LONG_EPISODE_STEPS,
+        SELECTION_STARTS,
+        SWING_RECIPES,
+        SWING_TUNED,
+    )
+    from tutorial_lib.tune_swing import TUNING_STARTS
+
+    assert SWING_RECIPES == {
+        "SWING": (SWING, TRAIN_EPISODE_STEPS),
+        "SWING_TUNED": (SWING_TUNED, LONG_EPISODE_STEPS),
+    }
+    assert list(SELECTION_STARTS) == [1000, 1001, 1002, 1003, 1004]
+    # the starts that ship a network and the starts a search scores on are the same ones
+    assert swing_dqn.EVAL_SEEDS is SELECTION_STARTS and TUNING_STARTS is SELECTION_STARTS

@@ -60,7 +60,9 @@ __all__ = [
     "LONG_EPISODE_STEPS",
     "OBSERVATION_MEANINGS",
     "REWARDS",
+    "SELECTION_STARTS",
     "SWING",
+    "SWING_RECIPES",
     "SWING_RUN",
     "SWING_TUNED",
     "TRAIN_EPISODE_STEPS",
@@ -179,6 +181,11 @@ SWING = DQNConfig(
 #: 20 s, :data:`TRAIN_EPISODE_STEPS`); the swing has no solved threshold.
 SWING_RUN = RunConfig(env_id="tutorial_lib/Swing-v0", max_episodes=None, max_steps=120_000)
 
+#: The starts (reset seeds) on which a swing network is chosen: ``benchmarks/bench_swing.py``
+#: ships the seed that scores best on them, and the swing's search
+#: (:mod:`tutorial_lib.tune_swing`) scores every seed on them. Results are reported on others.
+SELECTION_STARTS = range(1000, 1005)
+
 #: The recipe the swing's search found (``tutorial-lib tune --design swing``, the chapter
 #: "Tuning the DQN", its best trial, number 10): SWING with a longer horizon (a discount of
 #: 0.995, about 200 steps or 6.7 s ahead), three-step returns, two layers of 256 units, batches
@@ -227,6 +234,13 @@ TRAIN_EPISODE_STEPS = 600
 #: its minute's angle), so an agent trained on 20 s episodes never meets the large swings it
 #: is scored on.
 LONG_EPISODE_STEPS = 1_800
+
+#: The swing's recipes by name, each with the length of its training episodes: what
+#: ``tutorial-lib train swing --preset`` and ``benchmarks/bench_swing.py --preset`` train.
+SWING_RECIPES = {
+    "SWING": (SWING, TRAIN_EPISODE_STEPS),
+    "SWING_TUNED": (SWING_TUNED, LONG_EPISODE_STEPS),
+}
 
 
 def train_swing_dqn(

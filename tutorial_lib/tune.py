@@ -75,6 +75,7 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     suggest_config,
     suggest_reliable_config,
     tuning_seeds,
+    values_name,
 )
 from tutorial_lib.tune_swing import (  # re-exported: the swing's search
     SWING_PARAMS,
@@ -132,6 +133,7 @@ __all__ = [
     "swing_amplitude",
     "tune",
     "tuning_seeds",
+    "values_name",
 ]
 
 

@@ -265,6 +265,12 @@ def seed_value(config, seed, max_steps=None, design="median"):
     return steps_to_solve(config, seed, max_steps)
 
 
+def values_name(design="median"):
+    """The trial attribute that keeps each seed's value: ``"steps"``, or on the swing
+    ``"amplitudes"``."""
+    return "amplitudes" if check_design(design) == "swing" else "steps"
+
+
 def score(values, design="median"):
     """A trial's value from its seeds' values: the median of the steps to solve, or
     (``"reliable"``) their 75th percentile, which one slow seed in four already raises, or
@@ -281,8 +287,8 @@ def objective(trial, seeds, max_steps=None, design="median"):
 
     After each seed the score so far is reported to Optuna, and the trial stops early
     (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) says so. Each seed's value
-    (:func:`seed_value`) is kept in the trial's ``steps`` attribute (on the swing: its
-    ``amplitudes``).
+    (:func:`seed_value`) is kept in the trial's attribute :func:`values_name`: ``steps`` (on the
+    swing: ``amplitudes``).
 
     Args:
         trial: the ``optuna.Trial``.
@@ -298,11 +304,10 @@ def objective(trial, seeds, max_steps=None, design="median"):
         amplitudes: higher is better).
     """
     config = suggest(trial, design)
-    name = "amplitudes" if design == "swing" else "steps"
     values = []
     for i, seed in enumerate(seeds):
         values.append(seed_value(config, seed, max_steps, design))
-        trial.set_user_attr(name, values)
+        trial.set_user_attr(values_name(design), values)
         trial.report(score(values, design), step=i)
         if trial.should_prune():
             raise optuna.TrialPruned()

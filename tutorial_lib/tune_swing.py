@@ -25,6 +25,7 @@ import numpy as np
 from tutorial_lib.dqn import LinearEpsilon, Steps
 from tutorial_lib.swing import (
     LONG_EPISODE_STEPS,
+    SELECTION_STARTS,
     SWING,
     SWING_RUN,
     evaluate_swing,
@@ -46,8 +47,8 @@ SWING_MAX_STEPS = SWING_RUN.max_steps
 SEARCH_EPISODE_STEPS = LONG_EPISODE_STEPS
 
 #: The starts (reset seeds) every seed's greedy policy is scored on in a search: the five
-#: evaluation starts that choose the swing's shipped network.
-TUNING_STARTS = range(1000, 1005)
+#: starts that choose the swing's shipped network, :data:`~tutorial_lib.swing.SELECTION_STARTS`.
+TUNING_STARTS = SELECTION_STARTS
 
 #: The quantile over seeds that the swing's search maximises: the lower quartile.
 SWING_QUANTILE = 0.25

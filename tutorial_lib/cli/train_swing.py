@@ -50,9 +50,7 @@ def run(args):
     from tutorial_lib import swing
     from tutorial_lib.dqn import save_checkpoint
 
-    config = getattr(swing, args.preset)
-    tuned = args.preset == "SWING_TUNED"
-    episode_steps = swing.LONG_EPISODE_STEPS if tuned else swing.TRAIN_EPISODE_STEPS
+    config, episode_steps = swing.SWING_RECIPES[args.preset]
     protocol = with_budget(swing.SWING_RUN, args)
     out = train_out_dir(args)
     training = swing.train_swing_dqn(

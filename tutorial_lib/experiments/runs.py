@@ -8,12 +8,14 @@
 - :func:`held_out_means`: each run's final network scored on greedy episodes no decision
   used;
 - :func:`load_shipped`: a file of ``tutorial_lib/checkpoints/``, or an error naming the
-  script that writes it;
+  script that writes it; :func:`load_shipped_runs`, the same as a dict with its ``"info"``
+  decoded;
 - :func:`greedy_episode`: one rendered greedy episode of a network, for an animation.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import gymnasium as gym
@@ -28,6 +30,7 @@ __all__ = [
     "greedy_episode",
     "held_out_means",
     "load_shipped",
+    "load_shipped_runs",
     "map_in_processes",
     "tuned_runs",
 ]
@@ -58,6 +61,15 @@ def load_shipped(path, script):
             f"{path} is missing: it is written by `python benchmarks/{script} --save`"
         )
     return np.load(path)
+
+
+def load_shipped_runs(path, script):
+    """A shipped runs file (:func:`load_shipped`) as a dict of its arrays by key, with the JSON
+    of its ``"info"`` array decoded."""
+    with load_shipped(path, script) as data:
+        runs = {key: data[key] for key in data.files}
+    runs["info"] = json.loads(str(runs["info"]))
+    return runs
 
 
 def _tuned_job(job):

@@ -15,15 +15,16 @@ folder unless another folder is given.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from tutorial_lib.experiments import CHECKPOINT_DIR
+from tutorial_lib.experiments.runs import load_shipped_runs
 from tutorial_lib.gym_setup import even_frames
 from tutorial_lib.swing import (
     ACTION_MEANINGS,
+    SELECTION_STARTS,
     PumpingController,
     evaluate_swing,
     greedy_policy,
@@ -42,7 +43,7 @@ SEED_NETWORK_FILE = "swing_dqn_seed_{seed}.pt"
 #: The starts on which ``benchmarks/bench_swing.py`` scored every seed's final network and
 #: chose the one it ships (reset seeds 1000 to 1004). That choice used them, so no number on
 #: the page is computed on them.
-EVAL_SEEDS = range(1000, 1005)
+EVAL_SEEDS = SELECTION_STARTS
 
 #: Held-out starts (reset seeds 20 000 to 20 019), on which every number of the page's second
 #: half is computed: every seed's final network, the shipped one and the controller. No
@@ -111,10 +112,7 @@ def load_runs(checkpoint_dir=None):
         FileNotFoundError: if the files are missing (see :func:`checkpoint_files`).
     """
     runs_path, _ = checkpoint_files(checkpoint_dir)
-    with np.load(runs_path) as data:
-        runs = {key: data[key] for key in data.files}
-    runs["info"] = json.loads(str(runs["info"]))
-    return runs
+    return load_shipped_runs(runs_path, "bench_swing.py --seeds 0 1 2 3")
 
 
 def load_agent(checkpoint_dir=None):

@@ -10,14 +10,20 @@ swing``) scored its trials on other seeds (from 200) and other starts (1000 to 1
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
-from tutorial_lib.experiments.swing_dqn import HELD_OUT_SEEDS, MARKS_DEG, held_out_scores
-from tutorial_lib.swing import PumpingController, greedy_policy, make_swing, run_swing_episode
+from tutorial_lib.experiments.runs import load_shipped_runs
+from tutorial_lib.experiments.swing_dqn import HELD_OUT_SEEDS, MARKS_DEG, _and
+from tutorial_lib.swing import (
+    PumpingController,
+    evaluate_swing,
+    greedy_policy,
+    make_swing,
+    run_swing_episode,
+)
 
 #: The searched recipe's runs: every seed's curves and scores, as ``swing_dqn_runs.npz``.
 TUNED_RUNS_FILE = "swing_tuned_runs.npz"
@@ -41,15 +47,7 @@ def load_tuned_runs(checkpoint_dir=None):
         FileNotFoundError: if the file is missing, naming the command that writes it.
     """
     path = Path(CHECKPOINT_DIR if checkpoint_dir is None else checkpoint_dir) / TUNED_RUNS_FILE
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"{path} is missing; python benchmarks/bench_swing.py --preset SWING_TUNED "
-            "--seeds 0 1 2 3 --save writes it"
-        )
-    with np.load(path) as data:
-        runs = {key: data[key] for key in data.files}
-    runs["info"] = json.loads(str(runs["info"]))
-    return runs
+    return load_shipped_runs(path, "bench_swing.py --preset SWING_TUNED --seeds 0 1 2 3")
 
 
 def load_tuned_agent(seed, checkpoint_dir=None):
@@ -105,17 +103,12 @@ def tuned_numbers(tuned, first):
     ctrl_com = tuned["controller_heldout_com_deg"].mean()
     per_seed, per_seed_com = rope.mean(axis=1), com.mean(axis=1)
     over45, over_ctrl = per_seed >= TUNED_MARK_DEG, per_seed >= ctrl_rope
-
-    def listed(values, fmt):
-        texts = [fmt.format(v) for v in values]
-        return ", ".join(texts[:-1]) + " and " + texts[-1] if len(texts) > 1 else texts[0]
-
     return {
         "swing_tuned_seeds": len(tuned["seeds"]),
-        "swing_tuned_per_seed": listed(per_seed, "{:.1f}"),
-        "swing_tuned_pct_per_seed": listed(100 * per_seed / ctrl_rope, "{:.0f}%"),
-        "swing_tuned_com_per_seed": listed(per_seed_com, "{:.1f}"),
-        "swing_tuned_com_pct_per_seed": listed(100 * per_seed_com / ctrl_com, "{:.0f}%"),
+        "swing_tuned_per_seed": _and([f"{m:.1f}" for m in per_seed]),
+        "swing_tuned_pct_per_seed": _and([f"{p:.0f}%" for p in 100 * per_seed / ctrl_rope]),
+        "swing_tuned_com_per_seed": _and([f"{m:.1f}" for m in per_seed_com]),
+        "swing_tuned_com_pct_per_seed": _and([f"{p:.0f}%" for p in 100 * per_seed_com / ctrl_com]),
         "swing_tuned_mean": float(per_seed.mean()),
         "swing_tuned_com_mean": float(per_seed_com.mean()),
         "swing_tuned_first_mean": float(first["heldout_rope_deg"].mean(axis=1).mean()),
@@ -163,11 +156,11 @@ def plot_tuned_seeds(tuned, first):
 
 
 def tuned_replay_numbers(scores):
-    """``swing_tuned_ckpt_deg`` and ``swing_tuned_ckpt_com_deg``: the means of ``scores["DQN"]``
-    (``held_out_scores`` of the searched recipe's network played again on the page)."""
+    """``swing_tuned_ckpt_deg`` and ``swing_tuned_ckpt_com_deg``: the means of ``scores``
+    (``evaluate_swing`` of the searched recipe's network, played again on the page)."""
     return {
-        "swing_tuned_ckpt_deg": float(np.mean(scores["DQN"]["peak_rope_deg"])),
-        "swing_tuned_ckpt_com_deg": float(np.mean(scores["DQN"]["com_deg"])),
+        "swing_tuned_ckpt_deg": float(np.mean(scores["peak_rope_deg"])),
+        "swing_tuned_ckpt_com_deg": float(np.mean(scores["com_deg"])),
     }
 
 
@@ -179,5 +172,6 @@ def tuned_items(first, held_out=HELD_OUT_SEEDS):
     yield Item(
         "tuned_seeds", figure=plot_tuned_seeds(tuned, first), numbers=tuned_numbers(tuned, first)
     )
-    scores = held_out_scores(load_tuned_agent(tuned["checkpoint_seed"]), held_out)
+    agent = load_tuned_agent(tuned["checkpoint_seed"])  # the controller's scores are in the file
+    scores = evaluate_swing(agent, len(held_out), held_out.start)
     yield Item("tuned_replay", numbers=tuned_replay_numbers(scores))

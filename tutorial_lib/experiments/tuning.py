@@ -39,6 +39,7 @@ from tutorial_lib.experiments.tuning_heldout import (  # re-exported: the page r
 
 __all__ = [
     "HELDOUT_FILE",
+    "HISTORY_LABELS",
     "HELD_OUT_EPISODES",
     "RELIABLE_HELDOUT_FILE",
     "RELIABLE_STUDY_FILE",
@@ -46,7 +47,6 @@ __all__ = [
     "SCALING_FILE",
     "STUDY_FILE",
     "STUDY_NAME",
-    "SWING_HISTORY_LABEL",
     "SWING_STUDY_FILE",
     "SWING_STUDY_NAME",
     "compare_on_held_out",
@@ -88,8 +88,12 @@ RELIABLE_STUDY_NAME = "cartpole-dqn-reliable"
 SWING_STUDY_FILE = CHECKPOINT_DIR / "tune_swing_study.log"
 #: Its name in that file.
 SWING_STUDY_NAME = "swing-dqn"
-#: The label of the swing search's history plot.
-SWING_HISTORY_LABEL = "lower quartile of amplitudes, degrees (higher is better)"
+#: The value axis of a study's history plot, by the study's design.
+HISTORY_LABELS = {
+    "median": "median steps to solve (lower is better)",
+    "reliable": "75th percentile of steps to solve (lower is better)",
+    "swing": "lower quartile of amplitudes, degrees (higher is better)",
+}
 #: Trials per hour for 1 and 2 workers (``benchmarks/bench_tune.py --scaling``).
 SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
 
@@ -164,13 +168,14 @@ def _optuna_plot(function, study, **kwargs):
     return figure
 
 
-def plot_history(study, ylabel="median steps to solve (lower is better)"):
-    """Optuna's optimisation history: each trial's value and the best so far."""
+def plot_history(study):
+    """Optuna's optimisation history: each trial's value and the best so far (the value named
+    by the study's design, :data:`HISTORY_LABELS`)."""
     import optuna.visualization.matplotlib as plots
 
     figure = _optuna_plot(plots.plot_optimization_history, study)
     axis = figure.axes[0]
-    axis.set_ylabel(ylabel)
+    axis.set_ylabel(HISTORY_LABELS[_tune().design_of(study)])
     axis.set_title("Each finished trial, and the best so far")
     return figure
 
@@ -257,7 +262,8 @@ def lenient_trial(study):
 
 def seed_share(study):
     """The seeds the search trained, as a share of every trial's seeds (1: nothing pruned)."""
-    trained = sum(len(t.user_attrs.get("steps", [])) for t in study.trials)
+    name = _tune().values_name(_tune().design_of(study))
+    trained = sum(len(t.user_attrs.get(name, [])) for t in study.trials)
     return trained / (int(study.user_attrs["seeds"]) * len(study.trials))
 
 
@@ -278,9 +284,8 @@ def swing_search_numbers(study):
     """The swing search's glued numbers (``tuning_swing_...``): :func:`study_numbers`, the
     share of the seeds its trials had that it trained, and the value of its first trial
     (``SWING`` on 60 s episodes), the lower quartile of centre-of-mass amplitudes in degrees."""
-    trained = sum(len(t.user_attrs.get("amplitudes", [])) for t in study.trials)
     return study_numbers(study, "tuning_swing") | {
-        "tuning_swing_seed_share": trained / (int(study.user_attrs["seeds"]) * len(study.trials)),
+        "tuning_swing_seed_share": seed_share(study),
         "tuning_swing_first_value": float(study.trials[0].value),
     }
 
@@ -421,7 +426,7 @@ def items(quick=False):
     swing = load_study(SWING_STUDY_FILE, SWING_STUDY_NAME)
     yield Item(
         "swing_history",
-        figure=plot_history(swing, SWING_HISTORY_LABEL),
+        figure=plot_history(swing),
         numbers=swing_search_numbers(swing) | swing_heldout_numbers(),
     )
     yield Item("page_time", numbers={"tuning_page_time": time.perf_counter() - t0})
