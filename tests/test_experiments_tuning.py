@@ -198,14 +198,14 @@ def test_items_give_every_number_the_page_quotes():
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [
         "history", "noise", "heldout", "importances", "second_noise", "second_heldout",
-        "swing_history",
+        "step_cost", "swing_history",
     ]  # fmt: skip
 
 
 def test_the_page_quotes_at_most_about_twenty_five_glued_numbers_per_search():
-    # three searches, each told by its own figures: no wall of numbers
+    # three searches and what a step costs, each told by its own figures: no wall of numbers
     quoted = GLUE_ROLE.findall(PAGE.read_text(encoding="utf-8"))
-    assert 40 <= len(quoted) <= 65, len(quoted)
+    assert 50 <= len(quoted) <= 85, len(quoted)
 
 
 #: Report seeds of the search's best trained again, and the false-failure rate of the band.

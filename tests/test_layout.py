@@ -74,6 +74,7 @@ PAGE_OF = {
     "stability": "reliable",
     "transfer": "reliable",
     "tuning_heldout": "tuning",
+    "tuning_steps": "tuning",
 }
 
 #: Modules longer than this need a docstring that says why they must be one file.

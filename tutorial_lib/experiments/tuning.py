@@ -36,6 +36,12 @@ from tutorial_lib.experiments.tuning_heldout import (  # re-exported: the page r
     save_heldout,
     staying_numbers,
 )
+from tutorial_lib.experiments.tuning_steps import (  # re-exported: the page reads them here
+    STEP_TIMES_FILE,
+    load_step_times,
+    plot_step_cost,
+    step_numbers,
+)
 
 __all__ = [
     "HELDOUT_FILE",
@@ -45,6 +51,7 @@ __all__ = [
     "RELIABLE_STUDY_FILE",
     "RELIABLE_STUDY_NAME",
     "SCALING_FILE",
+    "STEP_TIMES_FILE",
     "STUDY_FILE",
     "STUDY_NAME",
     "SWING_STUDY_FILE",
@@ -58,11 +65,13 @@ __all__ = [
     "lenient_trial",
     "load_heldout",
     "load_scaling",
+    "load_step_times",
     "load_study",
     "objective_numbers",
     "plot_heldout",
     "plot_history",
     "plot_importances",
+    "plot_step_cost",
     "plot_trial_noise",
     "pruning_numbers",
     "rerun_numbers",
@@ -71,6 +80,7 @@ __all__ = [
     "scaling_numbers",
     "seed_share",
     "staying_numbers",
+    "step_numbers",
     "study_numbers",
     "swing_heldout_numbers",
     "swing_search_numbers",
@@ -423,6 +433,8 @@ def items(quick=False):
         | curse_numbers(second, second_data, "tuning_second")
         | staying_numbers(),
     )
+    times = load_step_times()
+    yield Item("step_cost", figure=plot_step_cost(times), numbers=step_numbers(times))
     swing = load_study(SWING_STUDY_FILE, SWING_STUDY_NAME)
     yield Item(
         "swing_history",
