@@ -17,6 +17,14 @@ The chapter's second search (``--design reliable``: STABLE's wider space, the 75
         --seeds 8 --max-steps 20000 --storage tutorial_lib/checkpoints/tune_reliable_study.log
     python benchmarks/bench_tune.py --heldout --design reliable --save
 
+The third (``--design fast``: the second's space and halving, each seed's seconds to a first
+solve whose network is still solved at the end of a fixed 20 000-step budget), stopped by
+SIGTERM to its workers after 31 trials. Its best is the second search's winner, whose
+comparison with STABLE above is shipped, so it has no file of its own::
+
+    tutorial-lib tune --study cartpole-dqn-fast --design fast --trials 80 --workers 2 \\
+        --seeds 8 --storage tutorial_lib/checkpoints/tune_fast_study.log
+
 Without ``--save`` the figures are printed and nothing is written. Remove the study file first to
 start a new search (running step 1 again adds 60 trials to the shipped one).
 """

@@ -198,14 +198,14 @@ def test_items_give_every_number_the_page_quotes():
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [
         "history", "noise", "heldout", "importances", "second_noise", "second_heldout",
-        "step_cost", "swing_history",
+        "step_cost", "third_history", "swing_history",
     ]  # fmt: skip
 
 
 def test_the_page_quotes_at_most_about_twenty_five_glued_numbers_per_search():
-    # three searches and what a step costs, each told by its own figures: no wall of numbers
+    # four searches and what a step costs, each told by its own figures: no wall of numbers
     quoted = GLUE_ROLE.findall(PAGE.read_text(encoding="utf-8"))
-    assert 50 <= len(quoted) <= 85, len(quoted)
+    assert 60 <= len(quoted) <= 100, len(quoted)
 
 
 #: Report seeds of the search's best trained again, and the false-failure rate of the band.
@@ -423,6 +423,36 @@ def test_the_shipped_second_study_is_its_design_and_started_from_stable():
     assert (data["design"], data["hand"]) == ("reliable", "stable")
     assert list(data["seeds"]) == list(tune.REPORT_SEEDS)
     assert tune.config_from_params(study.best_params, "reliable") == SEARCHED
+
+
+def test_the_shipped_third_study_is_its_design_and_what_the_page_says_of_it_holds():
+    study = tuning.load_study(tuning.FAST_STUDY_FILE, tuning.FAST_STUDY_NAME)
+    assert tune.design_of(study) == "fast"
+    assert (study.user_attrs["seeds"], study.user_attrs["max_steps"]) == (8, 20_000)
+    first, second = study.trials[:2]
+    assert (first.params, second.params) == (tune.STABLE_PARAMS, tune.SEARCHED_PARAMS)
+    state = optuna.trial.TrialState
+    assert not study.get_trials(states=(state.RUNNING, state.WAITING))
+    for trial in study.get_trials(states=(state.COMPLETE,)):
+        seconds = trial.user_attrs["seconds"]
+        assert len(seconds) == 8 and all(0 < s <= tune.FAILED_S for s in seconds)
+        assert trial.value == tune.score(seconds, "fast")
+    pruned = study.get_trials(states=(state.PRUNED,))
+    assert {len(t.user_attrs["seconds"]) for t in pruned} <= {2, 3, 5}  # the rungs
+    # "its best is trial 1, SEARCHED itself", which kept every tuning seed solved
+    assert study.best_trial.number == 1
+    assert tune.config_from_params(study.best_params, "fast") == SEARCHED
+    assert tune.FAILED_S not in second.user_attrs["seconds"]
+    assert second.value < first.value
+    # "each of the trials with cheaper steps had a seed that failed; none trained all eight"
+    numbers = tuning.third_numbers(study)
+    assert numbers["tuning_third_cheap"] > 0
+    assert numbers["tuning_third_cheap_failed"] == numbers["tuning_third_cheap"]
+    assert numbers["tuning_third_cheap_complete"] == 0
+    assert 2 <= numbers["tuning_third_lasting_complete"] < numbers["tuning_third_complete"]
+    # "yet trained 50 000 steps past its first solve, it was still solved on only ..."
+    staying = tuning.staying_numbers()
+    assert staying["tuning_second_stays_searched_after"] < staying["tuning_second_stays_seeds"]
 
 
 def test_the_shipped_swing_study_is_its_design_and_started_from_swing():

@@ -60,6 +60,7 @@ LIBRARY = {
     "tutorial_lib.swing_control": "swing",
     "tutorial_lib.swing": "swing",
     "tutorial_lib.tune_swing": "tuning",
+    "tutorial_lib.tune_fast": "tuning",
     "tutorial_lib.tune_search": "tuning",
     "tutorial_lib.tune_workers": "tuning",
     "tutorial_lib.tune": "tuning",

@@ -151,7 +151,7 @@ def test_the_reliable_score_is_the_75th_percentile():
     assert tune.score(steps, "reliable") == 3_000 + 0.25 * 17_000  # the quantile does
     assert tune.score([7], "reliable") == 7.0
     with pytest.raises(
-        ValueError, match="design must be one of median, reliable, swing; got 'mean'"
+        ValueError, match="design must be one of median, reliable, swing, fast; got 'mean'"
     ):
         tune.score(steps, "mean")
     with pytest.raises(ValueError, match="design must be one of"):
@@ -201,7 +201,7 @@ def test_a_reliable_study_starts_from_stable_and_refuses_the_first_design(tmp_pa
     ):
         tune.create_study("r", storage, n_seeds=2, max_steps=300)
     with pytest.raises(ValueError, match="design must be one of"):
-        tune.create_study("x", storage, design="fast")
+        tune.create_study("x", storage, design="quick")
     assert (
         len(tune.create_study("r", storage, 2, 300, "reliable").trials) == 1
     )  # not enqueued twice

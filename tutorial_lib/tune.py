@@ -10,20 +10,23 @@ whose names this one re-exports:
   number of environment steps to solve returned, an unsolved seed counting at its budget), the
   sampler and pruner, and where a study lives (:func:`open_storage`: a journal file by default,
   or any database URL Optuna's RDB storage accepts);
-- three designs of the search (:data:`DESIGNS`): ``"median"``, the one above, ``"reliable"``,
+- four designs of the search (:data:`DESIGNS`): ``"median"``, the one above, ``"reliable"``,
   the chapter's second search (:func:`suggest_reliable_config`, a space around
   :data:`~tutorial_lib.dqn.STABLE` that starts from it, the 75th percentile of the seeds'
   steps, successive halving over seeds), and ``"swing"``, the swing's DQN
   (:mod:`tutorial_lib.tune_swing`: a space around :data:`~tutorial_lib.swing.SWING`, a seed's
-  centre-of-mass amplitude, the lower quartile over seeds, maximised);
+  centre-of-mass amplitude, the lower quartile over seeds, maximised), and ``"fast"``, the
+  third (:mod:`tutorial_lib.tune_fast`: the second's space and halving, a seed's seconds to its
+  first solve if it is still solved at the end of a fixed budget);
 - this module: :func:`create_study` and :func:`tune`, ``workers`` processes that share the
   study (``tutorial-lib tune`` is :func:`tune` from a terminal);
 - :mod:`tutorial_lib.tune_workers`: the worker processes: how they start with Ctrl-C ignored,
   what one runs, how Ctrl-C stops them, and how the trial of a worker that died
   (:func:`recover_dead_trials`) is marked failed and queued again.
 
-The value is counted in steps, not seconds, because seconds depend on the machine and on what
-else it runs (two workers on two cores share the memory bus); steps do not. The seeds a search
+The first two designs count steps, not seconds, because seconds depend on the machine and on
+what else it runs (two workers on two cores share the memory bus); steps do not. The third
+counts seconds, because a recipe's speed in seconds is what it is searched for. The seeds a search
 tunes on (:func:`tuning_seeds`, from 200) are never the seeds a result is reported on
 (:data:`REPORT_SEEDS`, 300 to 319).
 
@@ -42,6 +45,12 @@ import warnings
 from tutorial_lib._progress import progress_bar
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.errors import ArgumentError
+from tutorial_lib.tune_fast import (  # re-exported: the third search's seed value
+    FAILED_S,
+    FAST_MAX_STEPS,
+    FAST_SEARCH_SPACE,
+    seconds_to_stay_solved,
+)
 from tutorial_lib.tune_search import (  # re-exported: the search is part of this module's API
     DEFAULT_MAX_STEPS,
     DESIGNS,
@@ -50,6 +59,7 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     RELIABLE_SEARCH_SPACE,
     REPORT_SEEDS,
     SEARCH_SPACE,
+    SEARCHED_PARAMS,
     STABLE_PARAMS,
     TUNING_SEED_START,
     TuneError,
@@ -97,10 +107,14 @@ __all__ = [
     "DEFAULT_MAX_STEPS",
     "DESIGNS",
     "ENV_ID",
+    "FAILED_S",
+    "FAST_MAX_STEPS",
+    "FAST_SEARCH_SPACE",
     "RELIABLE_QUANTILE",
     "RELIABLE_SEARCH_SPACE",
     "REPORT_SEEDS",
     "SEARCH_SPACE",
+    "SEARCHED_PARAMS",
     "STABLE_PARAMS",
     "SWING_PARAMS",
     "SWING_QUANTILE",
@@ -124,6 +138,7 @@ __all__ = [
     "recover_dead_trials",
     "score",
     "search_space",
+    "seconds_to_stay_solved",
     "seed_value",
     "steps_to_solve",
     "suggest",
@@ -151,8 +166,9 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
 
     A study remembers its search space, seeds and budget; continuing it with others would mix
     values that cannot be compared, so that is refused. A new ``"reliable"`` study starts from
-    the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`; a new ``"swing"`` study
-    starts from the swing's preset, :data:`SWING_PARAMS`.
+    the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`; a new ``"fast"`` study
+    tries it and then the second search's winner, :data:`SEARCHED_PARAMS`; a new ``"swing"``
+    study starts from the swing's preset, :data:`SWING_PARAMS`.
 
     Args:
         study_name: the study's name: letters, digits, '-', '_' and '.', not starting with
@@ -160,8 +176,8 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
         storage: a storage from :func:`open_storage`.
         n_seeds: seeds per trial.
         max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``.
-        design: ``"median"``, ``"reliable"`` or ``"swing"`` (:data:`DESIGNS`): the search
-            space, score and pruner.
+        design: ``"median"``, ``"reliable"``, ``"swing"`` or ``"fast"`` (:data:`DESIGNS`): the
+            search space, score and pruner.
 
     Returns:
         optuna.Study: the study, minimising the score of the steps to solve (on the swing:
@@ -187,8 +203,12 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
     if all(value is None for value in stored.values()) and not study.trials:
         for key, value in protocol.items():
             study.set_user_attr(key, value)
-        if design != "median":
-            study.enqueue_trial(STABLE_PARAMS if design == "reliable" else SWING_PARAMS)
+        if design in ("reliable", "fast"):
+            study.enqueue_trial(STABLE_PARAMS)
+        if design == "fast":  # and the second search's winner
+            study.enqueue_trial(SEARCHED_PARAMS)
+        if design == "swing":
+            study.enqueue_trial(SWING_PARAMS)
         return study
     if study.direction.name.lower() != direction_of(design) or stored != protocol:
         raise TuneError(
@@ -336,6 +356,12 @@ def best_summary(study):
             f"best: trial {best.number}, {SWING_QUANTILE:.0%} quantile {best.value:.1f} degrees "
             f"of centre-of-mass amplitude (seeds: {', '.join(f'{a:.1f}' for a in amplitudes)})"
             f"\n  {params}"
+        )
+    if design_of(study) == "fast":
+        seconds = best.user_attrs.get("seconds", [])
+        return (
+            f"best: trial {best.number}, {RELIABLE_QUANTILE:.0%} quantile {best.value:.2f} s to "
+            f"a solve that lasts (seeds: {', '.join(f'{s:.2f}' for s in seconds)})\n  {params}"
         )
     steps = best.user_attrs.get("steps", [])
     measure = "median" if design_of(study) == "median" else f"{RELIABLE_QUANTILE:.0%} quantile"

@@ -22,6 +22,7 @@ import numpy as np
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.dqn import STABLE, TUNED, TUNED_RUN, LinearEpsilon, Steps, train_dqn
 from tutorial_lib.errors import ArgumentError, TutorialLibError
+from tutorial_lib.tune_fast import FAST_MAX_STEPS, FAST_SEARCH_SPACE, seconds_to_stay_solved
 from tutorial_lib.tune_swing import (
     SWING_ENV_ID,
     SWING_MAX_STEPS,
@@ -53,8 +54,10 @@ RELIABLE_SEARCH_SPACE = "cartpole-dqn-reliable/1"
 #: median stopping rule), ``"reliable"``, the second (:func:`suggest_reliable_config`, the 75th
 #: percentile over seeds, successive halving over seeds), and ``"swing"``, the swing's
 #: (:func:`~tutorial_lib.tune_swing.suggest_swing_config`, the lower quartile of the seeds'
-#: amplitudes, maximised, successive halving over seeds).
-DESIGNS = ("median", "reliable", "swing")
+#: amplitudes, maximised, successive halving over seeds), and ``"fast"``, the third
+#: (the second's space and halving, each seed's seconds to solve if it is still solved at the
+#: end of a fixed budget: :func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`).
+DESIGNS = ("median", "reliable", "swing", "fast")
 
 #: The quantile of the steps to solve over seeds that the second search minimises.
 RELIABLE_QUANTILE = 0.75
@@ -179,6 +182,14 @@ STABLE_PARAMS = {
     "learning_starts": 500, "endings_per_batch": 4,
 }  # fmt: skip
 
+#: SEARCHED, the second search's best, as a point of the same space: the third search's second
+#: trial.
+SEARCHED_PARAMS = {
+    "width": 256, "lr_halved_after": 45_000, "epsilon_end": 0.05, "exploration_steps": 1_500,
+    "lr": 0.007289510349408332, "batch_size": 128, "target_update_every": 60, "n_step": 3,
+    "train_every": 1, "learning_starts": 100, "endings_per_batch": 8,
+}  # fmt: skip
+
 
 def check_design(design):
     """``design`` if it is one of :data:`DESIGNS`; :class:`ArgumentError` if not."""
@@ -187,7 +198,8 @@ def check_design(design):
     return design
 
 
-_SPACES = {"median": SEARCH_SPACE, "reliable": RELIABLE_SEARCH_SPACE, "swing": SWING_SEARCH_SPACE}
+_SPACES = {"median": SEARCH_SPACE, "reliable": RELIABLE_SEARCH_SPACE, "swing": SWING_SEARCH_SPACE,
+           "fast": FAST_SEARCH_SPACE}  # fmt: skip
 
 
 def search_space(design="median"):
@@ -215,17 +227,20 @@ def direction_of(design="median"):
 
 def default_max_steps(design="median"):
     """The step budget of each seed unless told otherwise: :data:`DEFAULT_MAX_STEPS` on
-    CartPole, the swing's 120 000 steps (:data:`~tutorial_lib.tune_swing.SWING_MAX_STEPS`)."""
-    return SWING_MAX_STEPS if check_design(design) == "swing" else DEFAULT_MAX_STEPS
+    CartPole, the swing's 120 000 steps (:data:`~tutorial_lib.tune_swing.SWING_MAX_STEPS`),
+    the third search's fixed 20 000 (:data:`~tutorial_lib.tune_fast.FAST_MAX_STEPS`)."""
+    if check_design(design) == "swing":
+        return SWING_MAX_STEPS
+    return FAST_MAX_STEPS if design == "fast" else DEFAULT_MAX_STEPS
 
 
 def suggest(trial, design="median"):
     """The config ``trial`` draws from the search space of ``design``: :func:`suggest_config`
-    for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"``,
+    for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"`` and ``"fast"``,
     :func:`~tutorial_lib.tune_swing.suggest_swing_config` for ``"swing"``."""
     if check_design(design) == "median":
         return suggest_config(trial)
-    if design == "reliable":
+    if design in ("reliable", "fast"):
         return suggest_reliable_config(trial)
     return suggest_swing_config(trial)
 
@@ -256,28 +271,34 @@ def steps_to_solve(config, seed, max_steps=DEFAULT_MAX_STEPS):
 
 
 def seed_value(config, seed, max_steps=None, design="median"):
-    """One seed's result: its steps to solve (:func:`steps_to_solve`), or on the swing its
-    amplitude (:func:`~tutorial_lib.tune_swing.swing_amplitude`); ``max_steps=None`` is
+    """One seed's result: its steps to solve (:func:`steps_to_solve`), on the swing its
+    amplitude (:func:`~tutorial_lib.tune_swing.swing_amplitude`), in the third search its
+    seconds (:func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`); ``max_steps=None`` is
     :func:`default_max_steps` of ``design``."""
     max_steps = default_max_steps(design) if max_steps is None else max_steps
     if design == "swing":
         return swing_amplitude(config, seed, max_steps)
+    if design == "fast":
+        return seconds_to_stay_solved(config, seed, max_steps)
     return steps_to_solve(config, seed, max_steps)
 
 
 def values_name(design="median"):
-    """The trial attribute that keeps each seed's value: ``"steps"``, or on the swing
-    ``"amplitudes"``."""
-    return "amplitudes" if check_design(design) == "swing" else "steps"
+    """The trial attribute that keeps each seed's value: ``"steps"``, on the swing
+    ``"amplitudes"``, in the third search ``"seconds"``."""
+    if check_design(design) == "swing":
+        return "amplitudes"
+    return "seconds" if design == "fast" else "steps"
 
 
 def score(values, design="median"):
     """A trial's value from its seeds' values: the median of the steps to solve, or
-    (``"reliable"``) their 75th percentile, which one slow seed in four already raises, or
-    (``"swing"``) the lower quartile of the amplitudes, which one weak seed in four lowers."""
+    (``"reliable"``; ``"fast"``, of the seconds) their 75th percentile, which one slow seed in
+    four already raises, or (``"swing"``) the lower quartile of the amplitudes, which one weak
+    seed in four lowers."""
     if check_design(design) == "median":
         return float(np.median(values))
-    if design == "reliable":
+    if design in ("reliable", "fast"):
         return float(np.quantile(values, RELIABLE_QUANTILE))
     return float(np.quantile(values, SWING_QUANTILE))
 
@@ -297,7 +318,8 @@ def objective(trial, seeds, max_steps=None, design="median"):
         design: ``"median"`` (the space of :func:`suggest_config`, the median),
             ``"reliable"`` (:func:`suggest_reliable_config`, the 75th percentile) or
             ``"swing"`` (:func:`~tutorial_lib.tune_swing.suggest_swing_config`, the lower
-            quartile of the amplitudes).
+            quartile of the amplitudes) or ``"fast"`` (the second's space, the 75th percentile
+            of the seconds to a solve that lasts).
 
     Returns:
         float: :func:`score` of the seeds' values (steps: lower is better; the swing's

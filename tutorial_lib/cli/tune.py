@@ -17,7 +17,9 @@ def add_parser(commands):
             "reliable: a wider space, the 75th percentile, successive halving over seeds), an "
             "unsolved seed counting as --max-steps. --design swing searches the swing's DQN "
             "instead: each seed trains on the swing, and the value is the lower quartile of the "
-            "seeds' centre-of-mass amplitudes, maximised. Run again, it continues the study. With a database "
+            "seeds' centre-of-mass amplitudes, maximised. --design fast keeps reliable's space "
+            "and halving but scores each seed in seconds to its first solve, if the network it "
+            "ends a fixed budget with is still solved. Run again, it continues the study. With a database "
             "--storage, the same command on other machines joins the same study."
         ),
     )
@@ -47,15 +49,18 @@ def add_parser(commands):
         type=positive_int,
         default=None,
         metavar="S",
-        help="step budget of each seed (default 30000; 120000 with --design swing)",
+        help="step budget of each seed (default 30000; 120000 with --design swing, 20000 "
+        "with --design fast)",
     )
     parser.add_argument(
         "--design",
-        choices=("median", "reliable", "swing"),
+        choices=("median", "reliable", "swing", "fast"),
         default="median",
         help="the search: median (the median over seeds, the median stopping rule), reliable "
-        "(STABLE's wider space, the 75th percentile, successive halving) or swing (the swing's "
-        "DQN, the lower quartile of the amplitudes, successive halving; default median)",
+        "(STABLE's wider space, the 75th percentile, successive halving), swing (the swing's "
+        "DQN, the lower quartile of the amplitudes, successive halving) or fast (reliable's "
+        "space and halving, the 75th percentile of the seconds to a solve that lasts; default "
+        "median)",
     )
     parser.set_defaults(run=run)
 

@@ -44,6 +44,8 @@ from tutorial_lib.experiments.tuning_steps import (  # re-exported: the page rea
 )
 
 __all__ = [
+    "FAST_STUDY_FILE",
+    "FAST_STUDY_NAME",
     "HELDOUT_FILE",
     "HISTORY_LABELS",
     "HELD_OUT_EPISODES",
@@ -84,6 +86,7 @@ __all__ = [
     "study_numbers",
     "swing_heldout_numbers",
     "swing_search_numbers",
+    "third_numbers",
 ]
 
 #: The shipped study: Optuna's journal file of ``tutorial-lib tune --study cartpole-dqn``.
@@ -94,6 +97,11 @@ STUDY_NAME = "cartpole-dqn"
 RELIABLE_STUDY_FILE = CHECKPOINT_DIR / "tune_reliable_study.log"
 #: Its name in that file.
 RELIABLE_STUDY_NAME = "cartpole-dqn-reliable"
+#: The third search: ``tutorial-lib tune --design fast --study cartpole-dqn-fast``. Its best
+#: trial is the second search's winner, so it has no held-out comparison of its own.
+FAST_STUDY_FILE = CHECKPOINT_DIR / "tune_fast_study.log"
+#: Its name in that file.
+FAST_STUDY_NAME = "cartpole-dqn-fast"
 #: The swing's search: ``tutorial-lib tune --design swing --study swing-dqn``.
 SWING_STUDY_FILE = CHECKPOINT_DIR / "tune_swing_study.log"
 #: Its name in that file.
@@ -103,6 +111,7 @@ HISTORY_LABELS = {
     "median": "median steps to solve (lower is better)",
     "reliable": "75th percentile of steps to solve (lower is better)",
     "swing": "lower quartile of amplitudes, degrees (higher is better)",
+    "fast": "75th percentile, seconds to a lasting solve",
 }
 #: Trials per hour for 1 and 2 workers (``benchmarks/bench_tune.py --scaling``).
 SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
@@ -283,10 +292,34 @@ def halving_numbers(study, prefix="tuning_second"):
     import optuna
 
     pruned = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.PRUNED,))
-    stopped = [len(t.user_attrs.get("steps", [])) for t in pruned]
+    name = _tune().values_name(_tune().design_of(study))
+    stopped = [len(t.user_attrs.get(name, [])) for t in pruned]
     numbers = {f"{prefix}_seed_share": seed_share(study)}
     for k in (2, 3, 5):
         numbers[f"{prefix}_stopped_at_{k}"] = stopped.count(k)
+    return numbers
+
+
+def third_numbers(study, prefix="tuning_third"):
+    """The third search's glued numbers (``tuning_third_...``): :func:`study_numbers` and
+    :func:`halving_numbers`; the values of its first two trials, ``STABLE`` and ``SEARCHED``;
+    the trials that drew a gradient step every 2 or 4 environment steps (``cheap``), how many of
+    them had a seed that failed and how many trained every seed; and the complete trials whose
+    every seed solved and stayed solved."""
+    import optuna
+
+    numbers = study_numbers(study, prefix) | halving_numbers(study, prefix)
+    numbers[f"{prefix}_stable_value"] = float(study.trials[0].value)
+    numbers[f"{prefix}_searched_value"] = float(study.trials[1].value)
+    state = optuna.trial.TrialState
+    ran = study.get_trials(deepcopy=False, states=(state.COMPLETE, state.PRUNED))
+    failed = {t.number: _tune().FAILED_S in t.user_attrs["seconds"] for t in ran}
+    cheap = [t for t in ran if t.params["train_every"] > 1]
+    numbers[f"{prefix}_cheap"] = len(cheap)
+    numbers[f"{prefix}_cheap_failed"] = sum(failed[t.number] for t in cheap)
+    numbers[f"{prefix}_cheap_complete"] = sum(t.state == state.COMPLETE for t in cheap)
+    complete = [t for t in ran if t.state == state.COMPLETE]
+    numbers[f"{prefix}_lasting_complete"] = sum(not failed[t.number] for t in complete)
     return numbers
 
 
@@ -435,6 +468,8 @@ def items(quick=False):
     )
     times = load_step_times()
     yield Item("step_cost", figure=plot_step_cost(times), numbers=step_numbers(times))
+    third = load_study(FAST_STUDY_FILE, FAST_STUDY_NAME)
+    yield Item("third_history", figure=plot_history(third), numbers=third_numbers(third))
     swing = load_study(SWING_STUDY_FILE, SWING_STUDY_NAME)
     yield Item(
         "swing_history",

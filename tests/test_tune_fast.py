@@ -1,0 +1,62 @@
+"""Tests of the third CartPole search (``--design fast``): real Optuna, tiny real trainings."""
+
+import numpy as np
+import optuna
+import pytest
+
+from tutorial_lib import tune
+from tutorial_lib.dqn import SEARCHED, STABLE, TUNED, TUNED_RUN, evaluate, train_dqn
+from tutorial_lib.tune_fast import FAILED_S, FINAL_EVAL_SEED, seconds_to_stay_solved
+
+
+def test_the_fast_design_is_the_second_space_scored_in_seconds():
+    assert tune.suggest(optuna.trial.FixedTrial(tune.STABLE_PARAMS), "fast") == STABLE
+    assert tune.config_from_params(tune.SEARCHED_PARAMS, "fast") == SEARCHED
+    assert tune.search_space("fast") == "cartpole-dqn-fast/1"
+    assert tune.direction_of("fast") == "minimize" and tune.env_of("fast") == "CartPole-v1"
+    assert tune.default_max_steps("fast") == 20_000
+    assert tune.values_name("fast") == "seconds"
+    # the 75th percentile, as the second search's: one slow seed in four raises it
+    assert tune.score([1.0, 1.0, 1.0, 9.0], "fast") == pytest.approx(3.0)
+    assert tune.score([1.0, 2.0, 3.0, 4.0, 5.0], "fast") == 4.0
+
+
+def test_a_seed_that_never_solves_counts_as_failed(one_torch_thread):
+    assert seconds_to_stay_solved(TUNED, seed=0, max_steps=300) == FAILED_S == 60.0
+
+
+def test_a_seed_is_worth_its_seconds_only_if_its_last_network_is_still_solved(one_torch_thread):
+    # A low solved line (a greedy mean of 30) makes a first solve likely within a short budget;
+    # the value must be what the same run, done by hand, says: seconds to the first solve if
+    # the network at the end of the budget still reaches the line, else FAILED_S.
+    value = seconds_to_stay_solved(TUNED, seed=1, max_steps=3_000, threshold=30.0)
+    run = TUNED_RUN.replace(max_steps=3_000, stop_when_solved=False, solved_threshold=30.0)
+    result = train_dqn("CartPole-v1", TUNED, 1, run=run, progress=False)
+    assert result.steps == 3_000  # trained on past its first solve, to the end of the budget
+    final = evaluate(result.network, "CartPole-v1", 100, FINAL_EVAL_SEED + 1_000, stop_below=30)
+    if result.solved and final.mean() >= 30:
+        assert 0 < value < FAILED_S
+        # seconds to the first solve, not to the end of the budget
+        assert value < result.wall_time_s * 2
+    else:
+        assert value == FAILED_S
+
+
+def test_a_fast_study_tries_stable_then_searched_and_keeps_each_seeds_seconds(tmp_path):
+    storage = tune.open_storage(tmp_path / "f.log")
+    study = tune.create_study("f", storage, n_seeds=2, max_steps=300, design="fast")
+    assert study.direction == optuna.study.StudyDirection.MINIMIZE
+    assert study.user_attrs["search_space"] == "cartpole-dqn-fast/1"
+    study.optimize(
+        lambda t: tune.objective(t, tune.tuning_seeds(2), max_steps=300, design="fast"),
+        n_trials=2,
+    )
+    first, second = study.trials
+    assert first.params == tune.STABLE_PARAMS and second.params == tune.SEARCHED_PARAMS
+    # 300 steps solve nothing: every seed counts as FAILED_S, and so does the trial
+    assert first.user_attrs["seconds"] == [FAILED_S, FAILED_S]
+    assert first.value == pytest.approx(np.quantile([FAILED_S] * 2, 0.75))
+    assert tune.design_of(study) == "fast"
+    assert "s to a solve that lasts" in tune.best_summary(study)
+    with pytest.raises(tune.TuneError, match="cartpole-dqn-fast/1.*cartpole-dqn-reliable/1"):
+        tune.create_study("f", storage, n_seeds=2, max_steps=300, design="reliable")

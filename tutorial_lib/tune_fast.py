@@ -1,0 +1,83 @@
+"""The third CartPole search (the chapter "Tuning the DQN"): seconds to solve, and still solved.
+
+The second search scored the steps to a first solve, and its winner
+(:data:`~tutorial_lib.dqn.SEARCHED`) solves quickly in steps but not in seconds (a gradient
+step at every environment step on a wide network) and does not always stay solved. This
+design keeps the second search's space and its successive halving over seeds, and changes
+what a seed is worth (:func:`seconds_to_stay_solved`):
+
+- every seed trains a fixed budget of :data:`FAST_MAX_STEPS` steps, without stopping at its
+  first solve;
+- its value is the seconds its run took to the first solve, checks counted, as a run that
+  stops there would take;
+- unless the network it ends the budget with is no longer solved (the greedy mean of 100
+  fresh episodes below 475), or it never solved: then the seed counts as
+  :data:`FAILED_S`, longer than any solved run takes.
+
+A trial's value is the 75th percentile of its seeds' values, minimised. The
+``tutorial_lib.tune`` engine runs it with ``--design fast``; this module needs no Optuna.
+"""
+
+from __future__ import annotations
+
+from tutorial_lib._validate import check_positive_int
+from tutorial_lib.dqn import TUNED_RUN, evaluate, train_dqn
+
+__all__ = [
+    "FAILED_S",
+    "FAST_MAX_STEPS",
+    "FAST_SEARCH_SPACE",
+    "FINAL_EVAL_SEED",
+    "seconds_to_stay_solved",
+]
+
+#: The name of the third search's space (the second's space, scored in seconds and staying).
+FAST_SEARCH_SPACE = "cartpole-dqn-fast/1"
+
+#: Each seed's fixed budget: the network at its end must still be solved.
+FAST_MAX_STEPS = 20_000
+
+#: The value of a seed that never solved, or was no longer solved at the end of its budget.
+FAILED_S = 60.0
+
+#: The final check of seed ``s`` plays episodes from seed ``FINAL_EVAL_SEED + 1000 * s``: none is
+#: a training episode or a solved check's.
+FINAL_EVAL_SEED = 3_000_000
+
+#: CartPole-v1's solved line for a greedy mean of 100 episodes.
+SOLVED_MEAN = 475.0
+
+
+def seconds_to_stay_solved(config, seed, max_steps=FAST_MAX_STEPS, threshold=SOLVED_MEAN):
+    """Train ``config`` on CartPole-v1 for ``max_steps`` steps; the seconds to its first solve,
+    if the network it ends with is still solved, else :data:`FAILED_S`.
+
+    The first solve is :data:`~tutorial_lib.dqn.TUNED_RUN`'s rule (the greedy mean of 100 fresh
+    episodes, tried after a training episode that reaches 475), and its seconds count the
+    checks, as a run that stopped there would. The run does not stop there: it trains on to
+    ``max_steps``, and its last network plays 100 fresh episodes (from
+    :data:`FINAL_EVAL_SEED` ``+ 1000 * seed``).
+
+    Args:
+        config: the :class:`~tutorial_lib.dqn.DQNConfig` to train.
+        seed: the training seed.
+        max_steps: the fixed budget in environment steps.
+        threshold: the greedy mean that counts as solved, at the first solve and at the end
+            (CartPole-v1's 475).
+
+    Returns:
+        float: seconds (lower is better).
+    """
+    max_steps = check_positive_int("max_steps", max_steps)
+    run = TUNED_RUN.replace(max_steps=max_steps, stop_when_solved=False, solved_threshold=threshold)
+    result = train_dqn("CartPole-v1", config, seed, run=run, progress=False)
+    if result.interrupted:
+        raise KeyboardInterrupt  # a run stopped by Ctrl-C is not a result
+    if not result.solved:
+        return FAILED_S
+    final = evaluate(
+        result.network, "CartPole-v1", 100, FINAL_EVAL_SEED + 1_000 * seed, stop_below=threshold
+    )
+    if final.mean() < threshold:
+        return FAILED_S
+    return float(result.solved_wall_time_s)
