@@ -284,10 +284,10 @@ def tune(
         storage: a journal-file path or a database URL (:func:`open_storage`); ``None``:
             :func:`default_storage_path`.
         max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``
-            (30 000 on CartPole, 120 000 on the swing).
+            (30 000 on CartPole, 120 000 on the swing, 20 000 for ``"fast"``).
         progress: show a progress bar of finished trials.
-        design: ``"median"`` (the default), ``"reliable"`` or ``"swing"``: the search space,
-            score and pruner (:data:`DESIGNS`).
+        design: ``"median"`` (the default), ``"reliable"``, ``"swing"`` or ``"fast"``: the
+            search space, score and pruner (:data:`DESIGNS`).
 
     Optuna's own log is set to warnings only.
 

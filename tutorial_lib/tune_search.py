@@ -345,8 +345,8 @@ def make_sampler(seed=None):
 
 
 def make_pruner(design="median"):
-    """The pruner: the median stopping rule, or (``"reliable"``, ``"swing"``) successive halving
-    over seeds.
+    """The pruner: the median stopping rule, or (``"reliable"``, ``"swing"``, ``"fast"``)
+    successive halving over seeds.
 
     ``"median"``: after seed ``i`` it stops the trial if the best value the trial has reported
     so far (the lowest of its medians after seeds 0 .. i) is worse than the median of the
