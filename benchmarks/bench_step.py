@@ -200,7 +200,9 @@ def paired(before, after, calls=2000, rounds=7):
 
 def cut_pairs(config, seed=0):
     """The pairs that ``--cuts`` times: ``(part, before, after, in train_dqn?, calls per
-    environment step, before(), after())``, on one network, its gradients and a full memory."""
+    environment step, before(), after(), calls per round)``, on one network, its gradients and
+    a full memory. (The guide's targets, a forward pass per transition, take 200 calls a round;
+    the others 2 000.)"""
     rng = np.random.default_rng(seed)
     memory, endings = ReplayBuffer(50_000, 4), ReplayBuffer(50_000, 4)
     for i in range(20_000):
@@ -240,27 +242,27 @@ def cut_pairs(config, seed=0):
 
     pairs = [
         ("Adam step", "for-loop (default)", "fused=True", True, per_update,
-         plain_adam.step, fused_adam.step),
+         plain_adam.step, fused_adam.step, 2000),
         ("greedy action", "autograd tracking", "inference_mode", True, 1.0,
-         act_tracked, lambda: greedy_action(network, obs)),
+         act_tracked, lambda: greedy_action(network, obs), 2000),
         ("greedy action", "no_grad", "inference_mode", True, 1.0,
-         act_no_grad, lambda: greedy_action(network, obs)),
+         act_no_grad, lambda: greedy_action(network, obs), 2000),
         ("targets", "one transition at a time", "one forward pass", True, per_update,
          lambda: guide_replay_targets(target_network, batch, gamma_n),
-         lambda: dqn_targets(batch, target_network, gamma_n)),
+         lambda: dqn_targets(batch, target_network, gamma_n), 200),
         ("clip_grad_norm_", "parameters()", "a stored list", False, per_update,
          lambda: nn.utils.clip_grad_norm_(network.parameters(), 10.0),
-         lambda: nn.utils.clip_grad_norm_(params, 10.0)),
+         lambda: nn.utils.clip_grad_norm_(params, 10.0), 2000),
         ("clip_grad_norm_", "foreach=None", "foreach=True", False, per_update,
          lambda: nn.utils.clip_grad_norm_(params, 10.0),
-         lambda: nn.utils.clip_grad_norm_(params, 10.0, foreach=True)),
+         lambda: nn.utils.clip_grad_norm_(params, 10.0, foreach=True), 2000),
     ]  # fmt: skip
     if n_endings:  # the preset's batches hold endings: two ways of putting them in
         pairs.append((
             f"batch with {n_endings} endings", "two samples, torch.cat", "one np.concatenate",
             False, per_update,
             lambda: sample_with_endings(memory, endings, config.batch_size, n_endings, rng),
-            endings_in_one,
+            endings_in_one, 2000,
         ))  # fmt: skip
     return pairs
 
@@ -286,8 +288,7 @@ def cuts(config, step_us):
     print(f"\n{'part':24s} {'before':26s} {'after':18s} {'us before':>9s} {'us after':>8s} "
           f"{'saves us/step':>13s} {'share':>6s}  in train_dqn")  # fmt: skip
     rows = []
-    for part, before, after, used, per_step, f_before, f_after in cut_pairs(config):
-        calls = 200 if "one transition" in before else 2000
+    for part, before, after, used, per_step, f_before, f_after, calls in cut_pairs(config):
         t_before, t_after = paired(f_before, f_after, calls=calls)
         saved = (t_before - t_after) * per_step
         print(f"{part:24s} {before:26s} {after:18s} {t_before:9.1f} {t_after:8.1f} "

@@ -20,6 +20,8 @@ A trial's value is the 75th percentile of its seeds' values, minimised. The
 
 from __future__ import annotations
 
+import gymnasium as gym
+
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.dqn import TUNED_RUN, evaluate, train_dqn
 
@@ -44,11 +46,8 @@ FAILED_S = 60.0
 #: a training episode or a solved check's.
 FINAL_EVAL_SEED = 3_000_000
 
-#: CartPole-v1's solved line for a greedy mean of 100 episodes.
-SOLVED_MEAN = 475.0
 
-
-def seconds_to_stay_solved(config, seed, max_steps=FAST_MAX_STEPS, threshold=SOLVED_MEAN):
+def seconds_to_stay_solved(config, seed, max_steps=FAST_MAX_STEPS, threshold=None):
     """Train ``config`` on CartPole-v1 for ``max_steps`` steps; the seconds to its first solve,
     if the network it ends with is still solved, else :data:`FAILED_S`.
 
@@ -63,7 +62,7 @@ def seconds_to_stay_solved(config, seed, max_steps=FAST_MAX_STEPS, threshold=SOL
         seed: the training seed.
         max_steps: the fixed budget in environment steps.
         threshold: the greedy mean that counts as solved, at the first solve and at the end
-            (CartPole-v1's 475).
+            (``None``: the run's rule, CartPole-v1's ``reward_threshold`` of 475).
 
     Returns:
         float: seconds (lower is better).
@@ -75,9 +74,11 @@ def seconds_to_stay_solved(config, seed, max_steps=FAST_MAX_STEPS, threshold=SOL
         raise KeyboardInterrupt  # a run stopped by Ctrl-C is not a result
     if not result.solved:
         return FAILED_S
+    line = run.threshold(gym.spec("CartPole-v1"))  # the line the first solve was held to
     final = evaluate(
-        result.network, "CartPole-v1", 100, FINAL_EVAL_SEED + 1_000 * seed, stop_below=threshold
-    )
-    if final.mean() < threshold:
+        result.network, "CartPole-v1", run.eval_episodes, FINAL_EVAL_SEED + 1_000 * seed,
+        stop_below=line,
+    )  # fmt: skip
+    if final.mean() < line:
         return FAILED_S
     return float(result.solved_wall_time_s)

@@ -309,7 +309,7 @@ def objective(trial, seeds, max_steps=None, design="median"):
     After each seed the score so far is reported to Optuna, and the trial stops early
     (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) says so. Each seed's value
     (:func:`seed_value`) is kept in the trial's attribute :func:`values_name`: ``steps`` (on the
-    swing: ``amplitudes``).
+    swing: ``amplitudes``; in the third search: ``seconds``).
 
     Args:
         trial: the ``optuna.Trial``.

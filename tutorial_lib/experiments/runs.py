@@ -8,7 +8,7 @@
 - :func:`held_out_means`: each run's final network scored on greedy episodes no decision
   used;
 - :func:`load_shipped`: a file of ``tutorial_lib/checkpoints/``, or an error naming the
-  script that writes it; :func:`load_shipped_runs`, the same as a dict with its ``"info"``
+  script that writes it (:func:`shipped_path`, the check alone, for a file of another kind); :func:`load_shipped_runs`, the same as a dict with its ``"info"``
   decoded;
 - :func:`greedy_episode`: one rendered greedy episode of a network, for an animation.
 """
@@ -31,6 +31,7 @@ __all__ = [
     "held_out_means",
     "load_shipped",
     "load_shipped_runs",
+    "shipped_path",
     "map_in_processes",
     "tuned_runs",
 ]
@@ -53,14 +54,21 @@ def map_in_processes(function, work, jobs):
         yield from pool.imap(function, work)
 
 
-def load_shipped(path, script):
-    """``np.load(path)``, or a FileNotFoundError that names the script writing the file."""
+def shipped_path(path, script):
+    """``path`` as a ``Path`` if the file exists, else a FileNotFoundError that names the script
+    writing it."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(
             f"{path} is missing: it is written by `python benchmarks/{script} --save`"
         )
-    return np.load(path)
+    return path
+
+
+def load_shipped(path, script):
+    """``np.load(path)``, or a FileNotFoundError that names the script writing the file
+    (:func:`shipped_path`)."""
+    return np.load(shipped_path(path, script))
 
 
 def load_shipped_runs(path, script):

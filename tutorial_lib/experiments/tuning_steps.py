@@ -12,11 +12,11 @@ that, and says only what held on every preset measured.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 
 from tutorial_lib.experiments import CHECKPOINT_DIR
+from tutorial_lib.experiments.runs import shipped_path
 
 __all__ = [
     "GROUPS",
@@ -54,13 +54,9 @@ GROUPS = {
 
 
 def load_step_times(path=STEP_TIMES_FILE):
-    """The shipped measurements of ``benchmarks/bench_step.py --save``, as a dict."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(
-            f"{path} is missing: it is written by `python benchmarks/bench_step.py --save`"
-        )
-    return json.loads(path.read_text())
+    """The shipped measurements of ``benchmarks/bench_step.py --save``, as a dict (a missing
+    file names the script: :func:`~tutorial_lib.experiments.runs.shipped_path`)."""
+    return json.loads(shipped_path(path, "bench_step.py").read_text())
 
 
 def _grouped(parts):
