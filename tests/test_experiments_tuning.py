@@ -148,6 +148,8 @@ def test_scaling_numbers_and_the_shipped_measurement():
     assert [r["workers"] for r in measured["runs"]][:2] == [1, 2]
     for row in measured["runs"]:
         assert row["trials_per_hour"] == pytest.approx(row["trials"] / row["seconds"] * 3600)
+    with pytest.raises(FileNotFoundError, match=r"bench_tune\.py --scaling --save"):
+        tuning.load_scaling(tuning.SCALING_FILE.with_name("missing.json"))
 
 
 def test_optunas_plots_of_a_study():

@@ -565,6 +565,63 @@ def test_ctrl_c_stops_every_worker_and_keeps_the_study(tmp_path):
     assert np.all([s.is_finished() for s in states])
 
 
+# The command as a script's shell starts a background job (``tutorial-lib tune ... &``): with
+# Ctrl-C ignored, in the command and in every worker it starts.
+IN_THE_BACKGROUND = [
+    sys.executable,
+    "-c",
+    "import signal, sys\n"
+    "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+    "from tutorial_lib.cli import main\n"
+    "sys.exit(main())",
+    "tune",
+]
+
+
+def test_sigterm_to_the_command_stops_a_search_that_ignores_ctrl_c(tmp_path):
+    journal = tmp_path / "runs" / "tune" / "b.log"
+    command = subprocess.Popen(
+        [*IN_THE_BACKGROUND, "--study", "b", "--trials", "4", "--workers", "2", "--seeds", "1",
+         "--max-steps", "20000"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    _wait_for_running_trial("b", journal)
+    os.killpg(command.pid, signal.SIGINT)  # ignored, as a background job ignores it
+    time.sleep(1.0)
+    assert command.poll() is None, "Ctrl-C should be ignored here"
+    os.kill(command.pid, signal.SIGTERM)  # `kill PID`: to the command alone
+    out, err = command.communicate(timeout=120)
+    assert command.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "tutorial-lib: interrupted"
+    assert "Traceback" not in err
+    # no worker is left running in the command's process group (an exited one, a zombie that
+    # the machine's init has not yet reaped, runs nothing)
+    group = ["ps", "-o", "stat=,pid=,args=", "-g", str(command.pid)]
+    rows = subprocess.run(group, capture_output=True, text=True).stdout.splitlines()
+    assert [row for row in rows if not row.startswith("Z")] == []
+    study = load("b", journal)
+    states = [t.state for t in study.trials]
+    assert optuna.trial.TrialState.FAIL in states
+    assert np.all([s.is_finished() for s in states])
+
+
+def test_sigterm_as_ctrl_c_raises_once_and_puts_the_handler_back():
+    previous = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt), tune_workers.sigterm_as_ctrl_c():
+        handler = signal.getsignal(signal.SIGTERM)
+        assert callable(handler) and handler is not previous
+        try:
+            handler(signal.SIGTERM, None)
+        finally:
+            # a second SIGTERM during the clean-up is ignored
+            assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+    assert signal.getsignal(signal.SIGTERM) is previous
+
+
 def test_a_sigterm_between_trials_fails_the_next_trial_instead_of_leaving_one_running(
     monkeypatch,
 ):

@@ -100,6 +100,7 @@ from tutorial_lib.tune_workers import (
     lost_workers,
     recover_dead_trials,
     run_worker,
+    sigterm_as_ctrl_c,
     start_workers,
 )
 
@@ -272,8 +273,9 @@ def tune(
 
     The workers share the study through its storage, so the same call on other machines (with a
     database ``storage``) joins the same search. Calling it again continues the study. Ctrl-C
-    stops every worker; their trials are marked failed and everything already in the study
-    stays.
+    (or a SIGTERM to this process: the way to stop a search started in the background, which
+    ignores Ctrl-C) stops every worker; their trials are marked failed and everything already
+    in the study stays.
 
     Args:
         study_name: the study's name, as :func:`create_study` takes it (checked before anything
@@ -318,7 +320,11 @@ def tune(
         )
         for share in shares
     ]
-    with warnings.catch_warnings(), progress_bar(trials, "trials", progress, "trial") as bar:
+    with (
+        warnings.catch_warnings(),
+        sigterm_as_ctrl_c(),  # kill PID stops a search started in the background, too
+        progress_bar(trials, "trials", progress, "trial") as bar,
+    ):
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         start_workers(processes)
         try:

@@ -7,6 +7,8 @@ side; this module holds the processes that run the search and what keeps them ho
   it), and :func:`run_worker`, the body of one worker: load the study, run trials, stop cleanly
   on SIGTERM;
 - :func:`interrupt_workers`: after Ctrl-C, stop each worker once, and kill one that does not;
+  :func:`sigterm_as_ctrl_c`: a SIGTERM to the command does the same, the way to stop a search
+  started in the background, where Ctrl-C is ignored;
 - :func:`worker_tag` and :func:`worker_alive`: the tag a worker puts on its trial, and whether
   the process it names still runs;
 - :func:`recover_dead_trials`: fail, and queue once more, the running trials whose worker is
@@ -27,6 +29,7 @@ import datetime
 import os
 import signal
 import socket
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -42,6 +45,7 @@ __all__ = [
     "lost_workers",
     "recover_dead_trials",
     "run_worker",
+    "sigterm_as_ctrl_c",
     "start_workers",
     "worker_alive",
     "worker_tag",
@@ -152,8 +156,33 @@ def _stoppable():
         _IN_OBJECTIVE = False
 
 
+@contextlib.contextmanager
+def sigterm_as_ctrl_c():
+    """While the command watches its workers, a SIGTERM to it stops the search as Ctrl-C does.
+
+    A shell starts a background job (``tutorial-lib tune ... &`` in a script) with Ctrl-C
+    ignored, and its processes keep ignoring it; ``kill <pid of the command>`` is then the way to
+    stop the search cleanly. The handler is set in the main thread only (Python allows no
+    other), and a second SIGTERM during the clean-up is ignored.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        signal.signal(signum, signal.SIG_IGN)  # once: the clean-up is not interrupted again
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def interrupt_workers(processes, grace_s=30):
-    """Stop every worker after Ctrl-C: SIGTERM once each, then wait.
+    """Stop every worker after Ctrl-C (or a SIGTERM to the command): SIGTERM once each, then
+    wait.
 
     Each worker's Optuna marks its running trial failed before the worker ends. A worker that
     has not ended after ``grace_s`` seconds is killed; its trial is then marked failed by

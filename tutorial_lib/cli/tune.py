@@ -20,7 +20,10 @@ def add_parser(commands):
             "seeds' centre-of-mass amplitudes, maximised. --design fast keeps reliable's space "
             "and halving but scores each seed in seconds to its first solve, if the network it "
             "ends a fixed budget with is still solved. Run again, it continues the study. With a database "
-            "--storage, the same command on other machines joins the same study."
+            "--storage, the same command on other machines joins the same study. Ctrl-C, or "
+            "kill PID (SIGTERM) for a search started in the background, which ignores Ctrl-C, "
+            "stops every worker: their running trials are marked failed, and the study keeps "
+            "every trial that finished."
         ),
     )
     parser.add_argument("--study", required=True, metavar="NAME", help="the study's name")

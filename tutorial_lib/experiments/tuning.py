@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
+from tutorial_lib.experiments.runs import shipped_path
 from tutorial_lib.experiments.tuning_heldout import (  # re-exported: the page reads them here
     HELD_OUT_EPISODES,
     HELDOUT_FILE,
@@ -414,8 +415,9 @@ def curse_numbers(study, data, prefix="tuning"):
 
 
 def load_scaling(path=SCALING_FILE):
-    """The scaling measurement of ``benchmarks/bench_tune.py --scaling``."""
-    return json.loads(Path(path).read_text())
+    """The scaling measurement of ``benchmarks/bench_tune.py --scaling`` (a missing file names
+    the command: :func:`~tutorial_lib.experiments.runs.shipped_path`)."""
+    return json.loads(shipped_path(path, "bench_tune.py --scaling").read_text())
 
 
 def scaling_numbers(scaling):
