@@ -527,86 +527,81 @@ def test_a_worker_killed_mid_trial_loses_only_its_trial(tmp_path):
     assert len(others) == 3 and all(t.state != optuna.trial.TrialState.FAIL for t in others)
 
 
+def _command(sigint):
+    """``tutorial-lib tune`` in a fresh Python, with SIGINT handled as ``sigint`` says."""
+    return [
+        sys.executable,
+        "-c",
+        f"import signal, sys\nsignal.signal(signal.SIGINT, {sigint})\n"
+        "from tutorial_lib.cli import main\nsys.exit(main())",
+        "tune",
+    ]
+
+
 # The command as a terminal starts it, with Ctrl-C's default handler. A test run started in the
 # background by a shell without job control (``pytest ... &``) inherits SIGINT ignored, and so
 # would the command: the Unix convention for background jobs, which the command keeps.
-WITH_CTRL_C = [
-    sys.executable,
-    "-c",
-    "import signal, sys\n"
-    "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
-    "from tutorial_lib.cli import main\n"
-    "sys.exit(main())",
-    "tune",
-]
+WITH_CTRL_C = _command("signal.default_int_handler")
+# The command as a script's shell starts a background job (``tutorial-lib tune ... &``): with
+# Ctrl-C ignored, in the command and in every worker it starts.
+IN_THE_BACKGROUND = _command("signal.SIG_IGN")
 
 
-def test_ctrl_c_stops_every_worker_and_keeps_the_study(tmp_path):
-    journal = tmp_path / "runs" / "tune" / "c.log"
-    command = subprocess.Popen(
-        [*WITH_CTRL_C, "--study", "c", "--trials", "4", "--workers", "2", "--seeds", "1",
+def _start_search(command, name, tmp_path):
+    """A search of 4 trials on 2 workers, in its own process group (as a terminal or a shell's
+    job gives it); once one of its trials runs, the process and the study's journal."""
+    journal = tmp_path / "runs" / "tune" / f"{name}.log"
+    process = subprocess.Popen(
+        [*command, "--study", name, "--trials", "4", "--workers", "2", "--seeds", "1",
          "--max-steps", "20000"],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,  # its own process group, as a terminal would give it
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
     )  # fmt: skip
-    _wait_for_running_trial("c", journal)
-    os.killpg(command.pid, signal.SIGINT)  # Ctrl-C reaches the command and its workers
-    out, err = command.communicate(timeout=120)
-    assert command.returncode == 130, err
+    _wait_for_running_trial(name, journal)
+    return process, journal
+
+
+def _stopped_cleanly(process, name, journal):
+    """The command ended as interrupted, and its study holds only finished trials, one failed."""
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
     assert err.strip().splitlines()[-1] == "tutorial-lib: interrupted"
     assert "Traceback" not in err
-    study = load("c", journal)
-    states = [t.state for t in study.trials]
+    states = [t.state for t in load(name, journal).trials]
     assert optuna.trial.TrialState.FAIL in states
     assert optuna.trial.TrialState.RUNNING not in states
     assert np.all([s.is_finished() for s in states])
 
 
-# The command as a script's shell starts a background job (``tutorial-lib tune ... &``): with
-# Ctrl-C ignored, in the command and in every worker it starts.
-IN_THE_BACKGROUND = [
-    sys.executable,
-    "-c",
-    "import signal, sys\n"
-    "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
-    "from tutorial_lib.cli import main\n"
-    "sys.exit(main())",
-    "tune",
-]
+def test_ctrl_c_stops_every_worker_and_keeps_the_study(tmp_path):
+    command, journal = _start_search(WITH_CTRL_C, "c", tmp_path)
+    os.killpg(command.pid, signal.SIGINT)  # Ctrl-C reaches the command and its workers
+    _stopped_cleanly(command, "c", journal)
 
 
 def test_sigterm_to_the_command_stops_a_search_that_ignores_ctrl_c(tmp_path):
-    journal = tmp_path / "runs" / "tune" / "b.log"
-    command = subprocess.Popen(
-        [*IN_THE_BACKGROUND, "--study", "b", "--trials", "4", "--workers", "2", "--seeds", "1",
-         "--max-steps", "20000"],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )  # fmt: skip
-    _wait_for_running_trial("b", journal)
+    command, journal = _start_search(IN_THE_BACKGROUND, "b", tmp_path)
     os.killpg(command.pid, signal.SIGINT)  # ignored, as a background job ignores it
     time.sleep(1.0)
     assert command.poll() is None, "Ctrl-C should be ignored here"
     os.kill(command.pid, signal.SIGTERM)  # `kill PID`: to the command alone
-    out, err = command.communicate(timeout=120)
-    assert command.returncode == 130, err
-    assert err.strip().splitlines()[-1] == "tutorial-lib: interrupted"
-    assert "Traceback" not in err
-    # no worker is left running in the command's process group (an exited one, a zombie that
-    # the machine's init has not yet reaped, runs nothing)
-    group = ["ps", "-o", "stat=,pid=,args=", "-g", str(command.pid)]
-    rows = subprocess.run(group, capture_output=True, text=True).stdout.splitlines()
-    assert [row for row in rows if not row.startswith("Z")] == []
-    study = load("b", journal)
-    states = [t.state for t in study.trials]
-    assert optuna.trial.TrialState.FAIL in states
-    assert np.all([s.is_finished() for s in states])
+    _stopped_cleanly(command, "b", journal)
+    assert _running_in_group(command.pid) == []  # no worker is left running
+
+
+def _running_in_group(group):
+    """The pids of the processes of process group ``group`` that still run (read from /proc: an
+    exited one, a zombie that the machine's init has not reaped yet, runs nothing)."""
+    running = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()  # after "pid (name)"
+        except (OSError, IndexError):
+            continue  # it ended while being read
+        state, pgrp = fields[0], int(fields[2])
+        if pgrp == group and state != "Z":
+            running.append(int(stat.parent.name))
+    return running
 
 
 def test_sigterm_as_ctrl_c_raises_once_and_puts_the_handler_back():
