@@ -586,21 +586,24 @@ def test_sigterm_to_the_command_stops_a_search_that_ignores_ctrl_c(tmp_path):
     assert command.poll() is None, "Ctrl-C should be ignored here"
     os.kill(command.pid, signal.SIGTERM)  # `kill PID`: to the command alone
     _stopped_cleanly(command, "b", journal)
-    assert _running_in_group(command.pid) == []  # no worker is left running
+    assert _workers_running_in_group(command.pid) == []
 
 
-def _running_in_group(group):
-    """The pids of the processes of process group ``group`` that still run (read from /proc: an
-    exited one, a zombie that the machine's init has not reaped yet, runs nothing)."""
+def _workers_running_in_group(group):
+    """The command lines of the worker processes of process group ``group`` that still run,
+    read from /proc. A worker is a process that multiprocessing spawned (``spawn_main``); the
+    resource tracker it also starts ends on its own a moment after the command, and a zombie
+    that the machine's init has not reaped yet runs nothing."""
     running = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
+    for folder in Path("/proc").glob("[0-9]*"):
         try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()  # after "pid (name)"
+            fields = (folder / "stat").read_text().rsplit(")", 1)[1].split()  # after "pid (name)"
+            args = (folder / "cmdline").read_bytes().replace(b"\0", b" ").decode()
         except (OSError, IndexError):
             continue  # it ended while being read
         state, pgrp = fields[0], int(fields[2])
-        if pgrp == group and state != "Z":
-            running.append(int(stat.parent.name))
+        if pgrp == group and state != "Z" and "spawn_main" in args:
+            running.append(args)
     return running
 
 
