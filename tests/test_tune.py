@@ -207,6 +207,22 @@ def test_a_reliable_study_starts_from_stable_and_refuses_the_first_design(tmp_pa
     )  # not enqueued twice
 
 
+def test_the_command_offers_the_designs_and_budgets_the_engine_has():
+    """``tutorial-lib tune`` parses without Optuna, so its --design choices and --max-steps
+    defaults are written there again: they must stay the engine's."""
+    from tutorial_lib.cli import build_parser
+
+    commands = next(a for a in build_parser()._actions if a.dest == "command")
+    command = commands.choices["tune"]
+    options = {a.dest: a for a in command._actions}
+    assert tuple(options["design"].choices) == tune.DESIGNS
+    budgets = options["max_steps"].help
+    assert f"default {tune.default_max_steps('median')};" in budgets
+    for design in ("swing", "fast"):
+        assert f"{tune.default_max_steps(design)} with --design {design}" in budgets
+    assert tune.default_max_steps("reliable") == tune.default_max_steps("median")
+
+
 def test_steps_to_solve_checks_its_budget():
     with pytest.raises(ValueError, match="max_steps"):
         tune.steps_to_solve(TUNED, seed=0, max_steps=0)
