@@ -151,7 +151,7 @@ def test_the_reliable_score_is_the_75th_percentile():
     assert tune.score(steps, "reliable") == 3_000 + 0.25 * 17_000  # the quantile does
     assert tune.score([7], "reliable") == 7.0
     with pytest.raises(
-        ValueError, match="design must be one of median, reliable, swing, fast; got 'mean'"
+        ValueError, match="design must be one of median, reliable, swing, fast, lasting; got 'mean'"
     ):
         tune.score(steps, "mean")
     with pytest.raises(ValueError, match="design must be one of"):
@@ -218,9 +218,12 @@ def test_the_command_offers_the_designs_and_budgets_the_engine_has():
     assert tuple(options["design"].choices) == tune.DESIGNS
     budgets = options["max_steps"].help
     assert f"default {tune.default_max_steps('median')};" in budgets
-    for design in ("swing", "fast"):
+    others = [
+        d for d in tune.DESIGNS if tune.default_max_steps(d) != tune.default_max_steps("median")
+    ]
+    assert others == ["swing", "fast", "lasting"]
+    for design in others:
         assert f"{tune.default_max_steps(design)} with --design {design}" in budgets
-    assert tune.default_max_steps("reliable") == tune.default_max_steps("median")
 
 
 def test_steps_to_solve_checks_its_budget():

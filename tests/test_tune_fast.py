@@ -6,6 +6,7 @@ import pytest
 
 from tutorial_lib import tune
 from tutorial_lib.dqn import SEARCHED, STABLE, TUNED, TUNED_RUN, evaluate, train_dqn
+from tutorial_lib.errors import ArgumentError
 from tutorial_lib.tune_fast import FAILED_S, FINAL_EVAL_SEED, seconds_to_stay_solved
 
 
@@ -58,3 +59,55 @@ def test_a_fast_study_tries_stable_then_searched_and_keeps_each_seeds_seconds(tm
     assert "s to a solve that lasts" in tune.best_summary(study)
     with pytest.raises(tune.TuneError, match="cartpole-dqn-fast/1.*cartpole-dqn-reliable/1"):
         tune.create_study("f", storage, n_seeds=2, max_steps=300, design="reliable")
+
+
+# ------------------------------------------------------------- the fourth search: "lasting"
+
+
+def test_the_lasting_design_is_the_fast_score_over_50k_steps_in_a_space_of_cheaper_steps():
+    assert tune.search_space("lasting") == "cartpole-dqn-lasting/1"
+    assert tune.direction_of("lasting") == "minimize" and tune.env_of("lasting") == "CartPole-v1"
+    assert tune.default_max_steps("lasting") == tune.LASTING_MAX_STEPS == 50_000
+    assert tune.values_name("lasting") == "seconds"
+    assert tune.score([1.0, 1.0, 1.0, 9.0], "lasting") == pytest.approx(3.0)
+    assert isinstance(tune.make_pruner("lasting"), optuna.pruners.SuccessiveHalvingPruner)
+    # the space: the second's, with only the cheaper widths and batches and a sooner decay
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    drawn = [tune.suggest(study.ask(), "lasting") for _ in range(200)]
+    assert {c.hidden for c in drawn} == {(64, 64), (128, 128)}
+    assert {c.batch_size for c in drawn} == {32, 64}
+    assert {c.lr_decay for c in drawn} == {0.0, 1 / 2_000, 1 / 5_000, 1 / 15_000}
+    # everything else is drawn as in the second search's space
+    assert {c.train_every.n for c in drawn} == {1, 2, 4}
+    assert {c.endings_per_batch for c in drawn} == {0, 4, 8}
+
+
+def test_the_cheaper_versions_of_searched_differ_from_it_only_in_cost_decay_and_endings():
+    cheaper, fewer_endings = (
+        tune.config_from_params(p, "lasting") for p in tune.CHEAPER_SEARCHED_PARAMS
+    )
+    assert cheaper == SEARCHED.replace(hidden=(128, 128), batch_size=64, lr_decay=1 / 5_000)
+    assert fewer_endings == cheaper.replace(endings_per_batch=4)
+    # SEARCHED's own width does not fit the cheaper space
+    with pytest.raises(ArgumentError, match="cartpole-dqn-lasting/1"):
+        tune.config_from_params(tune.SEARCHED_PARAMS, "lasting")
+
+
+def test_a_lasting_study_tries_stable_then_the_cheaper_searched_and_scores_seconds(tmp_path):
+    storage = tune.open_storage(tmp_path / "l.log")
+    study = tune.create_study("l", storage, n_seeds=2, max_steps=300, design="lasting")
+    assert study.user_attrs["search_space"] == "cartpole-dqn-lasting/1"
+    assert study.user_attrs["max_steps"] == 300
+    study.optimize(
+        lambda t: tune.objective(t, tune.tuning_seeds(2), max_steps=300, design="lasting"),
+        n_trials=3,
+    )
+    assert [t.params for t in study.trials] == [
+        tune.STABLE_PARAMS,
+        *tune.CHEAPER_SEARCHED_PARAMS,
+    ]
+    assert study.trials[1].user_attrs["seconds"] == [FAILED_S, FAILED_S]  # 300 steps solve nothing
+    assert tune.design_of(study) == "lasting"
+    assert "s to a solve that lasts" in tune.best_summary(study)
+    with pytest.raises(tune.TuneError, match="cartpole-dqn-lasting/1.*cartpole-dqn-fast/1"):
+        tune.create_study("l", storage, n_seeds=2, max_steps=300, design="fast")

@@ -10,14 +10,16 @@ whose names this one re-exports:
   number of environment steps to solve returned, an unsolved seed counting at its budget), the
   sampler and pruner, and where a study lives (:func:`open_storage`: a journal file by default,
   or any database URL Optuna's RDB storage accepts);
-- four designs of the search (:data:`DESIGNS`): ``"median"``, the one above, ``"reliable"``,
+- five designs of the search (:data:`DESIGNS`): ``"median"``, the one above, ``"reliable"``,
   the chapter's second search (:func:`suggest_reliable_config`, a space around
   :data:`~tutorial_lib.dqn.STABLE` that starts from it, the 75th percentile of the seeds'
   steps, successive halving over seeds), and ``"swing"``, the swing's DQN
   (:mod:`tutorial_lib.tune_swing`: a space around :data:`~tutorial_lib.swing.SWING`, a seed's
   centre-of-mass amplitude, the lower quartile over seeds, maximised), and ``"fast"``, the
   third (:mod:`tutorial_lib.tune_fast`: the second's space and halving, a seed's seconds to its
-  first solve if it is still solved at the end of a fixed budget);
+  first solve if it is still solved at the end of a fixed budget), and ``"lasting"``, the
+  fourth (the third's score over a budget of 50 000 steps, in a space of cheaper steps:
+  :func:`suggest_lasting_config`);
 - this module: :func:`create_study` and :func:`tune`, ``workers`` processes that share the
   study (``tutorial-lib tune`` is :func:`tune` from a terminal);
 - :mod:`tutorial_lib.tune_workers`: the worker processes: how they start with Ctrl-C ignored,
@@ -26,7 +28,7 @@ whose names this one re-exports:
 
 The first two designs count steps, not seconds, because seconds depend on the machine and on
 what else it runs (two workers on two cores share the memory bus); steps do not. The third
-counts seconds, because a recipe's speed in seconds is what it is searched for. The seeds a search
+and fourth count seconds, because a recipe's speed in seconds is what they search for. The seeds a search
 tunes on (:func:`tuning_seeds`, from 200) are never the seeds a result is reported on
 (:data:`REPORT_SEEDS`, 300 to 319).
 
@@ -49,9 +51,12 @@ from tutorial_lib.tune_fast import (  # re-exported: the third search's seed val
     FAILED_S,
     FAST_MAX_STEPS,
     FAST_SEARCH_SPACE,
+    LASTING_MAX_STEPS,
+    LASTING_SEARCH_SPACE,
     seconds_to_stay_solved,
 )
 from tutorial_lib.tune_search import (  # re-exported: the search is part of this module's API
+    CHEAPER_SEARCHED_PARAMS,
     DEFAULT_MAX_STEPS,
     DESIGNS,
     ENV_ID,
@@ -83,6 +88,7 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     steps_to_solve,
     suggest,
     suggest_config,
+    suggest_lasting_config,
     suggest_reliable_config,
     tuning_seeds,
     values_name,
@@ -105,12 +111,15 @@ from tutorial_lib.tune_workers import (
 )
 
 __all__ = [
+    "CHEAPER_SEARCHED_PARAMS",
     "DEFAULT_MAX_STEPS",
     "DESIGNS",
     "ENV_ID",
     "FAILED_S",
     "FAST_MAX_STEPS",
     "FAST_SEARCH_SPACE",
+    "LASTING_MAX_STEPS",
+    "LASTING_SEARCH_SPACE",
     "RELIABLE_QUANTILE",
     "RELIABLE_SEARCH_SPACE",
     "REPORT_SEEDS",
@@ -144,6 +153,7 @@ __all__ = [
     "steps_to_solve",
     "suggest",
     "suggest_config",
+    "suggest_lasting_config",
     "suggest_reliable_config",
     "suggest_swing_config",
     "swing_amplitude",
@@ -168,7 +178,9 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
     A study remembers its search space, seeds and budget; continuing it with others would mix
     values that cannot be compared, so that is refused. A new ``"reliable"`` study starts from
     the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`; a new ``"fast"`` study
-    tries it and then the second search's winner, :data:`SEARCHED_PARAMS`; a new ``"swing"``
+    tries it and then the second search's winner, :data:`SEARCHED_PARAMS`; a new ``"lasting"``
+    study tries it and then two cheaper versions of the winner,
+    :data:`CHEAPER_SEARCHED_PARAMS`; a new ``"swing"``
     study starts from the swing's preset, :data:`SWING_PARAMS`.
 
     Args:
@@ -177,7 +189,8 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
         storage: a storage from :func:`open_storage`.
         n_seeds: seeds per trial.
         max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``.
-        design: ``"median"``, ``"reliable"``, ``"swing"`` or ``"fast"`` (:data:`DESIGNS`): the
+        design: ``"median"``, ``"reliable"``, ``"swing"``, ``"fast"`` or ``"lasting"``
+            (:data:`DESIGNS`): the
             search space, score and pruner.
 
     Returns:
@@ -204,10 +217,13 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
     if all(value is None for value in stored.values()) and not study.trials:
         for key, value in protocol.items():
             study.set_user_attr(key, value)
-        if design in ("reliable", "fast"):
+        if design in ("reliable", "fast", "lasting"):
             study.enqueue_trial(STABLE_PARAMS)
         if design == "fast":  # and the second search's winner
             study.enqueue_trial(SEARCHED_PARAMS)
+        if design == "lasting":  # and the winner with cheaper steps
+            for params in CHEAPER_SEARCHED_PARAMS:
+                study.enqueue_trial(params)
         if design == "swing":
             study.enqueue_trial(SWING_PARAMS)
         return study
@@ -286,9 +302,11 @@ def tune(
         storage: a journal-file path or a database URL (:func:`open_storage`); ``None``:
             :func:`default_storage_path`.
         max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``
-            (30 000 on CartPole, 120 000 on the swing, 20 000 for ``"fast"``).
+            (30 000 on CartPole, 120 000 on the swing, 20 000 for ``"fast"``, 50 000 for
+            ``"lasting"``).
         progress: show a progress bar of finished trials.
-        design: ``"median"`` (the default), ``"reliable"``, ``"swing"`` or ``"fast"``: the
+        design: ``"median"`` (the default), ``"reliable"``, ``"swing"``, ``"fast"`` or
+            ``"lasting"``: the
             search space, score and pruner (:data:`DESIGNS`).
 
     Optuna's own log is set to warnings only.
@@ -363,7 +381,7 @@ def best_summary(study):
             f"of centre-of-mass amplitude (seeds: {', '.join(f'{a:.1f}' for a in amplitudes)})"
             f"\n  {params}"
         )
-    if design_of(study) == "fast":
+    if design_of(study) in ("fast", "lasting"):
         seconds = best.user_attrs.get("seconds", [])
         return (
             f"best: trial {best.number}, {RELIABLE_QUANTILE:.0%} quantile {best.value:.2f} s to "

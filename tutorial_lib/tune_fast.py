@@ -16,6 +16,10 @@ what a seed is worth (:func:`seconds_to_stay_solved`):
 
 A trial's value is the 75th percentile of its seeds' values, minimised. The
 ``tutorial_lib.tune`` engine runs it with ``--design fast``; this module needs no Optuna.
+
+The fourth search (``--design lasting``) scores seeds the same way over a longer budget,
+:data:`LASTING_MAX_STEPS`, long enough to see a solve that is lost tens of thousands of steps
+later, in a space of cheaper steps (:func:`~tutorial_lib.tune_search.suggest_lasting_config`).
 """
 
 from __future__ import annotations
@@ -30,6 +34,8 @@ __all__ = [
     "FAST_MAX_STEPS",
     "FAST_SEARCH_SPACE",
     "FINAL_EVAL_SEED",
+    "LASTING_MAX_STEPS",
+    "LASTING_SEARCH_SPACE",
     "seconds_to_stay_solved",
 ]
 
@@ -38,6 +44,13 @@ FAST_SEARCH_SPACE = "cartpole-dqn-fast/1"
 
 #: Each seed's fixed budget: the network at its end must still be solved.
 FAST_MAX_STEPS = 20_000
+
+#: The name of the fourth search's space (cheaper steps, a sooner decay of the learning rate).
+LASTING_SEARCH_SPACE = "cartpole-dqn-lasting/1"
+
+#: The fourth search's fixed budget: the third's test of staying solved, two and a half times
+#: as long.
+LASTING_MAX_STEPS = 50_000
 
 #: The value of a seed that never solved, or was no longer solved at the end of its budget.
 FAILED_S = 60.0

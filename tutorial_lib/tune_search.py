@@ -22,7 +22,13 @@ import numpy as np
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.dqn import STABLE, TUNED, TUNED_RUN, LinearEpsilon, Steps, train_dqn
 from tutorial_lib.errors import ArgumentError, TutorialLibError
-from tutorial_lib.tune_fast import FAST_MAX_STEPS, FAST_SEARCH_SPACE, seconds_to_stay_solved
+from tutorial_lib.tune_fast import (
+    FAST_MAX_STEPS,
+    FAST_SEARCH_SPACE,
+    LASTING_MAX_STEPS,
+    LASTING_SEARCH_SPACE,
+    seconds_to_stay_solved,
+)
 from tutorial_lib.tune_swing import (
     SWING_ENV_ID,
     SWING_MAX_STEPS,
@@ -56,8 +62,13 @@ RELIABLE_SEARCH_SPACE = "cartpole-dqn-reliable/1"
 #: (:func:`~tutorial_lib.tune_swing.suggest_swing_config`, the lower quartile of the seeds'
 #: amplitudes, maximised, successive halving over seeds), and ``"fast"``, the third
 #: (the second's space and halving, each seed's seconds to solve if it is still solved at the
-#: end of a fixed budget: :func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`).
-DESIGNS = ("median", "reliable", "swing", "fast")
+#: end of a fixed budget: :func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`), and
+#: ``"lasting"``, the fourth (the third's score over a budget of 50 000 steps, in a space of
+#: cheaper steps: :func:`suggest_lasting_config`).
+DESIGNS = ("median", "reliable", "swing", "fast", "lasting")
+
+#: The designs whose seeds are worth seconds (:func:`seconds_to_stay_solved`), not steps.
+SECONDS_DESIGNS = ("fast", "lasting")
 
 #: The quantile of the steps to solve over seeds that the second search minimises.
 RELIABLE_QUANTILE = 0.75
@@ -136,7 +147,9 @@ def suggest_config(trial):
     )
 
 
-def suggest_reliable_config(trial):
+def suggest_reliable_config(
+    trial, widths=(64, 128, 256), batch_sizes=(32, 64, 128), halved_after=(0, 5_000, 15_000, 45_000)
+):
     """The second search's space: :data:`~tutorial_lib.dqn.STABLE` with eleven numbers drawn.
 
     STABLE's memory of 200 000 transitions, Huber loss, ReLU and clipping at 10 stay. Drawn: the
@@ -150,12 +163,14 @@ def suggest_reliable_config(trial):
 
     Args:
         trial: an ``optuna.Trial`` (or ``optuna.trial.FixedTrial``).
+        widths, batch_sizes, halved_after: the choices of ``width``, ``batch_size`` and
+            ``lr_halved_after`` (the fourth search's are narrower: :func:`suggest_lasting_config`).
 
     Returns:
         DQNConfig: the configuration to train.
     """
-    width = trial.suggest_categorical("width", [64, 128, 256])
-    halved_after = trial.suggest_categorical("lr_halved_after", [0, 5_000, 15_000, 45_000])
+    width = trial.suggest_categorical("width", list(widths))
+    halved_after = trial.suggest_categorical("lr_halved_after", list(halved_after))
     epsilon = LinearEpsilon(
         start=1.0,
         end=trial.suggest_categorical("epsilon_end", [0.02, 0.05, 0.1]),
@@ -165,13 +180,21 @@ def suggest_reliable_config(trial):
         lr=trial.suggest_float("lr", 3e-4, 1e-2, log=True),
         lr_decay=0.0 if halved_after == 0 else 1 / halved_after,
         hidden=(width, width),
-        batch_size=trial.suggest_categorical("batch_size", [32, 64, 128]),
+        batch_size=trial.suggest_categorical("batch_size", list(batch_sizes)),
         target_update_every=Steps(trial.suggest_int("target_update_every", 50, 2_000, log=True)),
         epsilon=epsilon,
         n_step=trial.suggest_categorical("n_step", [1, 3, 5]),
         train_every=Steps(trial.suggest_categorical("train_every", [1, 2, 4])),
         learning_starts=trial.suggest_categorical("learning_starts", [100, 250, 500, 1_000]),
         endings_per_batch=trial.suggest_categorical("endings_per_batch", [0, 4, 8]),
+    )
+
+
+def suggest_lasting_config(trial):
+    """The fourth search's space: the second's with cheaper steps (two layers of 64 or 128
+    units, batches of 32 or 64) and the learning rate halved as soon as after 2 000 updates."""
+    return suggest_reliable_config(
+        trial, widths=(64, 128), batch_sizes=(32, 64), halved_after=(0, 2_000, 5_000, 15_000)
     )
 
 
@@ -190,6 +213,15 @@ SEARCHED_PARAMS = {
     "train_every": 1, "learning_starts": 100, "endings_per_batch": 8,
 }  # fmt: skip
 
+#: The fourth search's second and third trials: SEARCHED with cheaper steps (128 units, batches
+#: of 64) and its learning rate halved after 5 000 updates, with 8 and then 4 endings per batch.
+#: Both were found by hand, on tuning seeds only.
+CHEAPER_SEARCHED_PARAMS = (
+    {**SEARCHED_PARAMS, "width": 128, "batch_size": 64, "lr_halved_after": 5_000},
+    {**SEARCHED_PARAMS, "width": 128, "batch_size": 64, "lr_halved_after": 5_000,
+     "endings_per_batch": 4},
+)  # fmt: skip
+
 
 def check_design(design):
     """``design`` if it is one of :data:`DESIGNS`; :class:`ArgumentError` if not."""
@@ -199,7 +231,7 @@ def check_design(design):
 
 
 _SPACES = {"median": SEARCH_SPACE, "reliable": RELIABLE_SEARCH_SPACE, "swing": SWING_SEARCH_SPACE,
-           "fast": FAST_SEARCH_SPACE}  # fmt: skip
+           "fast": FAST_SEARCH_SPACE, "lasting": LASTING_SEARCH_SPACE}  # fmt: skip
 
 
 def search_space(design="median"):
@@ -228,20 +260,23 @@ def direction_of(design="median"):
 def default_max_steps(design="median"):
     """The step budget of each seed unless told otherwise: :data:`DEFAULT_MAX_STEPS` on
     CartPole, the swing's 120 000 steps (:data:`~tutorial_lib.tune_swing.SWING_MAX_STEPS`),
-    the third search's fixed 20 000 (:data:`~tutorial_lib.tune_fast.FAST_MAX_STEPS`)."""
-    if check_design(design) == "swing":
-        return SWING_MAX_STEPS
-    return FAST_MAX_STEPS if design == "fast" else DEFAULT_MAX_STEPS
+    the third search's fixed 20 000 (:data:`~tutorial_lib.tune_fast.FAST_MAX_STEPS`), the
+    fourth's 50 000 (:data:`~tutorial_lib.tune_fast.LASTING_MAX_STEPS`)."""
+    budgets = {"swing": SWING_MAX_STEPS, "fast": FAST_MAX_STEPS, "lasting": LASTING_MAX_STEPS}
+    return budgets.get(check_design(design), DEFAULT_MAX_STEPS)
 
 
 def suggest(trial, design="median"):
     """The config ``trial`` draws from the search space of ``design``: :func:`suggest_config`
     for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"`` and ``"fast"``,
+    :func:`suggest_lasting_config` for ``"lasting"``,
     :func:`~tutorial_lib.tune_swing.suggest_swing_config` for ``"swing"``."""
     if check_design(design) == "median":
         return suggest_config(trial)
     if design in ("reliable", "fast"):
         return suggest_reliable_config(trial)
+    if design == "lasting":
+        return suggest_lasting_config(trial)
     return suggest_swing_config(trial)
 
 
@@ -272,33 +307,33 @@ def steps_to_solve(config, seed, max_steps=DEFAULT_MAX_STEPS):
 
 def seed_value(config, seed, max_steps=None, design="median"):
     """One seed's result: its steps to solve (:func:`steps_to_solve`), on the swing its
-    amplitude (:func:`~tutorial_lib.tune_swing.swing_amplitude`), in the third search its
-    seconds (:func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`); ``max_steps=None`` is
-    :func:`default_max_steps` of ``design``."""
+    amplitude (:func:`~tutorial_lib.tune_swing.swing_amplitude`), in the third and fourth
+    searches its seconds (:func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`);
+    ``max_steps=None`` is :func:`default_max_steps` of ``design``."""
     max_steps = default_max_steps(design) if max_steps is None else max_steps
     if design == "swing":
         return swing_amplitude(config, seed, max_steps)
-    if design == "fast":
+    if design in SECONDS_DESIGNS:
         return seconds_to_stay_solved(config, seed, max_steps)
     return steps_to_solve(config, seed, max_steps)
 
 
 def values_name(design="median"):
     """The trial attribute that keeps each seed's value: ``"steps"``, on the swing
-    ``"amplitudes"``, in the third search ``"seconds"``."""
+    ``"amplitudes"``, in the third and fourth searches ``"seconds"``."""
     if check_design(design) == "swing":
         return "amplitudes"
-    return "seconds" if design == "fast" else "steps"
+    return "seconds" if design in SECONDS_DESIGNS else "steps"
 
 
 def score(values, design="median"):
     """A trial's value from its seeds' values: the median of the steps to solve, or
-    (``"reliable"``; ``"fast"``, of the seconds) their 75th percentile, which one slow seed in
+    (``"reliable"``; ``"fast"`` and ``"lasting"``, of the seconds) their 75th percentile, which one slow seed in
     four already raises, or (``"swing"``) the lower quartile of the amplitudes, which one weak
     seed in four lowers."""
     if check_design(design) == "median":
         return float(np.median(values))
-    if design in ("reliable", "fast"):
+    if design in ("reliable", *SECONDS_DESIGNS):
         return float(np.quantile(values, RELIABLE_QUANTILE))
     return float(np.quantile(values, SWING_QUANTILE))
 
@@ -309,7 +344,7 @@ def objective(trial, seeds, max_steps=None, design="median"):
     After each seed the score so far is reported to Optuna, and the trial stops early
     (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) says so. Each seed's value
     (:func:`seed_value`) is kept in the trial's attribute :func:`values_name`: ``steps`` (on the
-    swing: ``amplitudes``; in the third search: ``seconds``).
+    swing: ``amplitudes``; in the third and fourth searches: ``seconds``).
 
     Args:
         trial: the ``optuna.Trial``.
@@ -319,7 +354,8 @@ def objective(trial, seeds, max_steps=None, design="median"):
             ``"reliable"`` (:func:`suggest_reliable_config`, the 75th percentile) or
             ``"swing"`` (:func:`~tutorial_lib.tune_swing.suggest_swing_config`, the lower
             quartile of the amplitudes) or ``"fast"`` (the second's space, the 75th percentile
-            of the seconds to a solve that lasts).
+            of the seconds to a solve that lasts) or ``"lasting"`` (the same score over a
+            longer budget, in :func:`suggest_lasting_config`'s space of cheaper steps).
 
     Returns:
         float: :func:`score` of the seeds' values (steps: lower is better; the swing's
@@ -345,7 +381,7 @@ def make_sampler(seed=None):
 
 
 def make_pruner(design="median"):
-    """The pruner: the median stopping rule, or (``"reliable"``, ``"swing"``, ``"fast"``)
+    """The pruner: the median stopping rule, or (every other design)
     successive halving over seeds.
 
     ``"median"``: after seed ``i`` it stops the trial if the best value the trial has reported

@@ -53,16 +53,17 @@ def add_parser(commands):
         default=None,
         metavar="S",
         help="step budget of each seed (default 30000; 120000 with --design swing, 20000 "
-        "with --design fast)",
+        "with --design fast, 50000 with --design lasting)",
     )
     parser.add_argument(
         "--design",
-        choices=("median", "reliable", "swing", "fast"),
+        choices=("median", "reliable", "swing", "fast", "lasting"),
         default="median",
         help="the search: median (the median over seeds, the median stopping rule), reliable "
         "(STABLE's wider space, the 75th percentile, successive halving), swing (the swing's "
-        "DQN, the lower quartile of the amplitudes, successive halving) or fast (reliable's "
-        "space and halving, the 75th percentile of the seconds to a solve that lasts; default "
+        "DQN, the lower quartile of the amplitudes, successive halving), fast (reliable's "
+        "space and halving, the 75th percentile of the seconds to a solve that lasts) or "
+        "lasting (fast's score over a longer budget, in a space of cheaper steps; default "
         "median)",
     )
     parser.set_defaults(run=run)

@@ -113,6 +113,7 @@ HISTORY_LABELS = {
     "reliable": "75th percentile of steps to solve (lower is better)",
     "swing": "lower quartile of amplitudes, degrees (higher is better)",
     "fast": "75th percentile, seconds to a lasting solve",
+    "lasting": "75th percentile, seconds to a lasting solve",
 }
 #: Trials per hour for 1 and 2 workers (``benchmarks/bench_tune.py --scaling``).
 SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
