@@ -26,6 +26,7 @@ from tutorial_lib.dqn_presets import (
     GUIDE_RUN,
     MOUNTAINCAR,
     PRESETS,
+    QUICK,
     SEARCHED,
     STABLE,
     TUNED,
@@ -297,6 +298,7 @@ _PRESETS = [
     ("tutorial_lib.dqn_presets", "MOUNTAINCAR"),
     ("tutorial_lib.dqn_presets", "STABLE"),
     ("tutorial_lib.dqn_presets", "SEARCHED"),
+    ("tutorial_lib.dqn_presets", "QUICK"),
     ("tutorial_lib.swing", "SWING"),
     ("tutorial_lib.swing", "SWING_RUN"),
     ("tutorial_lib.swing", "SWING_TUNED"),
@@ -378,6 +380,20 @@ def test_searched_is_the_second_searchs_point_around_stable():
     }
     # "halves only after 45 000 updates"
     assert SEARCHED.lr / (1 + SEARCHED.lr_decay * 45_000) == pytest.approx(SEARCHED.lr / 2)
+
+
+def test_quick_is_the_fourth_searchs_point_around_stable():
+    assert config_differences(STABLE, QUICK) == {
+        "lr": (2e-3, 0.00966078472757288),
+        "lr_decay": (1 / 15_000, 1 / 5_000),
+        "endings_per_batch": (4, 8),
+        "learning_starts": (500, 100),
+        "train_every": (Steps(1), Steps(4)),
+        "target_update_every": (Steps(125), Steps(99)),
+        "epsilon": (STABLE.epsilon, LinearEpsilon(start=1.0, end=0.05, steps=3_000)),
+    }
+    # "a rate of about 1e-2 halved after 5 000 updates"
+    assert QUICK.lr / (1 + QUICK.lr_decay * 5_000) == pytest.approx(QUICK.lr / 2)
 
 
 def test_mountaincars_preset_is_the_zoos_with_its_network_held_for_16_steps():

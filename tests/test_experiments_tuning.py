@@ -14,7 +14,7 @@ from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 
 from tutorial_lib import tune
-from tutorial_lib.dqn import SEARCHED, TUNED_RUN
+from tutorial_lib.dqn import QUICK, SEARCHED, TUNED_RUN
 from tutorial_lib.experiments import runs, tuning
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "08_tuning.md"
@@ -200,14 +200,14 @@ def test_items_give_every_number_the_page_quotes():
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [
         "history", "noise", "heldout", "importances", "second_noise", "second_heldout",
-        "step_cost", "third_history", "swing_history",
+        "step_cost", "third_history", "fourth_history", "swing_history",
     ]  # fmt: skip
 
 
 def test_the_page_quotes_at_most_about_twenty_five_glued_numbers_per_search():
-    # four searches and what a step costs, each told by its own figures: no wall of numbers
+    # five searches and what a step costs, each told by its own figures: no wall of numbers
     quoted = GLUE_ROLE.findall(PAGE.read_text(encoding="utf-8"))
-    assert 60 <= len(quoted) <= 100, len(quoted)
+    assert 75 <= len(quoted) <= 125, len(quoted)
 
 
 #: Report seeds of the search's best trained again, and the false-failure rate of the band.
@@ -455,6 +455,41 @@ def test_the_shipped_third_study_is_its_design_and_what_the_page_says_of_it_hold
     # "yet trained 50 000 steps past its first solve, it was still solved on only ..."
     staying = tuning.staying_numbers()
     assert staying["tuning_second_stays_searched_after"] < staying["tuning_second_stays_seeds"]
+
+
+def test_the_shipped_fourth_study_is_its_design_and_what_the_page_says_of_it_holds():
+    study = tuning.load_study(tuning.LASTING_STUDY_FILE, tuning.LASTING_STUDY_NAME)
+    assert tune.design_of(study) == "lasting"
+    assert (study.user_attrs["seeds"], study.user_attrs["max_steps"]) == (8, 50_000)
+    assert [t.params for t in study.trials[:3]] == [
+        tune.STABLE_PARAMS,
+        *tune.CHEAPER_SEARCHED_PARAMS,
+    ]
+    state = optuna.trial.TrialState
+    assert not study.get_trials(states=(state.RUNNING, state.WAITING, state.FAIL))
+    for trial in study.get_trials(states=(state.COMPLETE,)):
+        seconds = trial.user_attrs["seconds"]
+        assert len(seconds) == 8 and all(0 < s <= tune.FAILED_S for s in seconds)
+        assert trial.value == tune.score(seconds, "lasting")
+    pruned = study.get_trials(states=(state.PRUNED,))
+    assert {len(t.user_attrs["seconds"]) for t in pruned} <= {2, 3, 5}  # the rungs
+    # "the best is trial 78 ... It is the preset QUICK", a gradient step every 4 steps, which
+    # kept every tuning seed solved
+    best = study.best_trial
+    assert best.number == 78 and best.params["train_every"] == 4
+    assert tune.config_from_params(best.params, "lasting") == QUICK
+    assert tune.FAILED_S not in best.user_attrs["seconds"]
+    assert best.value < min(t.value for t in study.trials[:3])
+    # "this time cheap steps paid, though not always"
+    numbers = tuning.fourth_numbers(study)
+    assert 0 < numbers["tuning_fourth_cheap_complete"] < numbers["tuning_fourth_cheap"]
+    assert 0 < numbers["tuning_fourth_cheap_failed"] < numbers["tuning_fourth_cheap"]
+    # "the third search's space holds QUICK's point too"
+    assert tune.config_from_params(best.params, "fast") == QUICK
+    # on the held-out seeds: "needs more steps than SEARCHED to solve"
+    assert (
+        numbers["tuning_fourth_stays_quick_first"] > numbers["tuning_fourth_stays_searched_first"]
+    )
 
 
 def test_the_shipped_swing_study_is_its_design_and_started_from_swing():

@@ -23,6 +23,7 @@ __all__ = [
     "GUIDE_RUN",
     "MOUNTAINCAR",
     "PRESETS",
+    "QUICK",
     "SEARCHED",
     "STABLE",
     "TUNED",
@@ -128,6 +129,20 @@ SEARCHED = STABLE.replace(
     hidden=(256, 256), lr=0.007289510349408332, lr_decay=1 / 45_000, batch_size=128,
     learning_starts=100, target_update_every=Steps(60),
     epsilon=LinearEpsilon(start=1.0, end=0.05, steps=1_500), endings_per_batch=8,
+)  # fmt: skip
+
+#: The best of the fourth search of "Tuning the DQN" (``tutorial-lib tune --design lasting``,
+#: trial 78 of 80), scored in seconds to a first solve that still holds at the end of 50 000
+#: steps: :data:`STABLE` with a gradient step every 4 environment steps (a quarter of the
+#: updates, so a step costs far less), a rate of about 1e-2 halved after 5 000 updates, 8
+#: endings per batch, learning from the 100th transition, exploration down to 0.05, the target
+#: copied every 99 steps. Chosen on tuning seeds 200-207 only (75th percentile 1.70 s, two
+#: workers sharing two cores); measured on seeds 400-419 against SB3
+#: (``benchmarks/bench_dqn.py --preset QUICK``) and, staying solved, on 420-439 (``--stability``).
+QUICK = STABLE.replace(
+    lr=0.00966078472757288, lr_decay=1 / 5_000, train_every=Steps(4), learning_starts=100,
+    target_update_every=Steps(99), epsilon=LinearEpsilon(start=1.0, end=0.05, steps=3_000),
+    endings_per_batch=8,
 )  # fmt: skip
 
 #: :data:`TUNED` for an environment other than CartPole: the same recipe, exploring for

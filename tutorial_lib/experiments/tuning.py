@@ -50,6 +50,8 @@ __all__ = [
     "HELDOUT_FILE",
     "HISTORY_LABELS",
     "HELD_OUT_EPISODES",
+    "LASTING_STUDY_FILE",
+    "LASTING_STUDY_NAME",
     "RELIABLE_HELDOUT_FILE",
     "RELIABLE_STUDY_FILE",
     "RELIABLE_STUDY_NAME",
@@ -62,6 +64,7 @@ __all__ = [
     "compare_on_held_out",
     "complete_steps",
     "curse_numbers",
+    "fourth_numbers",
     "halving_numbers",
     "heldout_numbers",
     "items",
@@ -103,6 +106,10 @@ RELIABLE_STUDY_NAME = "cartpole-dqn-reliable"
 FAST_STUDY_FILE = CHECKPOINT_DIR / "tune_fast_study.log"
 #: Its name in that file.
 FAST_STUDY_NAME = "cartpole-dqn-fast"
+#: The fourth search: ``tutorial-lib tune --design lasting --study cartpole-dqn-lasting``.
+LASTING_STUDY_FILE = CHECKPOINT_DIR / "tune_lasting_study.log"
+#: Its name in that file.
+LASTING_STUDY_NAME = "cartpole-dqn-lasting"
 #: The swing's search: ``tutorial-lib tune --design swing --study swing-dqn``.
 SWING_STUDY_FILE = CHECKPOINT_DIR / "tune_swing_study.log"
 #: Its name in that file.
@@ -302,17 +309,17 @@ def halving_numbers(study, prefix="tuning_second"):
     return numbers
 
 
-def third_numbers(study, prefix="tuning_third"):
+def third_numbers(study, prefix="tuning_third", first=("stable", "searched")):
     """The third search's glued numbers (``tuning_third_...``): :func:`study_numbers` and
-    :func:`halving_numbers`; the values of its first two trials, ``STABLE`` and ``SEARCHED``;
-    the trials that drew a gradient step every 2 or 4 environment steps (``cheap``), how many of
-    them had a seed that failed and how many trained every seed; and the complete trials whose
-    every seed solved and stayed solved."""
+    :func:`halving_numbers`; the values of its first trials, named by ``first`` (``STABLE`` and
+    ``SEARCHED``); the trials that drew a gradient step every 2 or 4 environment steps
+    (``cheap``), how many of them had a seed that failed and how many trained every seed; and
+    the complete trials whose every seed solved and stayed solved."""
     import optuna
 
     numbers = study_numbers(study, prefix) | halving_numbers(study, prefix)
-    numbers[f"{prefix}_stable_value"] = float(study.trials[0].value)
-    numbers[f"{prefix}_searched_value"] = float(study.trials[1].value)
+    for name, trial in zip(first, study.trials, strict=False):
+        numbers[f"{prefix}_{name}_value"] = float(trial.value)
     state = optuna.trial.TrialState
     ran = study.get_trials(deepcopy=False, states=(state.COMPLETE, state.PRUNED))
     failed = {t.number: _tune().FAILED_S in t.user_attrs["seconds"] for t in ran}
@@ -323,6 +330,15 @@ def third_numbers(study, prefix="tuning_third"):
     complete = [t for t in ran if t.state == state.COMPLETE]
     numbers[f"{prefix}_lasting_complete"] = sum(not failed[t.number] for t in complete)
     return numbers
+
+
+def fourth_numbers(study):
+    """The fourth search's glued numbers (``tuning_fourth_...``), as :func:`third_numbers` (its
+    first trials: ``STABLE`` and the two cheaper ``SEARCHED``, ``cheaper`` and ``cheaper_4``
+    with 4 endings per batch), and how its best, ``QUICK``, and ``SEARCHED`` stay solved on
+    held-out seeds (:func:`staying_numbers`)."""
+    numbers = third_numbers(study, "tuning_fourth", first=("stable", "cheaper", "cheaper_4"))
+    return numbers | staying_numbers(("QUICK", "SEARCHED"), "tuning_fourth")
 
 
 def swing_search_numbers(study):
@@ -473,6 +489,8 @@ def items(quick=False):
     yield Item("step_cost", figure=plot_step_cost(times), numbers=step_numbers(times))
     third = load_study(FAST_STUDY_FILE, FAST_STUDY_NAME)
     yield Item("third_history", figure=plot_history(third), numbers=third_numbers(third))
+    fourth = load_study(LASTING_STUDY_FILE, LASTING_STUDY_NAME)
+    yield Item("fourth_history", figure=plot_history(fourth), numbers=fourth_numbers(fourth))
     swing = load_study(SWING_STUDY_FILE, SWING_STUDY_NAME)
     yield Item(
         "swing_history",

@@ -215,7 +215,9 @@ def staying_numbers(presets=("SEARCHED", "STABLE"), prefix="tuning_second"):
     """Whether each of ``presets`` stays solved: its runs in the stability file of "Making DQN
     reliable" (``benchmarks/bench_dqn.py --stability``), as glued numbers
     ``<prefix>_stays_<preset>_{fixed,after}`` (seeds solved at the end of the fixed budget, and
-    after training on past the first solve), with ``<prefix>_stays_seeds``."""
+    after training on past the first solve), ``_share`` (of the greedy records after the first
+    solve, at or above 475, in %) and ``_first`` (the median first solve, in steps), with
+    ``<prefix>_stays_seeds``."""
     from tutorial_lib.experiments import stability
 
     data = stability.load_stability()
@@ -231,4 +233,5 @@ def staying_numbers(presets=("SEARCHED", "STABLE"), prefix="tuning_second"):
         numbers[f"{prefix}_stays_{preset.lower()}_fixed"] = s["fixed"]
         numbers[f"{prefix}_stays_{preset.lower()}_after"] = s["after"]
         numbers[f"{prefix}_stays_{preset.lower()}_share"] = 100 * s["share"]
+        numbers[f"{prefix}_stays_{preset.lower()}_first"] = s["median_first"]
     return numbers
