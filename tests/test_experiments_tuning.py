@@ -427,20 +427,26 @@ def test_the_shipped_second_study_is_its_design_and_started_from_stable():
     assert tune.config_from_params(study.best_params, "reliable") == SEARCHED
 
 
+def _check_a_seconds_study(study, design):
+    """What every finished study of the third or fourth search holds: each complete trial's
+    eight seeds' seconds and their score, pruned trials stopped at the halving's rungs."""
+    state = optuna.trial.TrialState
+    assert not study.get_trials(states=(state.RUNNING, state.WAITING))
+    for trial in study.get_trials(states=(state.COMPLETE,)):
+        seconds = trial.user_attrs["seconds"]
+        assert len(seconds) == 8 and all(0 < s <= tune.FAILED_S for s in seconds)
+        assert trial.value == tune.score(seconds, design)
+    pruned = study.get_trials(states=(state.PRUNED,))
+    assert {len(t.user_attrs["seconds"]) for t in pruned} <= {2, 3, 5}  # the rungs
+
+
 def test_the_shipped_third_study_is_its_design_and_what_the_page_says_of_it_holds():
     study = tuning.load_study(tuning.FAST_STUDY_FILE, tuning.FAST_STUDY_NAME)
     assert tune.design_of(study) == "fast"
     assert (study.user_attrs["seeds"], study.user_attrs["max_steps"]) == (8, 20_000)
     first, second = study.trials[:2]
     assert (first.params, second.params) == (tune.STABLE_PARAMS, tune.SEARCHED_PARAMS)
-    state = optuna.trial.TrialState
-    assert not study.get_trials(states=(state.RUNNING, state.WAITING))
-    for trial in study.get_trials(states=(state.COMPLETE,)):
-        seconds = trial.user_attrs["seconds"]
-        assert len(seconds) == 8 and all(0 < s <= tune.FAILED_S for s in seconds)
-        assert trial.value == tune.score(seconds, "fast")
-    pruned = study.get_trials(states=(state.PRUNED,))
-    assert {len(t.user_attrs["seconds"]) for t in pruned} <= {2, 3, 5}  # the rungs
+    _check_a_seconds_study(study, "fast")
     # "its best is trial 1, SEARCHED itself", which kept every tuning seed solved
     assert study.best_trial.number == 1
     assert tune.config_from_params(study.best_params, "fast") == SEARCHED
@@ -465,14 +471,8 @@ def test_the_shipped_fourth_study_is_its_design_and_what_the_page_says_of_it_hol
         tune.STABLE_PARAMS,
         *tune.CHEAPER_SEARCHED_PARAMS,
     ]
-    state = optuna.trial.TrialState
-    assert not study.get_trials(states=(state.RUNNING, state.WAITING, state.FAIL))
-    for trial in study.get_trials(states=(state.COMPLETE,)):
-        seconds = trial.user_attrs["seconds"]
-        assert len(seconds) == 8 and all(0 < s <= tune.FAILED_S for s in seconds)
-        assert trial.value == tune.score(seconds, "lasting")
-    pruned = study.get_trials(states=(state.PRUNED,))
-    assert {len(t.user_attrs["seconds"]) for t in pruned} <= {2, 3, 5}  # the rungs
+    _check_a_seconds_study(study, "lasting")
+    assert not study.get_trials(states=(optuna.trial.TrialState.FAIL,))  # none stopped
     # "the best is trial 78 ... It is the preset QUICK", a gradient step every 4 steps, which
     # kept every tuning seed solved
     best = study.best_trial
