@@ -148,7 +148,7 @@ def suggest_config(trial):
 
 
 def suggest_reliable_config(
-    trial, widths=(64, 128, 256), batch_sizes=(32, 64, 128), halved_after=(0, 5_000, 15_000, 45_000)
+    trial, widths=(64, 128, 256), batch_sizes=(32, 64, 128), halvings=(0, 5_000, 15_000, 45_000)
 ):
     """The second search's space: :data:`~tutorial_lib.dqn.STABLE` with eleven numbers drawn.
 
@@ -163,14 +163,14 @@ def suggest_reliable_config(
 
     Args:
         trial: an ``optuna.Trial`` (or ``optuna.trial.FixedTrial``).
-        widths, batch_sizes, halved_after: the choices of ``width``, ``batch_size`` and
+        widths, batch_sizes, halvings: the choices of ``width``, ``batch_size`` and
             ``lr_halved_after`` (the fourth search's are narrower: :func:`suggest_lasting_config`).
 
     Returns:
         DQNConfig: the configuration to train.
     """
     width = trial.suggest_categorical("width", list(widths))
-    halved_after = trial.suggest_categorical("lr_halved_after", list(halved_after))
+    halved_after = trial.suggest_categorical("lr_halved_after", list(halvings))
     epsilon = LinearEpsilon(
         start=1.0,
         end=trial.suggest_categorical("epsilon_end", [0.02, 0.05, 0.1]),
@@ -194,7 +194,7 @@ def suggest_lasting_config(trial):
     """The fourth search's space: the second's with cheaper steps (two layers of 64 or 128
     units, batches of 32 or 64) and the learning rate halved as soon as after 2 000 updates."""
     return suggest_reliable_config(
-        trial, widths=(64, 128), batch_sizes=(32, 64), halved_after=(0, 2_000, 5_000, 15_000)
+        trial, widths=(64, 128), batch_sizes=(32, 64), halvings=(0, 2_000, 5_000, 15_000)
     )
 
 
