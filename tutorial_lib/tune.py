@@ -28,8 +28,8 @@ whose names this one re-exports:
 
 The first two designs count steps, not seconds, because seconds depend on the machine and on
 what else it runs (two workers on two cores share the memory bus); steps do not. The third
-and fourth count seconds, because a recipe's speed in seconds is what they search for. The seeds a search
-tunes on (:func:`tuning_seeds`, from 200) are never the seeds a result is reported on
+and fourth count seconds, because a recipe's speed in seconds is what they search for. The
+seeds a search tunes on (:func:`tuning_seeds`, from 200) are never the seeds a result is reported on
 (:data:`REPORT_SEEDS`, 300 to 319).
 
 Optuna is an optional dependency (``pip install "tutorial_lib[tune]"``); the rest of the library
@@ -65,6 +65,7 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     REPORT_SEEDS,
     SEARCH_SPACE,
     SEARCHED_PARAMS,
+    SECONDS_DESIGNS,
     STABLE_PARAMS,
     TUNING_SEED_START,
     TuneError,
@@ -125,6 +126,7 @@ __all__ = [
     "REPORT_SEEDS",
     "SEARCH_SPACE",
     "SEARCHED_PARAMS",
+    "SECONDS_DESIGNS",
     "STABLE_PARAMS",
     "SWING_PARAMS",
     "SWING_QUANTILE",
@@ -179,9 +181,8 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
     values that cannot be compared, so that is refused. A new ``"reliable"`` study starts from
     the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`; a new ``"fast"`` study
     tries it and then the second search's winner, :data:`SEARCHED_PARAMS`; a new ``"lasting"``
-    study tries it and then two cheaper versions of the winner,
-    :data:`CHEAPER_SEARCHED_PARAMS`; a new ``"swing"``
-    study starts from the swing's preset, :data:`SWING_PARAMS`.
+    study tries it and then two cheaper versions of the winner, :data:`CHEAPER_SEARCHED_PARAMS`;
+    a new ``"swing"`` study starts from the swing's preset, :data:`SWING_PARAMS`.
 
     Args:
         study_name: the study's name: letters, digits, '-', '_' and '.', not starting with
@@ -190,8 +191,7 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
         n_seeds: seeds per trial.
         max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``.
         design: ``"median"``, ``"reliable"``, ``"swing"``, ``"fast"`` or ``"lasting"``
-            (:data:`DESIGNS`): the
-            search space, score and pruner.
+            (:data:`DESIGNS`): the search space, score and pruner.
 
     Returns:
         optuna.Study: the study, minimising the score of the steps to solve (on the swing:
@@ -306,8 +306,7 @@ def tune(
             ``"lasting"``).
         progress: show a progress bar of finished trials.
         design: ``"median"`` (the default), ``"reliable"``, ``"swing"``, ``"fast"`` or
-            ``"lasting"``: the
-            search space, score and pruner (:data:`DESIGNS`).
+            ``"lasting"``: the search space, score and pruner (:data:`DESIGNS`).
 
     Optuna's own log is set to warnings only.
 
@@ -381,7 +380,7 @@ def best_summary(study):
             f"of centre-of-mass amplitude (seeds: {', '.join(f'{a:.1f}' for a in amplitudes)})"
             f"\n  {params}"
         )
-    if design_of(study) in ("fast", "lasting"):
+    if design_of(study) in SECONDS_DESIGNS:
         seconds = best.user_attrs.get("seconds", [])
         return (
             f"best: trial {best.number}, {RELIABLE_QUANTILE:.0%} quantile {best.value:.2f} s to "

@@ -328,9 +328,9 @@ def values_name(design="median"):
 
 def score(values, design="median"):
     """A trial's value from its seeds' values: the median of the steps to solve, or
-    (``"reliable"``; ``"fast"`` and ``"lasting"``, of the seconds) their 75th percentile, which one slow seed in
-    four already raises, or (``"swing"``) the lower quartile of the amplitudes, which one weak
-    seed in four lowers."""
+    (``"reliable"``; ``"fast"`` and ``"lasting"``, of the seconds) their 75th percentile, which
+    one slow seed in four already raises, or (``"swing"``) the lower quartile of the amplitudes,
+    which one weak seed in four lowers."""
     if check_design(design) == "median":
         return float(np.median(values))
     if design in ("reliable", *SECONDS_DESIGNS):
