@@ -806,6 +806,26 @@ def test_greedy_every_records_the_greedy_score_along_the_run():
     assert plain.returns.tolist() == result.returns.tolist()  # records change no training
 
 
+def test_give_up_after_ends_an_unsolved_run_at_the_episode_that_passes_it():
+    config = TUNED.replace(hidden=(16,))
+    run = TUNED_RUN.replace(max_steps=5_000, stop_when_solved=False, give_up_after=600)
+    never = train_dqn("CartPole-v1", config, seed=0, run=run.replace(solved_threshold=10_000),
+                      progress=False)  # fmt: skip
+    ends = np.cumsum(never.lengths)
+    assert not never.solved and never.stopped_by == "budget"
+    assert never.steps == ends[-1] >= 600 > ends[-2]  # the first episode end past 600 steps
+    # the same run without giving up: the same episodes up to there, then the whole budget
+    whole = train_dqn("CartPole-v1", config, seed=0,
+                      run=run.replace(solved_threshold=10_000, give_up_after=None),
+                      progress=False)  # fmt: skip
+    assert whole.steps == 5_000
+    assert whole.returns[: len(never.returns)].tolist() == never.returns.tolist()
+    # a run solved before then trains its whole budget (solved: five episodes' mean of 15)
+    solved_soon = run.replace(solved_by="train_mean", solved_window=5, solved_threshold=15.0)
+    early = train_dqn("CartPole-v1", config, seed=0, run=solved_soon, progress=False)
+    assert early.solved and early.solved_step < 600 and early.steps == 5_000
+
+
 def test_solved_episode_counts_episodes():
     # any return passes a threshold of 1 with a window of 1: solved after the first episode
     run = GUIDE_RUN.replace(max_episodes=5, solved_threshold=1.0, solved_window=1)

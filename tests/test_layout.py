@@ -59,6 +59,7 @@ LIBRARY = {
     "tutorial_lib.swing_physics": "swing",
     "tutorial_lib.swing_control": "swing",
     "tutorial_lib.swing": "swing",
+    "tutorial_lib.tune_storage": "tuning",
     "tutorial_lib.tune_swing": "tuning",
     "tutorial_lib.tune_fast": "tuning",
     "tutorial_lib.tune_search": "tuning",

@@ -116,12 +116,14 @@ def test_pip_install_gives_the_library_alone(tmp_path):
     assert shipped["tune_files"] == [True, True, True] and shipped["tune_report_seeds"] == 20
     tune_modules = [m for m in found["modules"] if m.startswith("tutorial_lib.tune")]
     assert sorted(shipped["tune_errors"]) == [
-        "tutorial_lib.tune", "tutorial_lib.tune_search", "tutorial_lib.tune_workers"
+        "tutorial_lib.tune", "tutorial_lib.tune_search", "tutorial_lib.tune_storage",
+        "tutorial_lib.tune_workers",
     ]  # fmt: skip
     # the swing's search space and a seed's amplitude, and the third search's seed value, need
     # no Optuna (a trial is duck-typed)
     assert tune_modules == ["tutorial_lib.tune", "tutorial_lib.tune_fast",
-                            "tutorial_lib.tune_search", "tutorial_lib.tune_swing",
+                            "tutorial_lib.tune_search", "tutorial_lib.tune_storage",
+                            "tutorial_lib.tune_swing",
                             "tutorial_lib.tune_workers"]  # fmt: skip
     assert all("pip install 'tutorial_lib[tune]'" in e for e in shipped["tune_errors"].values())
     assert found["absent"] == BOOK_TOOLS, "book tools installed with the library"

@@ -151,7 +151,8 @@ def test_the_reliable_score_is_the_75th_percentile():
     assert tune.score(steps, "reliable") == 3_000 + 0.25 * 17_000  # the quantile does
     assert tune.score([7], "reliable") == 7.0
     with pytest.raises(
-        ValueError, match="design must be one of median, reliable, swing, fast, lasting; got 'mean'"
+        ValueError,
+        match="design must be one of median, reliable, swing, fast, lasting, prompt; got 'mean'",
     ):
         tune.score(steps, "mean")
     with pytest.raises(ValueError, match="design must be one of"):
@@ -221,7 +222,7 @@ def test_the_command_offers_the_designs_and_budgets_the_engine_has():
     others = [
         d for d in tune.DESIGNS if tune.default_max_steps(d) != tune.default_max_steps("median")
     ]
-    assert others == ["swing", "fast", "lasting"]
+    assert others == ["swing", "fast", "lasting", "prompt"]
     for design in others:
         assert f"{tune.default_max_steps(design)} with --design {design}" in budgets
 

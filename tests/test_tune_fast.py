@@ -111,3 +111,59 @@ def test_a_lasting_study_tries_stable_then_the_cheaper_searched_and_scores_secon
     assert "s to a solve that lasts" in tune.best_summary(study)
     with pytest.raises(tune.TuneError, match="cartpole-dqn-lasting/1.*cartpole-dqn-fast/1"):
         tune.create_study("l", storage, n_seeds=2, max_steps=300, design="fast")
+
+
+# ------------------------------------------------------------- the fifth search: "prompt"
+
+
+def test_the_prompt_design_is_the_lasting_one_with_updates_every_one_or_two_steps():
+    assert tune.search_space("prompt") == "cartpole-dqn-prompt/1"
+    assert tune.direction_of("prompt") == "minimize" and tune.env_of("prompt") == "CartPole-v1"
+    assert tune.default_max_steps("prompt") == tune.LASTING_MAX_STEPS
+    assert tune.PROMPT_SOLVE_STEPS == 6_000
+    assert tune.values_name("prompt") == "seconds" and "prompt" in tune.SECONDS_DESIGNS
+    assert tune.score([1.0, 1.0, 1.0, 9.0], "prompt") == pytest.approx(3.0)
+    assert isinstance(tune.make_pruner("prompt"), optuna.pruners.SuccessiveHalvingPruner)
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    drawn = [tune.suggest(study.ask(), "prompt") for _ in range(200)]
+    assert {c.train_every.n for c in drawn} == {1, 2}
+    # the rest of the space is the fourth search's
+    assert {c.hidden for c in drawn} == {(64, 64), (128, 128)}
+    assert {c.batch_size for c in drawn} == {32, 64}
+    assert {c.lr_decay for c in drawn} == {0.0, 1 / 2_000, 1 / 5_000, 1 / 15_000}
+    # the fourth search's best, a gradient step every 4 steps, is outside it
+    quick = {**tune.PROMPT_FIRST_PARAMS[0], "train_every": 4}
+    assert tune.config_from_params(quick, "lasting").train_every.n == 4
+    with pytest.raises(ArgumentError, match="cartpole-dqn-prompt/1"):
+        tune.config_from_params(quick, "prompt")
+
+
+def test_a_first_solve_after_solve_within_fails_the_seed(one_torch_thread):
+    # A low solved line (a greedy mean of 30) makes a first solve likely within a short budget;
+    # the same run by hand says when it came.
+    run = TUNED_RUN.replace(max_steps=3_000, stop_when_solved=False, solved_threshold=30.0)
+    result = train_dqn("CartPole-v1", TUNED, 1, run=run, progress=False)
+    assert result.solved  # this seed solves a line of 30 within 3 000 steps
+    final = evaluate(result.network, "CartPole-v1", 100, FINAL_EVAL_SEED + 1_000, stop_below=30)
+    assert final.mean() >= 30  # and is still solved at the end: its value is its seconds
+    in_time = seconds_to_stay_solved(TUNED, 1, 3_000, 30.0, solve_within=result.solved_step)
+    assert 0 < in_time < FAILED_S
+    # one step less: the same solve comes too late
+    late = seconds_to_stay_solved(TUNED, 1, 3_000, 30.0, solve_within=result.solved_step - 1)
+    assert late == FAILED_S
+
+
+def test_a_prompt_study_tries_stable_then_the_fourth_searchs_best_every_2_steps(tmp_path):
+    storage = tune.open_storage(tmp_path / "p.log")
+    study = tune.create_study("p", storage, n_seeds=2, max_steps=300, design="prompt")
+    assert study.user_attrs["search_space"] == "cartpole-dqn-prompt/1"
+    study.optimize(
+        lambda t: tune.objective(t, tune.tuning_seeds(2), max_steps=300, design="prompt"),
+        n_trials=3,
+    )
+    assert [t.params for t in study.trials] == [tune.STABLE_PARAMS, *tune.PROMPT_FIRST_PARAMS]
+    assert all(t.user_attrs["seconds"] == [FAILED_S, FAILED_S] for t in study.trials)
+    assert tune.design_of(study) == "prompt"
+    assert "s to a solve that lasts" in tune.best_summary(study)
+    with pytest.raises(tune.TuneError, match="cartpole-dqn-prompt/1.*cartpole-dqn-lasting/1"):
+        tune.create_study("p", storage, n_seeds=2, max_steps=300, design="lasting")

@@ -256,6 +256,9 @@ class RunConfig:
             multiple), also record the greedy mean of ``eval_episodes`` fresh episodes, whatever
             the solved rule: the run's greedy score along training
             (:attr:`~tutorial_lib.dqn_run.TrainResult.greedy_means`); ``None``: no record.
+        give_up_after: end a run that has not solved within this many environment steps,
+            at the end of the episode that passes them (``None``: a run trains its whole
+            budget, solved or not).
     """
 
     env_id: str | None = "CartPole-v1"
@@ -268,6 +271,7 @@ class RunConfig:
     eval_trigger: float | None = None
     stop_when_solved: bool = False
     greedy_every: int | None = None
+    give_up_after: int | None = None
 
     def __post_init__(self):
         if self.max_episodes is None and self.max_steps is None:
@@ -285,6 +289,8 @@ class RunConfig:
             check_range("eval_trigger", self.eval_trigger, -math.inf, math.inf)
         if self.greedy_every is not None:
             check_positive_int("greedy_every", self.greedy_every)
+        if self.give_up_after is not None:
+            check_positive_int("give_up_after", self.give_up_after)
 
     def threshold(self, spec):
         """The return that counts as solving on an env with this Gymnasium ``spec``:

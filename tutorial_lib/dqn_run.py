@@ -138,7 +138,8 @@ class TrainResult:
         run: the :class:`~tutorial_lib.dqn_config.RunConfig` used.
         seed: the seed.
         interrupted: training was stopped by Ctrl-C.
-        stopped_by: why training stopped: ``"budget"`` (its steps or episodes ran out),
+        stopped_by: why training stopped: ``"budget"`` (its steps or episodes ran out, or
+            it had not solved within the run's ``give_up_after`` steps),
             ``"solved"`` (the run's solved rule, with ``stop_when_solved``),
             ``"callback"`` (the callback returned True) or ``"interrupted"`` (Ctrl-C).
         eval_returns: returns of the last greedy evaluation (``solved_by=
@@ -283,6 +284,8 @@ class TrainLog:
         self.greedy_means, self.next_greedy = [], run.greedy_every
 
     def has_budget(self, step):
+        if self.solved_episode is None and step >= (self.run.give_up_after or math.inf):
+            return False  # not solved in time: the run gives up
         return len(self.returns) < self.max_episodes and step < self.max_steps
 
     def end_episode(self, episode_return, length, epsilon, step, network):

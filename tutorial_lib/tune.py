@@ -1,6 +1,6 @@
 """Tuning the DQN: a hyperparameter search with Optuna, on one machine or many.
 
-The search is Optuna's, not a loop of our own. The library's part is small, in three modules
+The search is Optuna's, not a loop of our own. The library's part is small, in four modules
 whose names this one re-exports:
 
 - :mod:`tutorial_lib.tune_search`: the search space (:func:`suggest_config`, a
@@ -8,9 +8,10 @@ whose names this one re-exports:
   (:func:`objective`: the DQN trained on CartPole-v1 for several seeds in turn, the median so
   far told to Optuna after each seed so that the pruner can stop a hopeless trial, the median
   number of environment steps to solve returned, an unsolved seed counting at its budget), the
-  sampler and pruner, and where a study lives (:func:`open_storage`: a journal file by default,
-  or any database URL Optuna's RDB storage accepts);
-- five designs of the search (:data:`DESIGNS`): ``"median"``, the one above, ``"reliable"``,
+  sampler and pruner;
+- :mod:`tutorial_lib.tune_storage`: where a study lives (:func:`open_storage`: a journal file
+  by default, or any database URL Optuna's RDB storage accepts);
+- six designs of the search (:data:`DESIGNS`): ``"median"``, the one above, ``"reliable"``,
   the chapter's second search (:func:`suggest_reliable_config`, a space around
   :data:`~tutorial_lib.dqn.STABLE` that starts from it, the 75th percentile of the seeds'
   steps, successive halving over seeds), and ``"swing"``, the swing's DQN
@@ -19,7 +20,9 @@ whose names this one re-exports:
   third (:mod:`tutorial_lib.tune_fast`: the second's space and halving, a seed's seconds to its
   first solve if it is still solved at the end of a fixed budget), and ``"lasting"``, the
   fourth (the third's score over a budget of 50 000 steps, in a space of cheaper steps:
-  :func:`suggest_lasting_config`);
+  :func:`suggest_lasting_config`), and ``"prompt"``, the fifth (the fourth's, a first solve
+  after 6 000 steps failing too, a gradient step every 1 or 2 steps:
+  :func:`suggest_prompt_config`);
 - this module: :func:`create_study` and :func:`tune`, ``workers`` processes that share the
   study (``tutorial-lib tune`` is :func:`tune` from a terminal);
 - :mod:`tutorial_lib.tune_workers`: the worker processes: how they start with Ctrl-C ignored,
@@ -27,8 +30,8 @@ whose names this one re-exports:
   (:func:`recover_dead_trials`) is marked failed and queued again.
 
 The first two designs count steps, not seconds, because seconds depend on the machine and on
-what else it runs (two workers on two cores share the memory bus); steps do not. The third
-and fourth count seconds, because a recipe's speed in seconds is what they search for. The
+what else it runs (two workers on two cores share the memory bus); steps do not. The third,
+fourth and fifth count seconds, because a recipe's speed in seconds is what they search for. The
 seeds a search tunes on (:func:`tuning_seeds`, from 200) are never the seeds a result is reported on
 (:data:`REPORT_SEEDS`, 300 to 319).
 
@@ -53,6 +56,8 @@ from tutorial_lib.tune_fast import (  # re-exported: the third search's seed val
     FAST_SEARCH_SPACE,
     LASTING_MAX_STEPS,
     LASTING_SEARCH_SPACE,
+    PROMPT_SEARCH_SPACE,
+    PROMPT_SOLVE_STEPS,
     seconds_to_stay_solved,
 )
 from tutorial_lib.tune_search import (  # re-exported: the search is part of this module's API
@@ -60,6 +65,7 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     DEFAULT_MAX_STEPS,
     DESIGNS,
     ENV_ID,
+    PROMPT_FIRST_PARAMS,
     RELIABLE_QUANTILE,
     RELIABLE_SEARCH_SPACE,
     REPORT_SEEDS,
@@ -68,31 +74,34 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     SECONDS_DESIGNS,
     STABLE_PARAMS,
     TUNING_SEED_START,
-    TuneError,
     check_design,
-    check_study_name,
     config_from_params,
     default_max_steps,
-    default_storage_path,
     design_of,
     direction_of,
     env_of,
     make_pruner,
     make_sampler,
     objective,
-    open_storage,
-    optuna,  # as tune_search imports it: without the `tune` extra, it says what to install
     score,
     search_space,
     seed_value,
-    shown,
     steps_to_solve,
     suggest,
     suggest_config,
     suggest_lasting_config,
+    suggest_prompt_config,
     suggest_reliable_config,
     tuning_seeds,
     values_name,
+)
+from tutorial_lib.tune_storage import (  # re-exported: where a study lives
+    TuneError,
+    check_study_name,
+    default_storage_path,
+    open_storage,
+    optuna,  # as tune_storage imports it: without the `tune` extra, it says what to install
+    shown,
 )
 from tutorial_lib.tune_swing import (  # re-exported: the swing's search
     SWING_PARAMS,
@@ -121,6 +130,9 @@ __all__ = [
     "FAST_SEARCH_SPACE",
     "LASTING_MAX_STEPS",
     "LASTING_SEARCH_SPACE",
+    "PROMPT_FIRST_PARAMS",
+    "PROMPT_SEARCH_SPACE",
+    "PROMPT_SOLVE_STEPS",
     "RELIABLE_QUANTILE",
     "RELIABLE_SEARCH_SPACE",
     "REPORT_SEEDS",
@@ -156,6 +168,7 @@ __all__ = [
     "suggest",
     "suggest_config",
     "suggest_lasting_config",
+    "suggest_prompt_config",
     "suggest_reliable_config",
     "suggest_swing_config",
     "swing_amplitude",
@@ -182,7 +195,8 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
     the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`; a new ``"fast"`` study
     tries it and then the second search's winner, :data:`SEARCHED_PARAMS`; a new ``"lasting"``
     study tries it and then two cheaper versions of the winner, :data:`CHEAPER_SEARCHED_PARAMS`;
-    a new ``"swing"`` study starts from the swing's preset, :data:`SWING_PARAMS`.
+    a new ``"prompt"`` study tries it and then the fourth search's two best with a gradient
+    step every 2 steps, :data:`PROMPT_FIRST_PARAMS`; a new ``"swing"`` study starts from the swing's preset, :data:`SWING_PARAMS`.
 
     Args:
         study_name: the study's name: letters, digits, '-', '_' and '.', not starting with
@@ -190,8 +204,8 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
         storage: a storage from :func:`open_storage`.
         n_seeds: seeds per trial.
         max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``.
-        design: ``"median"``, ``"reliable"``, ``"swing"``, ``"fast"`` or ``"lasting"``
-            (:data:`DESIGNS`): the search space, score and pruner.
+        design: ``"median"``, ``"reliable"``, ``"swing"``, ``"fast"``, ``"lasting"`` or
+            ``"prompt"`` (:data:`DESIGNS`): the search space, score and pruner.
 
     Returns:
         optuna.Study: the study, minimising the score of the steps to solve (on the swing:
@@ -217,12 +231,15 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
     if all(value is None for value in stored.values()) and not study.trials:
         for key, value in protocol.items():
             study.set_user_attr(key, value)
-        if design in ("reliable", "fast", "lasting"):
+        if design in ("reliable", "fast", "lasting", "prompt"):
             study.enqueue_trial(STABLE_PARAMS)
         if design == "fast":  # and the second search's winner
             study.enqueue_trial(SEARCHED_PARAMS)
         if design == "lasting":  # and the winner with cheaper steps
             for params in CHEAPER_SEARCHED_PARAMS:
+                study.enqueue_trial(params)
+        if design == "prompt":  # and the fourth search's best that update every 2 steps
+            for params in PROMPT_FIRST_PARAMS:
                 study.enqueue_trial(params)
         if design == "swing":
             study.enqueue_trial(SWING_PARAMS)
@@ -303,10 +320,10 @@ def tune(
             :func:`default_storage_path`.
         max_steps: step budget of each seed; ``None``: :func:`default_max_steps` of ``design``
             (30 000 on CartPole, 120 000 on the swing, 20 000 for ``"fast"``, 50 000 for
-            ``"lasting"``).
+            ``"lasting"`` and ``"prompt"``).
         progress: show a progress bar of finished trials.
-        design: ``"median"`` (the default), ``"reliable"``, ``"swing"``, ``"fast"`` or
-            ``"lasting"``: the search space, score and pruner (:data:`DESIGNS`).
+        design: ``"median"`` (the default), ``"reliable"``, ``"swing"``, ``"fast"``,
+            ``"lasting"`` or ``"prompt"``: the search space, score and pruner (:data:`DESIGNS`).
 
     Optuna's own log is set to warnings only.
 

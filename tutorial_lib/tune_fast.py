@@ -20,6 +20,11 @@ A trial's value is the 75th percentile of its seeds' values, minimised. The
 The fourth search (``--design lasting``) scores seeds the same way over a longer budget,
 :data:`LASTING_MAX_STEPS`, long enough to see a solve that is lost tens of thousands of steps
 later, in a space of cheaper steps (:func:`~tutorial_lib.tune_search.suggest_lasting_config`).
+
+The fifth search (``--design prompt``) asks for the same solve sooner in steps: a seed whose
+first solve comes after :data:`PROMPT_SOLVE_STEPS` steps fails too (and its run stops there),
+in the fourth search's space with a gradient step every one or two environment steps
+(:func:`~tutorial_lib.tune_search.suggest_prompt_config`).
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ __all__ = [
     "FINAL_EVAL_SEED",
     "LASTING_MAX_STEPS",
     "LASTING_SEARCH_SPACE",
+    "PROMPT_SEARCH_SPACE",
+    "PROMPT_SOLVE_STEPS",
     "seconds_to_stay_solved",
 ]
 
@@ -52,6 +59,12 @@ LASTING_SEARCH_SPACE = "cartpole-dqn-lasting/1"
 #: as long.
 LASTING_MAX_STEPS = 50_000
 
+#: The name of the fifth search's space (the fourth's, with a gradient step every 1 or 2 steps).
+PROMPT_SEARCH_SPACE = "cartpole-dqn-prompt/1"
+
+#: In the fifth search a seed fails unless its first solve comes within this many steps.
+PROMPT_SOLVE_STEPS = 6_000
+
 #: The value of a seed that never solved, or was no longer solved at the end of its budget.
 FAILED_S = 60.0
 
@@ -60,7 +73,9 @@ FAILED_S = 60.0
 FINAL_EVAL_SEED = 3_000_000
 
 
-def seconds_to_stay_solved(config, seed, max_steps=FAST_MAX_STEPS, threshold=None):
+def seconds_to_stay_solved(
+    config, seed, max_steps=FAST_MAX_STEPS, threshold=None, solve_within=None
+):
     """Train ``config`` on CartPole-v1 for ``max_steps`` steps; the seconds to its first solve,
     if the network it ends with is still solved, else :data:`FAILED_S`.
 
@@ -76,16 +91,21 @@ def seconds_to_stay_solved(config, seed, max_steps=FAST_MAX_STEPS, threshold=Non
         max_steps: the fixed budget in environment steps.
         threshold: the greedy mean that counts as solved, at the first solve and at the end
             (``None``: the run's rule, CartPole-v1's ``reward_threshold`` of 475).
+        solve_within: a first solve after this many steps fails too, and a run that has not
+            solved by then stops (``None``: any first solve in the budget counts).
 
     Returns:
         float: seconds (lower is better).
     """
     max_steps = check_positive_int("max_steps", max_steps)
-    run = TUNED_RUN.replace(max_steps=max_steps, stop_when_solved=False, solved_threshold=threshold)
+    run = TUNED_RUN.replace(
+        max_steps=max_steps, stop_when_solved=False, solved_threshold=threshold,
+        give_up_after=solve_within,
+    )  # fmt: skip
     result = train_dqn("CartPole-v1", config, seed, run=run, progress=False)
     if result.interrupted:
         raise KeyboardInterrupt  # a run stopped by Ctrl-C is not a result
-    if not result.solved:
+    if not result.solved or result.solved_step > (solve_within or max_steps):
         return FAILED_S
     line = run.threshold(gym.spec("CartPole-v1"))  # the line the first solve was held to
     final = evaluate(

@@ -1,10 +1,11 @@
-"""Tuning the DQN: the search space, a trial's objective, and where a study lives.
+"""Tuning the DQN: the search space, a trial's objective, the sampler and the pruner.
 
 The part of :mod:`tutorial_lib.tune` that a worker process runs (:mod:`tutorial_lib.tune_workers`),
 so both import it: :func:`suggest_config` (the search space; :func:`suggest_reliable_config`,
 the second search's), :func:`objective` (one trial),
-the sampler and pruner, and :func:`open_storage` (a journal file, or a database with
-Optuna's heartbeat). Every name is re-exported by :mod:`tutorial_lib.tune`.
+the sampler and pruner; where a study lives (:func:`open_storage`) is
+:mod:`tutorial_lib.tune_storage`'s. Both modules' names are re-exported by
+:mod:`tutorial_lib.tune`.
 
 Optuna is an optional dependency (``pip install "tutorial_lib[tune]"``); the rest of the library
 imports without it.
@@ -12,23 +13,21 @@ imports without it.
 
 from __future__ import annotations
 
-import contextlib
-import re
-import warnings
-from pathlib import Path
-
 import numpy as np
 
 from tutorial_lib._validate import check_positive_int
 from tutorial_lib.dqn import STABLE, TUNED, TUNED_RUN, LinearEpsilon, Steps, train_dqn
-from tutorial_lib.errors import ArgumentError, TutorialLibError
+from tutorial_lib.errors import ArgumentError
 from tutorial_lib.tune_fast import (
     FAST_MAX_STEPS,
     FAST_SEARCH_SPACE,
     LASTING_MAX_STEPS,
     LASTING_SEARCH_SPACE,
+    PROMPT_SEARCH_SPACE,
+    PROMPT_SOLVE_STEPS,
     seconds_to_stay_solved,
 )
+from tutorial_lib.tune_storage import optuna  # without the `tune` extra: what to install
 from tutorial_lib.tune_swing import (
     SWING_ENV_ID,
     SWING_MAX_STEPS,
@@ -37,13 +36,6 @@ from tutorial_lib.tune_swing import (
     suggest_swing_config,
     swing_amplitude,
 )
-
-try:
-    import optuna
-except ImportError as error:  # pragma: no cover - the message is the point
-    raise ImportError(
-        "tutorial_lib.tune needs Optuna: pip install 'tutorial_lib[tune]' (or pip install optuna)"
-    ) from error
 
 #: The environment every trial trains on.
 ENV_ID = "CartPole-v1"
@@ -64,11 +56,12 @@ RELIABLE_SEARCH_SPACE = "cartpole-dqn-reliable/1"
 #: (the second's space and halving, each seed's seconds to solve if it is still solved at the
 #: end of a fixed budget: :func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`), and
 #: ``"lasting"``, the fourth (the third's score over a budget of 50 000 steps, in a space of
-#: cheaper steps: :func:`suggest_lasting_config`).
-DESIGNS = ("median", "reliable", "swing", "fast", "lasting")
+#: cheaper steps: :func:`suggest_lasting_config`), and ``"prompt"``, the fifth (the fourth's,
+#: a first solve after 6 000 steps failing too: :func:`suggest_prompt_config`).
+DESIGNS = ("median", "reliable", "swing", "fast", "lasting", "prompt")
 
 #: The designs whose seeds are worth seconds (:func:`seconds_to_stay_solved`), not steps.
-SECONDS_DESIGNS = ("fast", "lasting")
+SECONDS_DESIGNS = ("fast", "lasting", "prompt")
 
 #: The quantile of the steps to solve over seeds that the second search minimises.
 RELIABLE_QUANTILE = 0.75
@@ -82,17 +75,6 @@ REPORT_SEEDS = range(300, 320)
 
 #: The step budget of each seed of a trial, unless told otherwise.
 DEFAULT_MAX_STEPS = 30_000
-
-# How long a database-backed worker may be silent before another worker marks its trial failed
-# and queues it again (Optuna's heartbeat), and how often a trial whose worker died is tried
-# again (on any storage).
-HEARTBEAT_INTERVAL_S = 10
-HEARTBEAT_GRACE_S = 30
-MAX_RETRY = 1
-
-
-class TuneError(TutorialLibError, ValueError):
-    """A study or storage that cannot be used as asked (the message says what to change)."""
 
 
 def tuning_seeds(n_seeds):
@@ -148,8 +130,9 @@ def suggest_config(trial):
 
 
 def suggest_reliable_config(
-    trial, widths=(64, 128, 256), batch_sizes=(32, 64, 128), halvings=(0, 5_000, 15_000, 45_000)
-):
+    trial, widths=(64, 128, 256), batch_sizes=(32, 64, 128), halvings=(0, 5_000, 15_000, 45_000),
+    intervals=(1, 2, 4),
+):  # fmt: skip
     """The second search's space: :data:`~tutorial_lib.dqn.STABLE` with eleven numbers drawn.
 
     STABLE's memory of 200 000 transitions, Huber loss, ReLU and clipping at 10 stay. Drawn: the
@@ -163,8 +146,9 @@ def suggest_reliable_config(
 
     Args:
         trial: an ``optuna.Trial`` (or ``optuna.trial.FixedTrial``).
-        widths, batch_sizes, halvings: the choices of ``width``, ``batch_size`` and
-            ``lr_halved_after`` (the fourth search's are narrower: :func:`suggest_lasting_config`).
+        widths, batch_sizes, halvings, intervals: the choices of ``width``, ``batch_size``,
+            ``lr_halved_after`` and ``train_every`` (the fourth and fifth searches' are
+            narrower: :func:`suggest_lasting_config`, :func:`suggest_prompt_config`).
 
     Returns:
         DQNConfig: the configuration to train.
@@ -184,7 +168,7 @@ def suggest_reliable_config(
         target_update_every=Steps(trial.suggest_int("target_update_every", 50, 2_000, log=True)),
         epsilon=epsilon,
         n_step=trial.suggest_categorical("n_step", [1, 3, 5]),
-        train_every=Steps(trial.suggest_categorical("train_every", [1, 2, 4])),
+        train_every=Steps(trial.suggest_categorical("train_every", list(intervals))),
         learning_starts=trial.suggest_categorical("learning_starts", [100, 250, 500, 1_000]),
         endings_per_batch=trial.suggest_categorical("endings_per_batch", [0, 4, 8]),
     )
@@ -196,6 +180,15 @@ def suggest_lasting_config(trial):
     return suggest_reliable_config(
         trial, widths=(64, 128), batch_sizes=(32, 64), halvings=(0, 2_000, 5_000, 15_000)
     )
+
+
+def suggest_prompt_config(trial):
+    """The fifth search's space: the fourth's, with a gradient step every 1 or 2 environment
+    steps (not 4): fewer updates cost steps, and this search counts them."""
+    return suggest_reliable_config(
+        trial, widths=(64, 128), batch_sizes=(32, 64), halvings=(0, 2_000, 5_000, 15_000),
+        intervals=(1, 2),
+    )  # fmt: skip
 
 
 #: STABLE as a point of :func:`suggest_reliable_config`'s space: the second search's first trial.
@@ -222,6 +215,15 @@ CHEAPER_SEARCHED_PARAMS = (
      "endings_per_batch": 4},
 )  # fmt: skip
 
+#: The fifth search's second and third trials: the fourth search's two best with a gradient step
+#: every 2 environment steps (its trials 66 and 26, on tuning seeds).
+PROMPT_FIRST_PARAMS = tuple(
+    {"width": 128, "lr_halved_after": halved, "epsilon_end": 0.05, "exploration_steps": 3_500,
+     "lr": lr, "batch_size": 64, "target_update_every": target, "n_step": 3, "train_every": 2,
+     "learning_starts": 100, "endings_per_batch": 8}
+    for halved, lr, target in ((0, 0.008757309643537726, 87), (2_000, 0.009782027118002225, 68))
+)  # fmt: skip
+
 
 def check_design(design):
     """``design`` if it is one of :data:`DESIGNS`; :class:`ArgumentError` if not."""
@@ -231,7 +233,8 @@ def check_design(design):
 
 
 _SPACES = {"median": SEARCH_SPACE, "reliable": RELIABLE_SEARCH_SPACE, "swing": SWING_SEARCH_SPACE,
-           "fast": FAST_SEARCH_SPACE, "lasting": LASTING_SEARCH_SPACE}  # fmt: skip
+           "fast": FAST_SEARCH_SPACE, "lasting": LASTING_SEARCH_SPACE,
+           "prompt": PROMPT_SEARCH_SPACE}  # fmt: skip
 
 
 def search_space(design="median"):
@@ -261,15 +264,17 @@ def default_max_steps(design="median"):
     """The step budget of each seed unless told otherwise: :data:`DEFAULT_MAX_STEPS` on
     CartPole, the swing's 120 000 steps (:data:`~tutorial_lib.tune_swing.SWING_MAX_STEPS`),
     the third search's fixed 20 000 (:data:`~tutorial_lib.tune_fast.FAST_MAX_STEPS`), the
-    fourth's 50 000 (:data:`~tutorial_lib.tune_fast.LASTING_MAX_STEPS`)."""
-    budgets = {"swing": SWING_MAX_STEPS, "fast": FAST_MAX_STEPS, "lasting": LASTING_MAX_STEPS}
+    fourth's and fifth's 50 000 (:data:`~tutorial_lib.tune_fast.LASTING_MAX_STEPS`)."""
+    budgets = {"swing": SWING_MAX_STEPS, "fast": FAST_MAX_STEPS, "lasting": LASTING_MAX_STEPS,
+               "prompt": LASTING_MAX_STEPS}  # fmt: skip
     return budgets.get(check_design(design), DEFAULT_MAX_STEPS)
 
 
 def suggest(trial, design="median"):
     """The config ``trial`` draws from the search space of ``design``: :func:`suggest_config`
     for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"`` and ``"fast"``,
-    :func:`suggest_lasting_config` for ``"lasting"``,
+    :func:`suggest_lasting_config` for ``"lasting"``, :func:`suggest_prompt_config` for
+    ``"prompt"``,
     :func:`~tutorial_lib.tune_swing.suggest_swing_config` for ``"swing"``."""
     if check_design(design) == "median":
         return suggest_config(trial)
@@ -277,6 +282,8 @@ def suggest(trial, design="median"):
         return suggest_reliable_config(trial)
     if design == "lasting":
         return suggest_lasting_config(trial)
+    if design == "prompt":
+        return suggest_prompt_config(trial)
     return suggest_swing_config(trial)
 
 
@@ -307,20 +314,22 @@ def steps_to_solve(config, seed, max_steps=DEFAULT_MAX_STEPS):
 
 def seed_value(config, seed, max_steps=None, design="median"):
     """One seed's result: its steps to solve (:func:`steps_to_solve`), on the swing its
-    amplitude (:func:`~tutorial_lib.tune_swing.swing_amplitude`), in the third and fourth
-    searches its seconds (:func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`);
+    amplitude (:func:`~tutorial_lib.tune_swing.swing_amplitude`), in the third, fourth and fifth
+    searches its seconds (:func:`~tutorial_lib.tune_fast.seconds_to_stay_solved`; in the fifth,
+    a first solve within :data:`~tutorial_lib.tune_fast.PROMPT_SOLVE_STEPS`);
     ``max_steps=None`` is :func:`default_max_steps` of ``design``."""
     max_steps = default_max_steps(design) if max_steps is None else max_steps
     if design == "swing":
         return swing_amplitude(config, seed, max_steps)
     if design in SECONDS_DESIGNS:
-        return seconds_to_stay_solved(config, seed, max_steps)
+        within = PROMPT_SOLVE_STEPS if design == "prompt" else None
+        return seconds_to_stay_solved(config, seed, max_steps, solve_within=within)
     return steps_to_solve(config, seed, max_steps)
 
 
 def values_name(design="median"):
     """The trial attribute that keeps each seed's value: ``"steps"``, on the swing
-    ``"amplitudes"``, in the third and fourth searches ``"seconds"``."""
+    ``"amplitudes"``, in the third, fourth and fifth searches ``"seconds"``."""
     if check_design(design) == "swing":
         return "amplitudes"
     return "seconds" if design in SECONDS_DESIGNS else "steps"
@@ -328,7 +337,7 @@ def values_name(design="median"):
 
 def score(values, design="median"):
     """A trial's value from its seeds' values: the median of the steps to solve, or
-    (``"reliable"``; ``"fast"`` and ``"lasting"``, of the seconds) their 75th percentile, which
+    (``"reliable"``; :data:`SECONDS_DESIGNS`, of the seconds) their 75th percentile, which
     one slow seed in four already raises, or (``"swing"``) the lower quartile of the amplitudes,
     which one weak seed in four lowers."""
     if check_design(design) == "median":
@@ -344,7 +353,7 @@ def objective(trial, seeds, max_steps=None, design="median"):
     After each seed the score so far is reported to Optuna, and the trial stops early
     (``optuna.TrialPruned``) if the pruner (:func:`make_pruner`) says so. Each seed's value
     (:func:`seed_value`) is kept in the trial's attribute :func:`values_name`: ``steps`` (on the
-    swing: ``amplitudes``; in the third and fourth searches: ``seconds``).
+    swing: ``amplitudes``; in the third, fourth and fifth searches: ``seconds``).
 
     Args:
         trial: the ``optuna.Trial``.
@@ -355,7 +364,9 @@ def objective(trial, seeds, max_steps=None, design="median"):
             ``"swing"`` (:func:`~tutorial_lib.tune_swing.suggest_swing_config`, the lower
             quartile of the amplitudes) or ``"fast"`` (the second's space, the 75th percentile
             of the seconds to a solve that lasts) or ``"lasting"`` (the same score over a
-            longer budget, in :func:`suggest_lasting_config`'s space of cheaper steps).
+            longer budget, in :func:`suggest_lasting_config`'s space of cheaper steps) or
+            ``"prompt"`` (the same, a first solve after 6 000 steps failing too, in
+            :func:`suggest_prompt_config`'s space).
 
     Returns:
         float: :func:`score` of the seeds' values (steps: lower is better; the swing's
@@ -398,87 +409,3 @@ def make_pruner(design="median"):
     if check_design(design) == "median":
         return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
     return optuna.pruners.SuccessiveHalvingPruner(min_resource=1, reduction_factor=2)
-
-
-# ---------------------------------------------------------------------------
-# Where the study lives
-# ---------------------------------------------------------------------------
-
-
-# A study's name becomes a file's name (runs/tune/<name>.log): it must not be a path. No '/',
-# no name of '..' or starting with '.' (a hidden file), nothing a file system might refuse.
-_STUDY_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}")
-
-
-def check_study_name(study_name):
-    """``study_name``, if it is a name and not a path; :class:`TuneError` if not."""
-    if not isinstance(study_name, str) or _STUDY_NAME.fullmatch(study_name) is None:
-        raise TuneError(
-            "study_name may hold only letters (a-z, A-Z), digits, '-', '_' and '.', must not "
-            f"start with '.' and is at most 100 characters long; got {study_name!r}"
-        )
-    return study_name
-
-
-def default_storage_path(study_name):
-    """``runs/tune/<study_name>.log``: the journal file a study lives in unless told otherwise.
-
-    Raises:
-        TuneError: ``study_name`` is not a name (letters, digits, '-', '_' and '.', not starting
-            with '.', at most 100 characters) but, e.g., a path.
-    """
-    return Path("runs") / "tune" / f"{check_study_name(study_name)}.log"
-
-
-def shown(url):
-    """A storage URL with its password hidden, for messages."""
-    with contextlib.suppress(Exception):
-        from sqlalchemy.engine import make_url
-
-        return make_url(url).render_as_string(hide_password=True)
-    return url
-
-
-def open_storage(storage):
-    """An Optuna storage from a journal-file path or a database URL.
-
-    Args:
-        storage: a path (a journal file, created if missing, as are its folders) or a URL with
-            ``://`` that Optuna's RDB storage accepts, e.g.
-            ``postgresql+psycopg://user:password@host/db`` or ``sqlite:///study.db``. A
-            database storage gets Optuna's heartbeat: a worker silent for
-            30 s has its trial marked failed and queued once more.
-
-    Returns:
-        optuna.storages.BaseStorage: the storage.
-
-    Raises:
-        TuneError: the URL cannot be parsed, its driver is missing, or the database cannot be
-            reached (the message names the URL, password hidden).
-    """
-    storage = str(storage)
-    if "://" not in storage:
-        path = Path(storage)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            # An absolute path: Optuna's lock is a symbolic link to the file, and a relative
-            # target would make a lock left by a killed worker impossible to clear.
-            return optuna.storages.JournalStorage(
-                optuna.storages.journal.JournalFileBackend(str(path.resolve()))
-            )
-        except OSError as error:
-            raise TuneError(f"cannot use the journal file {path}: {error.strerror}") from None
-    try:
-        with warnings.catch_warnings():  # the heartbeat is an "experimental" Optuna feature
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            return optuna.storages.RDBStorage(
-                storage,
-                heartbeat_interval=HEARTBEAT_INTERVAL_S,
-                grace_period=HEARTBEAT_GRACE_S,
-                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(
-                    max_retry=MAX_RETRY
-                ),
-            )
-    except Exception as error:  # sqlalchemy's errors, a missing driver: all say the same thing
-        reason = " ".join(str(error).split("\n")[0].split())
-        raise TuneError(f"cannot open the storage {shown(storage)}: {reason}") from None

@@ -36,8 +36,8 @@ from pathlib import Path
 
 from tutorial_lib import tune_search
 
-# Optuna as tune_search imports it: without the `tune` extra, its error says what to install.
-from tutorial_lib.tune_search import MAX_RETRY, optuna
+# Optuna as tune_storage imports it: without the `tune` extra, its error says what to install.
+from tutorial_lib.tune_storage import MAX_RETRY, open_storage, optuna
 
 __all__ = [
     "LOST_TRIAL_GRACE_S",
@@ -92,7 +92,7 @@ def run_worker(study_name, storage_spec, n_trials, n_seeds, max_steps, design="m
     tqdm.set_lock(threading.RLock())
     # (not even Optuna's warning with a traceback when Ctrl-C fails a trial)
     optuna.logging.set_verbosity(optuna.logging.ERROR)
-    storage = tune_search.open_storage(storage_spec)
+    storage = open_storage(storage_spec)
     study = optuna.load_study(
         study_name=study_name,
         storage=storage,

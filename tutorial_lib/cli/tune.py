@@ -53,18 +53,19 @@ def add_parser(commands):
         default=None,
         metavar="S",
         help="step budget of each seed (default 30000; 120000 with --design swing, 20000 "
-        "with --design fast, 50000 with --design lasting)",
+        "with --design fast, 50000 with --design lasting, 50000 with --design prompt)",
     )
     parser.add_argument(
         "--design",
-        choices=("median", "reliable", "swing", "fast", "lasting"),
+        choices=("median", "reliable", "swing", "fast", "lasting", "prompt"),
         default="median",
         help="the search: median (the median over seeds, the median stopping rule), reliable "
         "(STABLE's wider space, the 75th percentile, successive halving), swing (the swing's "
         "DQN, the lower quartile of the amplitudes, successive halving), fast (reliable's "
         "space and halving, the 75th percentile of the seconds to a solve that lasts) or "
-        "lasting (fast's score over a longer budget, in a space of cheaper steps; default "
-        "median)",
+        "lasting (fast's score over a longer budget, in a space of cheaper steps) or prompt "
+        "(lasting's, a first solve after 6000 steps failing too, an update every 1 or 2 "
+        "steps; default median)",
     )
     parser.set_defaults(run=run)
 
