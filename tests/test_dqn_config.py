@@ -26,6 +26,7 @@ from tutorial_lib.dqn_presets import (
     GUIDE_RUN,
     MOUNTAINCAR,
     PRESETS,
+    PROMPT,
     QUICK,
     SEARCHED,
     STABLE,
@@ -184,7 +185,7 @@ def test_a_run_solves_at_its_own_threshold_else_the_envs():
 def test_the_configs_are_small_and_split_algorithm_from_protocol():
     algo = {f.name for f in dataclasses.fields(DQNConfig)}
     protocol = {f.name for f in dataclasses.fields(RunConfig)}
-    assert len(algo) <= 18 and len(protocol) <= 10
+    assert len(algo) <= 18 and len(protocol) <= 11
     assert not algo & protocol
     assert not algo & {"env_id", "adam_eps", "gradient_steps", "tau", "epsilon_start"}
     # a unit is part of its number's value, not a field of its own
@@ -193,6 +194,7 @@ def test_the_configs_are_small_and_split_algorithm_from_protocol():
     assert protocol == {
         "env_id", "max_episodes", "max_steps", "solved_threshold", "solved_by",
         "solved_window", "eval_episodes", "eval_trigger", "stop_when_solved", "greedy_every",
+        "give_up_after",
     }  # fmt: skip
 
 
@@ -257,6 +259,7 @@ def test_no_target_network_is_none():
         ({"solved_threshold": float("nan")}, "solved_threshold"),
         ({"greedy_every": 0}, "greedy_every must be an integer >= 1, got 0"),
         ({"greedy_every": 2.5}, "greedy_every must be an integer >= 1, got 2.5"),
+        ({"give_up_after": 0}, "give_up_after must be an integer >= 1, got 0"),
     ],
 )
 def test_bad_run_config_values_name_the_field(change, name):
@@ -299,6 +302,7 @@ _PRESETS = [
     ("tutorial_lib.dqn_presets", "STABLE"),
     ("tutorial_lib.dqn_presets", "SEARCHED"),
     ("tutorial_lib.dqn_presets", "QUICK"),
+    ("tutorial_lib.dqn_presets", "PROMPT"),
     ("tutorial_lib.swing", "SWING"),
     ("tutorial_lib.swing", "SWING_RUN"),
     ("tutorial_lib.swing", "SWING_TUNED"),
@@ -394,6 +398,20 @@ def test_quick_is_the_fourth_searchs_point_around_stable():
     }
     # "a rate of about 1e-2 halved after 5 000 updates"
     assert QUICK.lr / (1 + QUICK.lr_decay * 5_000) == pytest.approx(QUICK.lr / 2)
+
+
+def test_prompt_is_the_fifth_searchs_point_around_stable():
+    assert config_differences(STABLE, PROMPT) == {
+        "lr": (2e-3, 0.009782027118002225),
+        "lr_decay": (1 / 15_000, 1 / 2_000),
+        "endings_per_batch": (4, 8),
+        "learning_starts": (500, 100),
+        "train_every": (Steps(1), Steps(2)),
+        "target_update_every": (Steps(125), Steps(68)),
+        "epsilon": (STABLE.epsilon, LinearEpsilon(start=1.0, end=0.05, steps=3_500)),
+    }
+    # "halved after 2 000 updates"
+    assert PROMPT.lr / (1 + PROMPT.lr_decay * 2_000) == pytest.approx(PROMPT.lr / 2)
 
 
 def test_mountaincars_preset_is_the_zoos_with_its_network_held_for_16_steps():

@@ -14,7 +14,7 @@ from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 
 from tutorial_lib import tune
-from tutorial_lib.dqn import QUICK, SEARCHED, TUNED_RUN
+from tutorial_lib.dqn import PROMPT, QUICK, SEARCHED, TUNED_RUN
 from tutorial_lib.experiments import runs, tuning
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "08_tuning.md"
@@ -200,14 +200,14 @@ def test_items_give_every_number_the_page_quotes():
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [
         "history", "noise", "heldout", "importances", "second_noise", "second_heldout",
-        "step_cost", "third_history", "fourth_history", "swing_history",
+        "step_cost", "third_history", "fourth_history", "fifth_history", "swing_history",
     ]  # fmt: skip
 
 
 def test_the_page_quotes_at_most_about_twenty_five_glued_numbers_per_search():
-    # five searches and what a step costs, each told by its own figures: no wall of numbers
+    # six searches and what a step costs, each told by its own figures: no wall of numbers
     quoted = GLUE_ROLE.findall(PAGE.read_text(encoding="utf-8"))
-    assert 75 <= len(quoted) <= 125, len(quoted)
+    assert 100 <= len(quoted) <= 150, len(quoted)
 
 
 #: Report seeds of the search's best trained again, and the false-failure rate of the band.
@@ -428,7 +428,7 @@ def test_the_shipped_second_study_is_its_design_and_started_from_stable():
 
 
 def _check_a_seconds_study(study, design):
-    """What every finished study of the third or fourth search holds: each complete trial's
+    """What every finished study of the third, fourth or fifth search holds: each complete trial's
     eight seeds' seconds and their score, pruned trials stopped at the halving's rungs."""
     state = optuna.trial.TrialState
     assert not study.get_trials(states=(state.RUNNING, state.WAITING))
@@ -490,6 +490,41 @@ def test_the_shipped_fourth_study_is_its_design_and_what_the_page_says_of_it_hol
     assert (
         numbers["tuning_fourth_stays_quick_first"] > numbers["tuning_fourth_stays_searched_first"]
     )
+    # the fifth search starts from the two best trials with a gradient step every 2 steps
+    complete = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    every_2 = sorted((t for t in complete if t.params["train_every"] == 2), key=lambda t: t.value)
+    assert [t.number for t in every_2[:2]] == [66, 26]
+    assert [t.params for t in every_2[:2]] == list(tune.PROMPT_FIRST_PARAMS)
+
+
+def test_the_shipped_fifth_study_is_its_design_and_what_the_page_says_of_it_holds():
+    study = tuning.load_study(tuning.PROMPT_STUDY_FILE, tuning.PROMPT_STUDY_NAME)
+    assert tune.design_of(study) == "prompt"
+    assert (study.user_attrs["seeds"], study.user_attrs["max_steps"]) == (8, 50_000)
+    first = study.trials[:3]
+    assert [t.params for t in first] == [tune.STABLE_PARAMS, *tune.PROMPT_FIRST_PARAMS]
+    _check_a_seconds_study(study, "prompt")
+    # "the one that was running when it was stopped, marked failed"
+    numbers = tuning.fifth_numbers(study)
+    assert numbers["tuning_fifth_failed"] == 1
+    # "STABLE scored 60 s, the value of a failed seed"
+    assert first[0].value == tune.FAILED_S
+    # "the second of them is the best ... It is the preset PROMPT"; "no point the sampler drew
+    # beat the points it was given"
+    best = study.best_trial
+    assert best.number == 2
+    assert tune.config_from_params(best.params, "prompt") == PROMPT
+    assert numbers["tuning_fifth_every_2_halved_value"] < numbers["tuning_fifth_every_2_value"]
+    # "N trials failed every seed, and only M kept every seed, all of them with a gradient step
+    # every 2 steps"
+    state = optuna.trial.TrialState
+    complete = study.get_trials(states=(state.COMPLETE,))
+    kept = [t for t in complete if tune.FAILED_S not in t.user_attrs["seconds"]]
+    assert len(kept) == numbers["tuning_fifth_lasting_complete"] >= 1
+    assert {t.params["train_every"] for t in kept} == {2}
+    assert numbers["tuning_fifth_all_failed"] > len(kept)
+    # "the halving had little to cut": most of the seeds its trials had were trained
+    assert numbers["tuning_fifth_seed_share"] > 0.8
 
 
 def test_the_shipped_swing_study_is_its_design_and_started_from_swing():

@@ -11,7 +11,7 @@ or a student needs is importable from here:
   :class:`GuideEpsilon`;
 - :mod:`tutorial_lib.dqn_presets` -- the recipes: :data:`GUIDE` and :data:`TUNED` (with their
   protocols :data:`GUIDE_RUN` and :data:`TUNED_RUN`), :data:`STABLE`, :data:`SEARCHED`,
-  :data:`QUICK`, :data:`GENERAL`, :data:`ACROBOT`, :data:`MOUNTAINCAR`, and :data:`PRESETS` with
+  :data:`QUICK`, :data:`PROMPT`, :data:`GENERAL`, :data:`ACROBOT`, :data:`MOUNTAINCAR`, and :data:`PRESETS` with
   :func:`preset_for`, the recommended recipe of an environment;
 - :mod:`tutorial_lib.dqn_network` -- the network (:class:`QNetwork`), acting greedily,
   and checkpoints;
@@ -60,6 +60,7 @@ from tutorial_lib.dqn_presets import (
     GUIDE_RUN,
     MOUNTAINCAR,
     PRESETS,
+    PROMPT,
     QUICK,
     SEARCHED,
     STABLE,
@@ -80,6 +81,7 @@ __all__ = [
     "GUIDE_RUN",
     "MOUNTAINCAR",
     "PRESETS",
+    "PROMPT",
     "QUICK",
     "SEARCHED",
     "STABLE",

@@ -23,6 +23,7 @@ __all__ = [
     "GUIDE_RUN",
     "MOUNTAINCAR",
     "PRESETS",
+    "PROMPT",
     "QUICK",
     "SEARCHED",
     "STABLE",
@@ -142,6 +143,20 @@ SEARCHED = STABLE.replace(
 QUICK = STABLE.replace(
     lr=0.00966078472757288, lr_decay=1 / 5_000, train_every=Steps(4), learning_starts=100,
     target_update_every=Steps(99), epsilon=LinearEpsilon(start=1.0, end=0.05, steps=3_000),
+    endings_per_batch=8,
+)  # fmt: skip
+
+#: The best of the fifth search of "Tuning the DQN" (``tutorial-lib tune --design prompt``,
+#: trial 2 of 56), which also fails a seed whose first solve takes more than 6 000 steps:
+#: :data:`STABLE` with a gradient step every 2 environment steps, a rate of about 1e-2 halved
+#: after 2 000 updates, 8 endings per batch, learning from the 100th transition, exploration
+#: over 3 500 steps down to 0.05, the target copied every 68 steps. It was the fourth search's
+#: trial 26, tried again first. Chosen on tuning seeds 200-207 only (75th percentile 2.19 s);
+#: measured on seeds 400-419 against SB3 (``benchmarks/bench_dqn.py --preset PROMPT``) and,
+#: staying solved, on 420-439 (``--stability``).
+PROMPT = STABLE.replace(
+    lr=0.009782027118002225, lr_decay=1 / 2_000, train_every=Steps(2), learning_starts=100,
+    target_update_every=Steps(68), epsilon=LinearEpsilon(start=1.0, end=0.05, steps=3_500),
     endings_per_batch=8,
 )  # fmt: skip
 

@@ -11,7 +11,6 @@ the shipped numbers come from this code.
 
 from __future__ import annotations
 
-import json
 import shutil
 import tempfile
 import time
@@ -21,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 from tutorial_lib.experiments import CHECKPOINT_DIR, Item
-from tutorial_lib.experiments.runs import shipped_path
 from tutorial_lib.experiments.tuning_heldout import (  # re-exported: the page reads them here
     HELD_OUT_EPISODES,
     HELDOUT_FILE,
@@ -38,9 +36,12 @@ from tutorial_lib.experiments.tuning_heldout import (  # re-exported: the page r
     staying_numbers,
 )
 from tutorial_lib.experiments.tuning_steps import (  # re-exported: the page reads them here
+    SCALING_FILE,
     STEP_TIMES_FILE,
+    load_scaling,
     load_step_times,
     plot_step_cost,
+    scaling_numbers,
     step_numbers,
 )
 
@@ -52,6 +53,8 @@ __all__ = [
     "HELD_OUT_EPISODES",
     "LASTING_STUDY_FILE",
     "LASTING_STUDY_NAME",
+    "PROMPT_STUDY_FILE",
+    "PROMPT_STUDY_NAME",
     "RELIABLE_HELDOUT_FILE",
     "RELIABLE_STUDY_FILE",
     "RELIABLE_STUDY_NAME",
@@ -64,6 +67,7 @@ __all__ = [
     "compare_on_held_out",
     "complete_steps",
     "curse_numbers",
+    "fifth_numbers",
     "fourth_numbers",
     "halving_numbers",
     "heldout_numbers",
@@ -110,6 +114,10 @@ FAST_STUDY_NAME = "cartpole-dqn-fast"
 LASTING_STUDY_FILE = CHECKPOINT_DIR / "tune_lasting_study.log"
 #: Its name in that file.
 LASTING_STUDY_NAME = "cartpole-dqn-lasting"
+#: The fifth search: ``tutorial-lib tune --design prompt --study cartpole-dqn-prompt``.
+PROMPT_STUDY_FILE = CHECKPOINT_DIR / "tune_prompt_study.log"
+#: Its name in that file.
+PROMPT_STUDY_NAME = "cartpole-dqn-prompt"
 #: The swing's search: ``tutorial-lib tune --design swing --study swing-dqn``.
 SWING_STUDY_FILE = CHECKPOINT_DIR / "tune_swing_study.log"
 #: Its name in that file.
@@ -121,9 +129,8 @@ HISTORY_LABELS = {
     "swing": "lower quartile of amplitudes, degrees (higher is better)",
     "fast": "75th percentile, seconds to a lasting solve",
     "lasting": "75th percentile, seconds to a lasting solve",
+    "prompt": "75th percentile, seconds to a prompt, lasting solve",
 }
-#: Trials per hour for 1 and 2 workers (``benchmarks/bench_tune.py --scaling``).
-SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
 
 
 def load_study(path=STUDY_FILE, name=STUDY_NAME):
@@ -341,6 +348,18 @@ def fourth_numbers(study):
     return numbers | staying_numbers(("QUICK", "SEARCHED"), "tuning_fourth")
 
 
+def fifth_numbers(study):
+    """The fifth search's glued numbers (``tuning_fifth_...``), as :func:`third_numbers` (its
+    first trials: ``STABLE`` and the fourth search's two best with a gradient step every 2
+    steps, ``every_2`` and ``every_2_halved``), its trials that failed every seed, and how its
+    best, ``PROMPT``, and ``QUICK`` stay solved on held-out seeds (:func:`staying_numbers`)."""
+    numbers = third_numbers(study, "tuning_fifth", first=("stable", "every_2", "every_2_halved"))
+    ran = [t for t in study.trials if t.state.name in ("COMPLETE", "PRUNED")]
+    failed = [set(t.user_attrs["seconds"]) == {_tune().FAILED_S} for t in ran]
+    numbers["tuning_fifth_all_failed"] = sum(failed)
+    return numbers | staying_numbers(("PROMPT", "QUICK"), "tuning_fifth")
+
+
 def swing_search_numbers(study):
     """The swing search's glued numbers (``tuning_swing_...``): :func:`study_numbers`, the
     share of the seeds its trials had that it trained, and the value of its first trial
@@ -431,29 +450,6 @@ def curse_numbers(study, data, prefix="tuning"):
 # ---------------------------------------------------------------------------
 
 
-def load_scaling(path=SCALING_FILE):
-    """The scaling measurement of ``benchmarks/bench_tune.py --scaling`` (a missing file names
-    the command: :func:`~tutorial_lib.experiments.runs.shipped_path`)."""
-    return json.loads(shipped_path(path, "bench_tune.py --scaling").read_text())
-
-
-def scaling_numbers(scaling):
-    """Glued numbers: trials per hour with each worker count; the speed-ups of 2 and of the most."""
-    rows = scaling["runs"]
-    numbers = {f"tuning_per_hour_{r['workers']}": float(r["trials_per_hour"]) for r in rows}
-    numbers["tuning_scaling_trials"] = int(rows[0]["trials"])
-    numbers["tuning_scaling_cores"] = int(scaling["cores"])
-    numbers["tuning_scaling_speedup"] = float(
-        rows[-1]["trials_per_hour"] / rows[0]["trials_per_hour"]
-    )
-    numbers["tuning_scaling_speedup_2"] = float(
-        rows[1]["trials_per_hour"] / rows[0]["trials_per_hour"]
-    )
-    numbers["tuning_scaling_max_workers"] = int(rows[-1]["workers"])
-    numbers["tuning_per_hour_max"] = float(rows[-1]["trials_per_hour"])
-    return numbers
-
-
 def items(quick=False):
     """Yield the chapter's figures and numbers, in page order, as Item objects."""
     t0 = time.perf_counter()
@@ -491,6 +487,8 @@ def items(quick=False):
     yield Item("third_history", figure=plot_history(third), numbers=third_numbers(third))
     fourth = load_study(LASTING_STUDY_FILE, LASTING_STUDY_NAME)
     yield Item("fourth_history", figure=plot_history(fourth), numbers=fourth_numbers(fourth))
+    fifth = load_study(PROMPT_STUDY_FILE, PROMPT_STUDY_NAME)
+    yield Item("fifth_history", figure=plot_history(fifth), numbers=fifth_numbers(fifth))
     swing = load_study(SWING_STUDY_FILE, SWING_STUDY_NAME)
     yield Item(
         "swing_history",

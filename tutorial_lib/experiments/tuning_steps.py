@@ -1,4 +1,5 @@
-"""Where a DQN step's time goes (the chapter "Tuning the DQN", section "What a step costs").
+"""Where a DQN step's time goes (the chapter "Tuning the DQN", section "What a step costs"), and
+how a search's trials per hour grow with its workers (section "Many workers, many machines").
 
 Reads ``step_times.json``, written by ``benchmarks/bench_step.py --compile --cuts --save`` (and
 ``--levers`` for :data:`LEVER_PRESET`), one CPU: for each measured preset, the microseconds
@@ -6,7 +7,9 @@ per environment step of each part of ``train_dqn``'s loop, with PyTorch's defaul
 ``train_dqn`` runs it; each cut tried, before and after, on the same network and batches; the
 update with and without ``torch.compile``; and the whole loop for other widths and
 gradient-step periods. Timings are of one machine on one day, so the page quotes them as
-that, and says only what held on every preset measured.
+that, and says only what held on every preset measured. ``tune_scaling.json``, written by
+``benchmarks/bench_tune.py --scaling``, holds the trials per hour of one search with 1 and 2
+workers.
 """
 
 from __future__ import annotations
@@ -21,15 +24,21 @@ from tutorial_lib.experiments.runs import shipped_path
 __all__ = [
     "GROUPS",
     "LEVER_PRESET",
+    "SCALING_FILE",
     "STEP_PRESETS",
     "STEP_TIMES_FILE",
+    "load_scaling",
     "load_step_times",
     "plot_step_cost",
+    "scaling_numbers",
     "step_numbers",
 ]
 
 #: Seconds per step, part by part (``benchmarks/bench_step.py --save``).
 STEP_TIMES_FILE = CHECKPOINT_DIR / "step_times.json"
+
+#: Trials per hour for 1 and 2 workers (``benchmarks/bench_tune.py --scaling``).
+SCALING_FILE = CHECKPOINT_DIR / "tune_scaling.json"
 
 #: The presets measured, cheapest step first.
 STEP_PRESETS = ("TUNED", "STABLE", "SEARCHED")
@@ -144,4 +153,27 @@ def step_numbers(times, prefix="tuning_steps"):
     numbers[f"{prefix}_every_ratio_128"] = float(levers[128, 1] / levers[128, 4])
     numbers[f"{prefix}_width_ratio_every_1"] = float(levers[256, 1] / levers[64, 1])
     numbers[f"{prefix}_width_ratio_every_4"] = float(levers[256, 4] / levers[64, 4])
+    return numbers
+
+
+def load_scaling(path=SCALING_FILE):
+    """The scaling measurement of ``benchmarks/bench_tune.py --scaling`` (a missing file names
+    the command: :func:`~tutorial_lib.experiments.runs.shipped_path`)."""
+    return json.loads(shipped_path(path, "bench_tune.py --scaling").read_text())
+
+
+def scaling_numbers(scaling):
+    """Glued numbers: trials per hour with each worker count; the speed-ups of 2 and of the most."""
+    rows = scaling["runs"]
+    numbers = {f"tuning_per_hour_{r['workers']}": float(r["trials_per_hour"]) for r in rows}
+    numbers["tuning_scaling_trials"] = int(rows[0]["trials"])
+    numbers["tuning_scaling_cores"] = int(scaling["cores"])
+    numbers["tuning_scaling_speedup"] = float(
+        rows[-1]["trials_per_hour"] / rows[0]["trials_per_hour"]
+    )
+    numbers["tuning_scaling_speedup_2"] = float(
+        rows[1]["trials_per_hour"] / rows[0]["trials_per_hour"]
+    )
+    numbers["tuning_scaling_max_workers"] = int(rows[-1]["workers"])
+    numbers["tuning_per_hour_max"] = float(rows[-1]["trials_per_hour"])
     return numbers
