@@ -29,7 +29,7 @@ test: browser-deps postgres-deps unit lint notebooks book-strict
 
 # The tuning tests start a throw-away PostgreSQL server (tests/postgres.py).
 unit: $(STAMP) postgres-deps
-	$(BIN)/python -m pytest -n auto --maxprocesses 2 --dist loadfile tests --ignore=tests/browser
+	$(BIN)/python -m pytest -n auto --maxprocesses 2 --dist loadfile --durations=15 tests --ignore=tests/browser
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
