@@ -208,6 +208,16 @@ def test_a_reliable_study_starts_from_stable_and_refuses_the_first_design(tmp_pa
     )  # not enqueued twice
 
 
+def test_every_design_names_its_first_trials_and_each_is_a_point_of_its_space():
+    assert set(tune.FIRST_TRIALS) == set(tune.DESIGNS)
+    for design, first in tune.FIRST_TRIALS.items():
+        # each is a point the design's space can draw (config_from_params refuses any other)
+        configs = [tune.config_from_params(params, design) for params in first]
+        if design in ("reliable", *tune.SECONDS_DESIGNS):  # the CartPole searches start at STABLE
+            assert configs[0] == STABLE
+    assert tune.FIRST_TRIALS["median"] == ()
+
+
 def test_the_command_offers_the_designs_and_budgets_the_engine_has():
     """``tutorial-lib tune`` parses without Optuna, so its --design choices and --max-steps
     defaults are written there again: they must stay the engine's."""

@@ -65,6 +65,7 @@ from tutorial_lib.tune_search import (  # re-exported: the search is part of thi
     DEFAULT_MAX_STEPS,
     DESIGNS,
     ENV_ID,
+    FIRST_TRIALS,
     PROMPT_FIRST_PARAMS,
     RELIABLE_QUANTILE,
     RELIABLE_SEARCH_SPACE,
@@ -128,6 +129,7 @@ __all__ = [
     "FAILED_S",
     "FAST_MAX_STEPS",
     "FAST_SEARCH_SPACE",
+    "FIRST_TRIALS",
     "LASTING_MAX_STEPS",
     "LASTING_SEARCH_SPACE",
     "PROMPT_FIRST_PARAMS",
@@ -191,12 +193,13 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
     """Create the study ``study_name`` in ``storage``, or load it to continue it.
 
     A study remembers its search space, seeds and budget; continuing it with others would mix
-    values that cannot be compared, so that is refused. A new ``"reliable"`` study starts from
-    the hand-tuned recipe: its first trial is :data:`STABLE_PARAMS`; a new ``"fast"`` study
-    tries it and then the second search's winner, :data:`SEARCHED_PARAMS`; a new ``"lasting"``
-    study tries it and then two cheaper versions of the winner, :data:`CHEAPER_SEARCHED_PARAMS`;
-    a new ``"prompt"`` study tries it and then the fourth search's two best with a gradient
-    step every 2 steps, :data:`PROMPT_FIRST_PARAMS`; a new ``"swing"`` study starts from the swing's preset, :data:`SWING_PARAMS`.
+    values that cannot be compared, so that is refused. A new study first tries the trials of
+    :data:`FIRST_TRIALS`: a ``"reliable"`` study the hand-tuned recipe,
+    :data:`STABLE_PARAMS`; a ``"fast"`` study it and then the second search's winner,
+    :data:`SEARCHED_PARAMS`; a ``"lasting"`` study it and then two cheaper versions of the
+    winner, :data:`CHEAPER_SEARCHED_PARAMS`; a ``"prompt"`` study it and then the fourth
+    search's two best with a gradient step every 2 steps, :data:`PROMPT_FIRST_PARAMS`; a
+    ``"swing"`` study the swing's preset, :data:`SWING_PARAMS`.
 
     Args:
         study_name: the study's name: letters, digits, '-', '_' and '.', not starting with
@@ -231,18 +234,8 @@ def create_study(study_name, storage, n_seeds=3, max_steps=None, design="median"
     if all(value is None for value in stored.values()) and not study.trials:
         for key, value in protocol.items():
             study.set_user_attr(key, value)
-        if design in ("reliable", "fast", "lasting", "prompt"):
-            study.enqueue_trial(STABLE_PARAMS)
-        if design == "fast":  # and the second search's winner
-            study.enqueue_trial(SEARCHED_PARAMS)
-        if design == "lasting":  # and the winner with cheaper steps
-            for params in CHEAPER_SEARCHED_PARAMS:
-                study.enqueue_trial(params)
-        if design == "prompt":  # and the fourth search's best that update every 2 steps
-            for params in PROMPT_FIRST_PARAMS:
-                study.enqueue_trial(params)
-        if design == "swing":
-            study.enqueue_trial(SWING_PARAMS)
+        for params in FIRST_TRIALS[design]:
+            study.enqueue_trial(params)
         return study
     if study.direction.name.lower() != direction_of(design) or stored != protocol:
         raise TuneError(

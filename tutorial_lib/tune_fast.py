@@ -105,7 +105,8 @@ def seconds_to_stay_solved(
     result = train_dqn("CartPole-v1", config, seed, run=run, progress=False)
     if result.interrupted:
         raise KeyboardInterrupt  # a run stopped by Ctrl-C is not a result
-    if not result.solved or result.solved_step > (solve_within or max_steps):
+    late = solve_within is not None and result.solved and result.solved_step > solve_within
+    if not result.solved or late:
         return FAILED_S
     line = run.threshold(gym.spec("CartPole-v1"))  # the line the first solve was held to
     final = evaluate(

@@ -31,6 +31,7 @@ from tutorial_lib.tune_storage import optuna  # without the `tune` extra: what t
 from tutorial_lib.tune_swing import (
     SWING_ENV_ID,
     SWING_MAX_STEPS,
+    SWING_PARAMS,
     SWING_QUANTILE,
     SWING_SEARCH_SPACE,
     suggest_swing_config,
@@ -224,6 +225,17 @@ PROMPT_FIRST_PARAMS = tuple(
     for halved, lr, target in ((0, 0.008757309643537726, 87), (2_000, 0.009782027118002225, 68))
 )  # fmt: skip
 
+#: The trials a new study of each design tries first, in order, before the sampler's: the
+#: hand-tuned recipe, and for the later searches the earlier searches' best.
+FIRST_TRIALS = {
+    "median": (),
+    "reliable": (STABLE_PARAMS,),
+    "fast": (STABLE_PARAMS, SEARCHED_PARAMS),
+    "lasting": (STABLE_PARAMS, *CHEAPER_SEARCHED_PARAMS),
+    "prompt": (STABLE_PARAMS, *PROMPT_FIRST_PARAMS),
+    "swing": (SWING_PARAMS,),
+}
+
 
 def check_design(design):
     """``design`` if it is one of :data:`DESIGNS`; :class:`ArgumentError` if not."""
@@ -274,17 +286,11 @@ def suggest(trial, design="median"):
     """The config ``trial`` draws from the search space of ``design``: :func:`suggest_config`
     for ``"median"``, :func:`suggest_reliable_config` for ``"reliable"`` and ``"fast"``,
     :func:`suggest_lasting_config` for ``"lasting"``, :func:`suggest_prompt_config` for
-    ``"prompt"``,
-    :func:`~tutorial_lib.tune_swing.suggest_swing_config` for ``"swing"``."""
-    if check_design(design) == "median":
-        return suggest_config(trial)
-    if design in ("reliable", "fast"):
-        return suggest_reliable_config(trial)
-    if design == "lasting":
-        return suggest_lasting_config(trial)
-    if design == "prompt":
-        return suggest_prompt_config(trial)
-    return suggest_swing_config(trial)
+    ``"prompt"``, :func:`~tutorial_lib.tune_swing.suggest_swing_config` for ``"swing"``."""
+    spaces = {"median": suggest_config, "reliable": suggest_reliable_config,
+              "fast": suggest_reliable_config, "lasting": suggest_lasting_config,
+              "prompt": suggest_prompt_config, "swing": suggest_swing_config}  # fmt: skip
+    return spaces[check_design(design)](trial)
 
 
 def config_from_params(params, design="median"):
