@@ -5,7 +5,8 @@ Prints three measurements (nothing here is a unit test):
 1. The tuned preset on CartPole-v1 over many seeds, one seed at a time with
    ``train_dqn``, the process pinned to one CPU: seeds solved (greedy mean of 100
    evaluation episodes >= 475) and the wall time to solved. Twice: as shipped
-   (a check after each training episode that reaches 475, its time counted),
+   (a check after each training episode that reaches 475, or with the preset's own
+   protocol, :data:`SHIPPED_RUNS`; its time counted),
    and checked after every episode with the checks' time left out (the
    earliest solve the trainer can see).
 2. Side by side, in the same run: Stable-Baselines3's DQN with
@@ -15,7 +16,10 @@ Prints three measurements (nothing here is a unit test):
    ``bench`` extra: ``pip install -c constraints.txt -e '.[bench]'`` (in a
    separate venv). Two speed-ups are printed: TUNED as shipped against SB3
    (the least favourable to us), and like for like (both checked whenever
-   their policy can have changed, no check counted).
+   their policy can have changed, no check counted). With ``--save``, every
+   seed of both sides goes to ``tutorial_lib/checkpoints/cartpole_speed.json``,
+   the comparison "Tuning the DQN" shows (``--preset PROMPT --first-seed 400
+   --sb3-first-seed 400 --skip-study --save``).
 3. The guide's study (3 activation configs x 10 seeds x 2 000 episodes of
    CartPole-v0), each run the reader's ``train_dqn``, two processes at a time
    (``benchmarks/bench_study.py`` runs the same and can save it for the book).
@@ -40,6 +44,7 @@ Usage: ``python benchmarks/bench_dqn.py [--preset TUNED] [--seeds 20] [--first-s
 """
 
 import argparse
+import json
 import math
 import os
 import platform
@@ -50,10 +55,11 @@ import numpy as np
 import torch
 
 from tutorial_lib import dqn
-from tutorial_lib.dqn import TUNED, TUNED_RUN, Steps, evaluate, train_dqn
+from tutorial_lib.dqn import PROMPT_RUN, TUNED, TUNED_RUN, Steps, evaluate, train_dqn
 from tutorial_lib.experiments import dqn as dqn_experiments
 from tutorial_lib.experiments import stability
 from tutorial_lib.experiments.runs import map_in_processes
+from tutorial_lib.experiments.tuning_heldout import SPEED_FILE, speed_ratio
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
@@ -73,28 +79,39 @@ ZOO_CARTPOLE = dict(
 )
 ZOO_TIMESTEPS = 50_000
 
+#: Each preset's protocol as shipped: its solved rule and when the check is tried. A preset not
+#: named here ships with TUNED_RUN (a check after each training episode that reaches 475).
+SHIPPED_RUNS = {"PROMPT": PROMPT_RUN}
+
 
 def bench_tuned(n_seeds, first_seed, every_episode=False, config=TUNED, name="TUNED"):
     """A CartPole preset (TUNED) on each seed: seeds solved and the seconds to solved.
 
     As shipped, a solved check runs after each training episode that reaches
-    475, and its time counts. With ``every_episode``, a check runs after every
-    episode and its time is left out: the earliest solve the trainer can see,
-    timed as SB3 is below (checked each time its policy has changed).
+    475 (PROMPT: of at least 100 steps; :data:`SHIPPED_RUNS`), and its time counts.
+    With ``every_episode``, a check runs after every episode and its time is left
+    out: the earliest solve the trainer can see, timed as SB3 is below (checked
+    each time its policy has changed).
     """
     seeds = range(first_seed, first_seed + n_seeds)
-    run = TUNED_RUN.replace(eval_trigger=-math.inf) if every_episode else TUNED_RUN
+    shipped = SHIPPED_RUNS.get(name, TUNED_RUN)
+    run = shipped.replace(eval_trigger=-math.inf) if every_episode else shipped
     how = "checked after every episode, checks left out" if every_episode else "as shipped"
     print(
         f"== preset tutorial_lib.dqn.{name} {how}, CartPole-v1, seeds {seeds.start}-"
         f"{seeds.stop - 1}, one CPU"
     )
     times, steps, solved, cpu, bare = [], [], 0, [], []
+    record = {"seeds": list(seeds), "solved": [], "steps": [], "seconds": [], "checks": []}
     for seed in seeds:
         c0 = time.process_time()
         r = train_dqn("CartPole-v1", config, seed=seed, run=run, progress=False)
         cpu.append(time.process_time() - c0)  # CPU seconds: less affected by a busy machine
         mean = float(r.eval_returns.mean()) if r.eval_returns is not None else float("nan")
+        record["solved"].append(bool(r.solved))
+        record["steps"].append(r.solved_step)
+        record["seconds"].append(r.solved_wall_time_s if r.solved else r.wall_time_s)
+        record["checks"].append(r.eval_time_s)
         if r.solved:
             solved += 1
             times.append(r.solved_wall_time_s)
@@ -115,7 +132,7 @@ def bench_tuned(n_seeds, first_seed, every_episode=False, config=TUNED, name="TU
         f"median CPU time per run {np.median(cpu):.1f} s; "
         f"median time to solved without the solved checks {np.median(bare) if bare else float('nan'):.1f} s"
     )
-    return solved, times, bare
+    return solved, times, bare, record
 
 
 def bench_sb3(n_seeds, first_seed=0):
@@ -126,7 +143,7 @@ def bench_sb3(n_seeds, first_seed=0):
         print(
             "== Stable-Baselines3 not installed (pip install '.[bench]' in a separate venv): skipped"
         )
-        return None, []
+        return None, [], None
 
     class SolvedCheck(BaseCallback):
         """After each burst of training: greedy mean of 100 episodes; stop at 475.
@@ -161,13 +178,18 @@ def bench_sb3(n_seeds, first_seed=0):
         f"{first_seed + n_seeds - 1}, one CPU"
     )
     times, solved = [], 0
-    for seed in range(first_seed, first_seed + n_seeds):
+    record = {"seeds": list(range(first_seed, first_seed + n_seeds)), "solved": [], "steps": [],
+              "seconds": []}  # fmt: skip
+    for seed in record["seeds"]:
         model = DQN("MlpPolicy", "CartPole-v1", seed=seed, device="cpu", verbose=0, **ZOO_CARTPOLE)
         check = SolvedCheck(seed)
         t0, c0 = time.perf_counter(), time.process_time()
         model.learn(total_timesteps=ZOO_TIMESTEPS, callback=check)
         total = time.perf_counter() - t0 - check.eval_time
         cpu = time.process_time() - c0
+        record["solved"].append(check.solved_time is not None)
+        record["steps"].append(check.solved_step)
+        record["seconds"].append(check.solved_time if check.solved_time is not None else total)
         if check.solved_time is not None:
             solved += 1
             times.append(check.solved_time)
@@ -183,7 +205,7 @@ def bench_sb3(n_seeds, first_seed=0):
         f"(min {min(times, default=float('nan')):.1f}, max {max(times, default=float('nan')):.1f}, "
         f"mean {np.mean(times) if times else float('nan'):.1f})"
     )
-    return solved, times
+    return solved, times, record
 
 
 def bench_study():
@@ -213,7 +235,7 @@ STABILITY_THRESHOLD = 475.0
 def stability_job(job):
     """One seed's two stability figures (the final greedy means of both runs) and the greedy
     score along the second run."""
-    config, seed, budget, after = job
+    config, seed, budget, after, protocol = job
     eval_seed = STABILITY_EVAL_SEED + 1_000 * seed
     # 1. a fixed budget, no early stop, no greedy check (the training mean only records)
     fixed_run = TUNED_RUN.replace(max_steps=budget, solved_by="train_mean", stop_when_solved=False)
@@ -221,10 +243,10 @@ def stability_job(job):
     fixed_mean = float(evaluate(fixed.network, "CartPole-v1", 100, eval_seed).mean())
     # 2. the shipped protocol up to its first solve, then `after` more steps: the same run
     # (same seed, same process) as one that stops there, trained on
-    first = train_dqn("CartPole-v1", config, seed=seed, run=TUNED_RUN, progress=False)
+    first = train_dqn("CartPole-v1", config, seed=seed, run=protocol, progress=False)
     if not first.solved:
         return fixed_mean, None, float("nan"), np.zeros((0, 2))
-    longer = TUNED_RUN.replace(
+    longer = protocol.replace(
         stop_when_solved=False, max_steps=first.solved_step + after, greedy_every=STABILITY_EVERY
     )
     on = train_dqn("CartPole-v1", config, seed=seed, run=longer, progress=False)
@@ -240,7 +262,7 @@ def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2, name="TU
     print(f"== stability of {name}, CartPole-v1, seeds {seeds[0]}-{seeds[-1]}, {jobs} processes: "
           f"final greedy mean of 100 fresh episodes")  # fmt: skip
     start = time.perf_counter()
-    work = [(config, seed, budget, after) for seed in seeds]
+    work = [(config, seed, budget, after, SHIPPED_RUNS.get(name, TUNED_RUN)) for seed in seeds]
     rows = list(map_in_processes(stability_job, work, jobs))
     for seed, (fixed, solved_step, on, _) in zip(seeds, rows, strict=True):
         first = "never solved" if solved_step is None else f"first solved at {solved_step} steps"
@@ -291,23 +313,30 @@ def save_stability(arrays, budget, after, update=False):
     print(f"saved {path}: {sorted({key.split('/')[0] for key in arrays})}")
 
 
-def ratios(sb3, ours, draws=10_000):
-    """SB3's time over ours, of the medians and of the means, each with a 90 % interval.
-
-    Both sides are bimodal over seeds (a run solves early or much later), so a
-    median of 20 can fall anywhere in the gap between the modes: the interval
-    (a bootstrap over the seeds of both sides) shows how far. The mean is the
-    expected time of a run, and moves less.
-    """
-    sb3, ours = np.asarray(sb3), np.asarray(ours)
-    rng = np.random.default_rng(0)
-    a = sb3[rng.integers(0, len(sb3), size=(draws, len(sb3)))]
-    b = ours[rng.integers(0, len(ours), size=(draws, len(ours)))]
+def ratios(sb3, ours):
+    """SB3's time over ours, of the medians and of the means, each with a 90 % interval (a
+    bootstrap over the seeds of both sides: :func:`~tutorial_lib.experiments.tuning.speed_ratio`)."""
     text = []
-    for name, f in (("medians", np.median), ("means", np.mean)):
-        low, high = np.percentile(f(a, axis=1) / f(b, axis=1), [5, 95])
-        text.append(f"{f(sb3) / f(ours):.2f}x of the {name} (90 % interval {low:.1f}-{high:.1f}x)")
+    for name, statistic in (("medians", np.median), ("means", np.mean)):
+        ratio, low, high = speed_ratio(sb3, ours, statistic)
+        text.append(f"{ratio:.2f}x of the {name} (90 % interval {low:.1f}-{high:.1f}x)")
     return "; ".join(text)
+
+
+def save_speed(name, ours, every, sb3):
+    """Write the comparison with SB3 (every seed of both sides) to the book's shipped file."""
+    data = {
+        "preset": name,
+        "eval_trigger": SHIPPED_RUNS.get(name, TUNED_RUN).eval_trigger,
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"python {platform.python_version()}, torch {torch.__version__}, "
+        f"{os.cpu_count()} cpus, one used",
+        "ours": ours,
+        "ours_every_episode": every,
+        "sb3": sb3,
+    }
+    SPEED_FILE.write_text(json.dumps(data, indent=1) + "\n")
+    print(f"saved {SPEED_FILE}")
 
 
 def main():
@@ -333,7 +362,8 @@ def main():
     parser.add_argument("--preset", nargs="+", default=["TUNED"],
                         help="the presets of tutorial_lib.dqn to measure")  # fmt: skip
     parser.add_argument("--save", action="store_true",
-                        help="--stability: write the runs to the book's shipped file")  # fmt: skip
+                        help="write the runs to the book's shipped file (with --stability: "
+                        "the stability runs; else both sides of the comparison with SB3)")  # fmt: skip
     parser.add_argument("--update", action="store_true",
                         help="with --save: keep the file's runs of the presets not measured")  # fmt: skip
     args = parser.parse_args()
@@ -363,10 +393,10 @@ def main():
     if not args.skip_tuned:
         name = args.preset[0]
         config = getattr(dqn, name)
-        times = bench_tuned(args.seeds, args.first_seed, config=config, name=name)[1]
-        oracle = bench_tuned(args.seeds, args.first_seed, True, config, name)[2]
+        _, times, _, ours = bench_tuned(args.seeds, args.first_seed, config=config, name=name)
+        _, _, oracle, every = bench_tuned(args.seeds, args.first_seed, True, config, name)
     if not args.skip_sb3:
-        sb3_solved, sb3_times = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
+        sb3_solved, sb3_times, sb3 = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
         if times and sb3_times:
             # The first pair is the least favourable to us: our checks count (they decide
             # when our run stops), SB3's do not, and SB3 is checked more often. The second is
@@ -374,6 +404,8 @@ def main():
             # of our episodes, after each SB3 burst), and no check counts.
             print(f"speed-up, {name} as shipped (with its checks): {ratios(sb3_times, times)}")
             print(f"speed-up, like for like (no check counted): {ratios(sb3_times, oracle)}")
+            if args.save:
+                save_speed(name, ours, every, sb3)
     if pin:
         os.sched_setaffinity(0, cpus)  # the study's target is for the 2-core machine
     if not args.skip_study:

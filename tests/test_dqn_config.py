@@ -27,6 +27,7 @@ from tutorial_lib.dqn_presets import (
     MOUNTAINCAR,
     PRESETS,
     PROMPT,
+    PROMPT_RUN,
     QUICK,
     SEARCHED,
     STABLE,
@@ -303,6 +304,7 @@ _PRESETS = [
     ("tutorial_lib.dqn_presets", "SEARCHED"),
     ("tutorial_lib.dqn_presets", "QUICK"),
     ("tutorial_lib.dqn_presets", "PROMPT"),
+    ("tutorial_lib.dqn_presets", "PROMPT_RUN"),
     ("tutorial_lib.swing", "SWING"),
     ("tutorial_lib.swing", "SWING_RUN"),
     ("tutorial_lib.swing", "SWING_TUNED"),
@@ -349,8 +351,7 @@ def test_other_environments_get_tuned_exploring_for_longer():
         preset_for(None)
 
 
-def test_cartpoles_preset_is_tuned_with_endings_in_every_batch_and_smaller_updates():
-    assert preset_for("CartPole-v1") is PRESETS["CartPole-v1"] is STABLE
+def test_stable_is_tuned_with_endings_in_every_batch_and_smaller_updates():
     assert config_differences(TUNED, STABLE) == {
         "lr": (5e-3, 2e-3),
         "lr_decay": (0.0, 1 / 15_000),
@@ -400,7 +401,8 @@ def test_quick_is_the_fourth_searchs_point_around_stable():
     assert QUICK.lr / (1 + QUICK.lr_decay * 5_000) == pytest.approx(QUICK.lr / 2)
 
 
-def test_prompt_is_the_fifth_searchs_point_around_stable():
+def test_cartpoles_preset_is_prompt_the_fifth_searchs_point_around_stable():
+    assert preset_for("CartPole-v1") is PRESETS["CartPole-v1"] is PROMPT
     assert config_differences(STABLE, PROMPT) == {
         "lr": (2e-3, 0.009782027118002225),
         "lr_decay": (1 / 15_000, 1 / 2_000),
@@ -412,6 +414,11 @@ def test_prompt_is_the_fifth_searchs_point_around_stable():
     }
     # "halved after 2 000 updates"
     assert PROMPT.lr / (1 + PROMPT.lr_decay * 2_000) == pytest.approx(PROMPT.lr / 2)
+
+
+def test_prompts_protocol_is_the_tuned_one_tried_from_a_return_of_100():
+    # the same rule (475 over 100 fresh greedy episodes, stop there), tried earlier
+    assert config_differences(TUNED_RUN, PROMPT_RUN) == {"eval_trigger": (None, 100)}
 
 
 def test_mountaincars_preset_is_the_zoos_with_its_network_held_for_16_steps():

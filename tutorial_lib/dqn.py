@@ -11,8 +11,9 @@ or a student needs is importable from here:
   :class:`GuideEpsilon`;
 - :mod:`tutorial_lib.dqn_presets` -- the recipes: :data:`GUIDE` and :data:`TUNED` (with their
   protocols :data:`GUIDE_RUN` and :data:`TUNED_RUN`), :data:`STABLE`, :data:`SEARCHED`,
-  :data:`QUICK`, :data:`PROMPT`, :data:`GENERAL`, :data:`ACROBOT`, :data:`MOUNTAINCAR`, and
-  :data:`PRESETS` with :func:`preset_for`, the recommended recipe of an environment;
+  :data:`QUICK`, :data:`PROMPT` (with :data:`PROMPT_RUN`), :data:`GENERAL`, :data:`ACROBOT`,
+  :data:`MOUNTAINCAR`, and :data:`PRESETS` with :func:`preset_for`, the recommended recipe of
+  an environment;
 - :mod:`tutorial_lib.dqn_network` -- the network (:class:`QNetwork`), acting greedily,
   and checkpoints;
 - :mod:`tutorial_lib.replay` -- the memory (:class:`ReplayBuffer`, fed through
@@ -61,6 +62,7 @@ from tutorial_lib.dqn_presets import (
     MOUNTAINCAR,
     PRESETS,
     PROMPT,
+    PROMPT_RUN,
     QUICK,
     SEARCHED,
     STABLE,
@@ -82,6 +84,7 @@ __all__ = [
     "MOUNTAINCAR",
     "PRESETS",
     "PROMPT",
+    "PROMPT_RUN",
     "QUICK",
     "SEARCHED",
     "STABLE",

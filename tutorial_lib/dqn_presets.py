@@ -24,6 +24,7 @@ __all__ = [
     "MOUNTAINCAR",
     "PRESETS",
     "PROMPT",
+    "PROMPT_RUN",
     "QUICK",
     "SEARCHED",
     "STABLE",
@@ -96,7 +97,7 @@ TUNED_RUN = RunConfig(
     stop_when_solved=True,
 )
 
-#: :data:`TUNED` made to stay solved on CartPole-v1, the recommended recipe there. Once TUNED
+#: :data:`TUNED` made to stay solved on CartPole-v1, the recipe that kept every seed. Once TUNED
 #: balances, the transitions where an episode ended become rare in its memory (one run: about
 #: 160 in its first 30 000 steps) and most batches hold none: the network forgets where failure
 #: lies, and its greedy policy falls apart and recovers. So 4 transitions of each batch are
@@ -124,8 +125,7 @@ STABLE = TUNED.replace(
 #: report seeds 300-319 (``benchmarks/bench_tune.py --heldout --design reliable``), on seeds
 #: 100-119 (``benchmarks/bench_dqn.py --preset SEARCHED``) and, staying solved, on 420-439
 #: (``--stability``). The quickest of the presets to a first solve in steps; it stays solved
-#: less often than :data:`STABLE` (the search scored only the first solve), which remains the
-#: recommended recipe.
+#: less often than :data:`STABLE` (the search scored only the first solve).
 SEARCHED = STABLE.replace(
     hidden=(256, 256), lr=0.007289510349408332, lr_decay=1 / 45_000, batch_size=128,
     learning_starts=100, target_update_every=Steps(60),
@@ -152,13 +152,25 @@ QUICK = STABLE.replace(
 #: after 2 000 updates, 8 endings per batch, learning from the 100th transition, exploration
 #: over 3 500 steps down to 0.05, the target copied every 68 steps. It was the fourth search's
 #: trial 26, tried again first. Chosen on tuning seeds 200-207 only (75th percentile 2.19 s);
-#: measured on seeds 400-419 against SB3 (``benchmarks/bench_dqn.py --preset PROMPT``) and,
-#: staying solved, on 420-439 (``--stability``).
+#: measured, with its protocol :data:`PROMPT_RUN`, on seeds 400-419 against SB3
+#: (``benchmarks/bench_dqn.py --preset PROMPT``) and, staying solved, on 420-439
+#: (``--stability``). The recommended recipe for CartPole-v1 (:data:`PRESETS`).
 PROMPT = STABLE.replace(
     lr=0.009782027118002225, lr_decay=1 / 2_000, train_every=Steps(2), learning_starts=100,
     target_update_every=Steps(68), epsilon=LinearEpsilon(start=1.0, end=0.05, steps=3_500),
     endings_per_batch=8,
 )  # fmt: skip
+
+#: :data:`PROMPT`'s protocol: :data:`TUNED_RUN` with its greedy check tried after every
+#: training episode of at least 100 steps, not only after those that reach 475. The rule is the
+#: same (a mean of 475 over 100 fresh greedy episodes); only when it is tried changes. With
+#: epsilon at 0.05, a greedy policy that already balances still drops some training episodes
+#: early, so waiting for a training return of 475 finds its solve late; trying from a return of
+#: 100 costs more checks, most of which stop within a few steps (they end as soon as the mean
+#: can no longer reach 475). Chosen on fresh tuning seeds 220-259 (``benchmarks/bench_trigger.py``):
+#: the lowest median seconds to solved, checks counted, of the triggers 475, 300, 200, 100, 50
+#: and 0 (1.79 s against 2.28 s at 475; 50 came close, at 1.93 s).
+PROMPT_RUN = TUNED_RUN.replace(eval_trigger=100)
 
 #: :data:`TUNED` for an environment other than CartPole: the same recipe, exploring for
 #: 10 000 steps (down to epsilon = 0.05) instead of 3 000. CartPole rewards every step, so
@@ -189,8 +201,9 @@ MOUNTAINCAR = TUNED.replace(
 )  # fmt: skip
 
 #: The recommended :class:`DQNConfig` of each environment the book has measured
-#: (``benchmarks/bench_transfer.py``); :func:`preset_for` gives :data:`GENERAL` for others.
-PRESETS = {"CartPole-v1": STABLE, "Acrobot-v1": ACROBOT, "MountainCar-v0": MOUNTAINCAR,
+#: (``benchmarks/bench_transfer.py``; CartPole-v1's, :data:`PROMPT`, trains under
+#: :data:`PROMPT_RUN`); :func:`preset_for` gives :data:`GENERAL` for others.
+PRESETS = {"CartPole-v1": PROMPT, "Acrobot-v1": ACROBOT, "MountainCar-v0": MOUNTAINCAR,
            "LunarLander-v3": GENERAL}  # fmt: skip
 
 

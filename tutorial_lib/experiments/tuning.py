@@ -24,16 +24,22 @@ from tutorial_lib.experiments.tuning_heldout import (  # re-exported: the page r
     HELD_OUT_EPISODES,
     HELDOUT_FILE,
     RELIABLE_HELDOUT_FILE,
+    SPEED_FILE,
     _steps,
     _tune,
     compare_on_held_out,
     heldout_numbers,
     load_heldout,
+    load_speed,
     plot_heldout,
+    plot_speed,
     rerun_numbers,
     rerun_seed,
     save_heldout,
+    speed_numbers,
+    speed_ratio,
     staying_numbers,
+    swing_heldout_numbers,
 )
 from tutorial_lib.experiments.tuning_steps import (  # re-exported: the page reads them here
     SCALING_FILE,
@@ -59,6 +65,7 @@ __all__ = [
     "RELIABLE_STUDY_FILE",
     "RELIABLE_STUDY_NAME",
     "SCALING_FILE",
+    "SPEED_FILE",
     "STEP_TIMES_FILE",
     "STUDY_FILE",
     "STUDY_NAME",
@@ -75,12 +82,14 @@ __all__ = [
     "lenient_trial",
     "load_heldout",
     "load_scaling",
+    "load_speed",
     "load_step_times",
     "load_study",
     "objective_numbers",
     "plot_heldout",
     "plot_history",
     "plot_importances",
+    "plot_speed",
     "plot_step_cost",
     "plot_trial_noise",
     "pruning_numbers",
@@ -89,6 +98,8 @@ __all__ = [
     "save_heldout",
     "scaling_numbers",
     "seed_share",
+    "speed_numbers",
+    "speed_ratio",
     "staying_numbers",
     "step_numbers",
     "study_numbers",
@@ -370,21 +381,6 @@ def swing_search_numbers(study):
     }
 
 
-def swing_heldout_numbers():
-    """The searched swing recipe on the held-out starts (``tuning_swing_heldout_...``): the
-    numbers the swing's page glues as ``swing_tuned_...``, from the same shipped runs."""
-    from tutorial_lib.experiments.swing_dqn import load_runs
-    from tutorial_lib.experiments.swing_tuned import load_tuned_runs, tuned_numbers
-
-    tuned = load_tuned_runs()
-    numbers = tuned_numbers(tuned, load_runs())
-    numbers = {
-        f"tuning_swing_heldout_{k.removeprefix('swing_tuned_')}": v for k, v in numbers.items()
-    }
-    numbers["tuning_swing_heldout_ctrl_deg"] = float(tuned["controller_heldout_rope_deg"].mean())
-    return numbers
-
-
 def pruning_numbers(study):
     """How many seeds the search trained against all of them; the trial the pruner spared."""
     spared = lenient_trial(study)
@@ -489,6 +485,8 @@ def items(quick=False):
     yield Item("fourth_history", figure=plot_history(fourth), numbers=fourth_numbers(fourth))
     fifth = load_study(PROMPT_STUDY_FILE, PROMPT_STUDY_NAME)
     yield Item("fifth_history", figure=plot_history(fifth), numbers=fifth_numbers(fifth))
+    speed = load_speed()
+    yield Item("speed", figure=plot_speed(speed), numbers=speed_numbers(speed))
     swing = load_study(SWING_STUDY_FILE, SWING_STUDY_NAME)
     yield Item(
         "swing_history",

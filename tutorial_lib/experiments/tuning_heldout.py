@@ -3,8 +3,9 @@
 Part of the page's experiments (:mod:`tutorial_lib.experiments.tuning` re-exports every name):
 the best configuration of a search and the hand-tuned preset trained on the report seeds no
 search used (:func:`compare_on_held_out`, shipped because it takes minutes), the numbers and the
-plot of that comparison, one report seed trained again at build time (:func:`rerun_seed`), and
-whether the second search's winner stays solved (:func:`staying_numbers`).
+plot of that comparison, one report seed trained again at build time (:func:`rerun_seed`),
+whether a search's winner stays solved (:func:`staying_numbers`), and how many times faster than
+Stable-Baselines3 it solves (:func:`speed_numbers`, from ``benchmarks/bench_dqn.py --save``).
 """
 
 from __future__ import annotations
@@ -21,14 +22,20 @@ __all__ = [
     "HELDOUT_FILE",
     "HELD_OUT_EPISODES",
     "RELIABLE_HELDOUT_FILE",
+    "SPEED_FILE",
     "compare_on_held_out",
     "heldout_numbers",
     "load_heldout",
+    "load_speed",
     "plot_heldout",
+    "plot_speed",
     "rerun_numbers",
     "rerun_seed",
     "save_heldout",
+    "speed_numbers",
+    "speed_ratio",
     "staying_numbers",
+    "swing_heldout_numbers",
 ]
 
 #: The search's best configuration against ``TUNED`` on the report seeds.
@@ -38,6 +45,10 @@ RELIABLE_HELDOUT_FILE = CHECKPOINT_DIR / "tune_reliable_heldout.npz"
 #: Greedy episodes each final network is scored on after training, from
 #: :data:`~tutorial_lib.experiments.runs.HELD_OUT_EVAL_SEED`.
 HELD_OUT_EPISODES = 100
+#: A preset as shipped against Stable-Baselines3 with rl-baselines3-zoo's settings, each seed's
+#: seconds to solved on one CPU: ``benchmarks/bench_dqn.py --preset PROMPT --first-seed 400
+#: --sb3-first-seed 400 --skip-study --save`` (in the ``bench`` environment).
+SPEED_FILE = CHECKPOINT_DIR / "cartpole_speed.json"
 
 
 def _tune():
@@ -55,7 +66,7 @@ def compare_on_held_out(best_params, seeds=None, jobs=2, design="median"):
     """Train the hand-tuned preset and the search's best config on each report seed; score both.
 
     The hand-tuned preset is ``TUNED`` for the first search (``design="median"``) and
-    ``STABLE``, the recommended one, for the second (``"reliable"``).
+    ``STABLE``, the recipe that kept every seed, for the second (``"reliable"``).
 
     Both train under :data:`~tutorial_lib.dqn.TUNED_RUN` (60 000 steps at most, solved when the
     greedy mean over 100 episodes reaches 475), and each final network is then scored on 100
@@ -235,3 +246,111 @@ def staying_numbers(presets=("SEARCHED", "STABLE"), prefix="tuning_second"):
         numbers[f"{prefix}_stays_{preset.lower()}_share"] = 100 * s["share"]
         numbers[f"{prefix}_stays_{preset.lower()}_first"] = s["median_first"]
     return numbers
+
+
+def swing_heldout_numbers():
+    """The searched swing recipe on the held-out starts (``tuning_swing_heldout_...``): the
+    numbers the swing's page glues as ``swing_tuned_...``, from the same shipped runs."""
+    from tutorial_lib.experiments.swing_dqn import load_runs
+    from tutorial_lib.experiments.swing_tuned import load_tuned_runs, tuned_numbers
+
+    tuned = load_tuned_runs()
+    numbers = tuned_numbers(tuned, load_runs())
+    numbers = {
+        f"tuning_swing_heldout_{k.removeprefix('swing_tuned_')}": v for k, v in numbers.items()
+    }
+    numbers["tuning_swing_heldout_ctrl_deg"] = float(tuned["controller_heldout_rope_deg"].mean())
+    return numbers
+
+
+# ---------------------------------------------------------------------------
+# Seconds to solved against Stable-Baselines3 (benchmarks/bench_dqn.py --save)
+# ---------------------------------------------------------------------------
+
+
+def speed_ratio(sb3, ours, statistic=np.median, draws=10_000, seed=0):
+    """How many times faster ours solved: ``statistic(sb3) / statistic(ours)`` of the seconds,
+    with a 90 % interval.
+
+    Both sides are bimodal over seeds (a run solves early or much later), so a median of 20 can
+    fall anywhere in the gap between the modes. The interval is a bootstrap that draws each
+    side's seeds apart (the two libraries share no randomness, so a seed pairs nothing).
+
+    Returns:
+        tuple: ``(ratio, low, high)``, floats.
+    """
+    sb3, ours = np.asarray(sb3, dtype=float), np.asarray(ours, dtype=float)
+    rng = np.random.default_rng(seed)
+    a = sb3[rng.integers(0, len(sb3), size=(draws, len(sb3)))]
+    b = ours[rng.integers(0, len(ours), size=(draws, len(ours)))]
+    low, high = np.percentile(statistic(a, axis=1) / statistic(b, axis=1), [5, 95])
+    return float(statistic(sb3) / statistic(ours)), float(low), float(high)
+
+
+def load_speed(path=SPEED_FILE):
+    """The shipped comparison with Stable-Baselines3: a dict with ``preset``, ``eval_trigger``,
+    the machine, and per seed of each side (``ours``, ``ours_every_episode``, ``sb3``) whether it
+    solved, after how many steps and seconds (ours: and the seconds of its checks)."""
+    return json.loads(path.read_text())
+
+
+def _solved_seconds(side, without_checks=False):
+    seconds = np.array(side["seconds"]) - (np.array(side["checks"]) if without_checks else 0)
+    return seconds[np.array(side["solved"], dtype=bool)]
+
+
+def speed_numbers(data, prefix="tuning_speed"):
+    """The glued numbers of :func:`load_speed`'s comparison (``tuning_speed_...``): seeds and
+    seeds solved on each side, our median steps and seconds as shipped (checks counted) and SB3's
+    median seconds, the ratio of the medians with its 90 % interval (:func:`speed_ratio`), and
+    the same like for like (each checked whenever its policy can have changed, no check
+    counted)."""
+    ours, every, sb3 = data["ours"], data["ours_every_episode"], data["sb3"]
+    shipped = speed_ratio(_solved_seconds(sb3), _solved_seconds(ours))
+    like = speed_ratio(_solved_seconds(sb3), _solved_seconds(every, without_checks=True))
+    steps = np.array(ours["steps"], dtype=float)[np.array(ours["solved"], dtype=bool)]
+    numbers = {
+        "seeds": len(ours["seeds"]),
+        "first_seed": ours["seeds"][0],
+        "solved": int(sum(ours["solved"])),
+        "median_steps": float(np.median(steps)),
+        "median_s": float(np.median(_solved_seconds(ours))),
+        "sb3_seeds": len(sb3["seeds"]),
+        "sb3_solved": int(sum(sb3["solved"])),
+        "sb3_median_s": float(np.median(_solved_seconds(sb3))),
+        "ratio": shipped[0],
+        "ratio_low": shipped[1],
+        "ratio_high": shipped[2],
+        "like_ratio": like[0],
+        "trigger": data["eval_trigger"],
+    }
+    return {f"{prefix}_{key}": value for key, value in numbers.items()}
+
+
+def plot_speed(data):
+    """Each seed's seconds to solved, ours as shipped beside Stable-Baselines3's, with the
+    medians as bars (a log scale: the two differ tenfold); a seed that never solved is marked
+    at the top."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 3.2))
+    sides = [(f"{data['preset']} (ours), checks counted", data["ours"], "C0"),
+             ("Stable-Baselines3, rl-zoo's settings", data["sb3"], "C1")]  # fmt: skip
+    top = max(max(side["seconds"]) for _, side, _ in sides) * 1.5
+    for row, (_, side, color) in enumerate(sides):
+        solved = np.array(side["solved"], dtype=bool)
+        seconds = np.array(side["seconds"])
+        jitter = np.random.default_rng(row).uniform(-0.15, 0.15, len(seconds))
+        ax.scatter(seconds[solved], row + jitter[solved], s=18, color=color, alpha=0.7)
+        ax.scatter(np.full((~solved).sum(), top), row + jitter[~solved], marker="x", color="k")
+        median = np.median(seconds[solved])
+        ax.plot([median, median], [row - 0.3, row + 0.3], color=color, linewidth=3)
+        ax.annotate(f"median {median:.1f} s", (median, row + 0.32), ha="center", fontsize=9)
+    ax.set_yticks([0, 1], [label for label, _, _ in sides])
+    ax.set_ylim(-0.5, 1.7)
+    ax.set_xscale("log")
+    ax.set_xlabel("seconds to solved, one CPU (log scale)")
+    ax.set_title(f"CartPole-v1, held-out seeds {data['ours']['seeds'][0]}-"
+                 f"{data['ours']['seeds'][-1]}", fontsize=11)  # fmt: skip
+    fig.tight_layout()
+    return fig
