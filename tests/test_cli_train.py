@@ -15,7 +15,8 @@ from tutorial_lib.dqn import (
     ACROBOT,
     GUIDE,
     GUIDE_RUN,
-    STABLE,
+    PROMPT,
+    PROMPT_RUN,
     TUNED,
     TUNED_RUN,
     Episodes,
@@ -106,15 +107,15 @@ def test_train_dqn(tmp_path, capsys):
     assert status == 0
     assert "DQN on CartPole-v1, seed 1: 300 steps" in text
     network, config, run_config = load_checkpoint(out / "checkpoint.pt")
-    # the tuned recipe is the default: CartPole's recommended preset, STABLE
-    assert config == preset_for("CartPole-v1") == STABLE
+    # the tuned recipe is the default: CartPole's recommended preset, PROMPT, with its protocol
+    assert config == preset_for("CartPole-v1") == PROMPT
     # the budget goes to the run protocol, in place of the recipe's own
     assert (run_config.env_id, run_config.max_steps, run_config.max_episodes) == (
         "CartPole-v1",
         300,
         None,
     )
-    assert run_config == TUNED_RUN.replace(max_steps=300)
+    assert run_config == PROMPT_RUN.replace(max_steps=300)
 
     episodes = int(re.search(r"300 steps, (\d+) episodes", text).group(1))
     rows, columns = read_metrics(out / "metrics.csv")

@@ -14,7 +14,7 @@ from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 
 from tutorial_lib import tune
-from tutorial_lib.dqn import PROMPT, QUICK, SEARCHED, TUNED_RUN
+from tutorial_lib.dqn import PROMPT, PROMPT_RUN, QUICK, SEARCHED, TUNED_RUN
 from tutorial_lib.experiments import runs, tuning
 
 PAGE = Path(__file__).resolve().parents[1] / "book" / "08_tuning.md"
@@ -200,14 +200,16 @@ def test_items_give_every_number_the_page_quotes():
     assert quoted <= numbers, quoted - numbers
     assert [item.name for item in items if item.figure is not None] == [
         "history", "noise", "heldout", "importances", "second_noise", "second_heldout",
-        "step_cost", "third_history", "fourth_history", "fifth_history", "swing_history",
+        "step_cost", "third_history", "fourth_history", "fifth_history", "speed",
+        "swing_history",
     ]  # fmt: skip
 
 
 def test_the_page_quotes_at_most_about_twenty_five_glued_numbers_per_search():
-    # six searches and what a step costs, each told by its own figures: no wall of numbers
+    # six searches, what a step costs and the comparison with Stable-Baselines3, each told by
+    # its own figures, about twenty numbers each: no wall of numbers
     quoted = GLUE_ROLE.findall(PAGE.read_text(encoding="utf-8"))
-    assert 100 <= len(quoted) <= 150, len(quoted)
+    assert 110 <= len(quoted) <= 160, len(quoted)
 
 
 #: Report seeds of the search's best trained again, and the false-failure rate of the band.
@@ -525,6 +527,57 @@ def test_the_shipped_fifth_study_is_its_design_and_what_the_page_says_of_it_hold
     assert numbers["tuning_fifth_all_failed"] > len(kept)
     # "the halving had little to cut": most of the seeds its trials had were trained
     assert numbers["tuning_fifth_seed_share"] > 0.8
+
+
+def test_speed_ratio_is_the_ratio_of_the_statistics_with_a_bootstrap_interval():
+    sb3, ours = [10.0, 20.0, 30.0, 40.0, 50.0], [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert tuning.speed_ratio(sb3, ours)[0] == pytest.approx(10.0)  # 30 / 3
+    ratio, low, high = tuning.speed_ratio([10.0, 20.0, 60.0], [1.0, 2.0, 3.0], np.mean)
+    assert ratio == pytest.approx(15.0)  # 30 / 2
+    assert low < ratio < high
+    # a side whose seeds all took the same time has nothing to resample: the interval is the
+    # other side's spread only, and none at all when both are constant
+    assert tuning.speed_ratio([8.0] * 4, [2.0] * 4) == (4.0, 4.0, 4.0)
+    # the draws are seeded: the same figures each time
+    assert tuning.speed_ratio(sb3, ours, seed=1) == tuning.speed_ratio(sb3, ours, seed=1)
+
+
+def test_the_shipped_comparison_with_sb3_is_of_the_shipped_preset_on_held_out_seeds():
+    data = tuning.load_speed()
+    assert data["preset"] == "PROMPT" and data["eval_trigger"] == PROMPT_RUN.eval_trigger
+    ours, every, sb3 = data["ours"], data["ours_every_episode"], data["sb3"]
+    # held-out seeds: none of the tuning seeds (from 200) nor the report seeds (300-319)
+    assert ours["seeds"] == every["seeds"] == sb3["seeds"] == list(range(400, 420))
+    for side in (ours, every, sb3):
+        assert {len(v) for v in side.values()} == {20}
+        assert all(s > 0 for s in side["seconds"])
+    for side in (ours, every):
+        # the checks' seconds are part of the run's seconds
+        assert all(0 <= c < s for c, s in zip(side["checks"], side["seconds"], strict=True))
+    solved = np.array(ours["solved"]) & np.array(every["solved"])
+    # checked after every episode, a run is solved no later than as shipped (the same training,
+    # checked at more of its episodes)
+    assert all(e <= o for e, o, k in zip(every["steps"], ours["steps"], solved, strict=True) if k)
+    numbers = tuning.speed_numbers(data)
+    assert numbers["tuning_speed_seeds"] == numbers["tuning_speed_sb3_seeds"] == 20
+    assert numbers["tuning_speed_ratio"] == pytest.approx(
+        numbers["tuning_speed_sb3_median_s"] / numbers["tuning_speed_median_s"]
+    )
+    assert numbers["tuning_speed_ratio_low"] < numbers["tuning_speed_ratio"]
+    assert numbers["tuning_speed_ratio"] < numbers["tuning_speed_ratio_high"]
+    # the verdict: "it solves every held-out seed, in fewer steps than STABLE ... and stays
+    # solved on nearly every seed"; "STABLE kept all of them"
+    assert numbers["tuning_speed_solved"] == numbers["tuning_speed_sb3_solved"] == 20
+    stays = tuning.staying_numbers(("PROMPT", "STABLE"), "t")
+    assert min(stays["t_stays_prompt_fixed"], stays["t_stays_prompt_after"]) >= 18
+    assert stays["t_stays_stable_fixed"] == stays["t_stays_stable_after"] == stays["t_stays_seeds"]
+    assert stays["t_stays_prompt_first"] < stays["t_stays_stable_first"]
+    # "each side's seconds spread over a factor of five or more"
+    for side in (ours, sb3):
+        assert max(side["seconds"]) >= 5 * min(side["seconds"])
+    fig = tuning.plot_speed(data)
+    [ax] = fig.axes
+    assert ax.get_xscale() == "log" and len(ax.get_yticks()) == 2
 
 
 def test_the_shipped_swing_study_is_its_design_and_started_from_swing():
