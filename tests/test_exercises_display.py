@@ -10,7 +10,32 @@ notebook's widget state, which is what is read here.
 
 import nbformat
 import pytest
+import zmq
 from nbclient import NotebookClient
+
+
+class RearmingClient(NotebookClient):
+    """A NotebookClient that never misses a reply that came in just before it sent on shell.
+
+    jupyter_client's Session.send writes to the asyncio shell socket through a plain shadow
+    socket, behind pyzmq's back. When nbclient's stand-in for the Output widget sends its state
+    back (a comm_msg on shell) just after the cell's execute_reply arrived, that send consumes
+    the socket's wake-up, and the reply sits unseen until the cell's timeout runs out (300 s,
+    then the test passes). Reading EVENTS through the asyncio socket after each send re-arms it.
+    """
+
+    async def async_start_new_kernel_client(self):
+        kc = await super().async_start_new_kernel_client()
+        channel = kc.shell_channel
+        send = channel.send
+
+        def send_and_rearm(msg):
+            send(msg)
+            channel.socket.get(zmq.EVENTS)  # pyzmq: schedules the wake-up the send consumed
+
+        channel.send = send_and_rearm
+        return kc
+
 
 CELLS = {
     "the schedule explorer": (
@@ -58,7 +83,7 @@ CELLS = {
 def captured_outputs(source):
     """Every output the cell's ``Output`` widgets captured, after running it alone."""
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(source)])
-    NotebookClient(nb, timeout=300, kernel_name="python3", store_widget_state=True).execute()
+    RearmingClient(nb, timeout=300, kernel_name="python3", store_widget_state=True).execute()
     [cell] = nb.cells
     errors = [o for o in cell.outputs if o.output_type == "error"]
     assert not errors, errors
