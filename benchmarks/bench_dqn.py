@@ -5,8 +5,8 @@ Prints three measurements (nothing here is a unit test):
 1. The tuned preset on CartPole-v1 over many seeds, one seed at a time with
    ``train_dqn``, the process pinned to one CPU: seeds solved (greedy mean of 100
    evaluation episodes >= 475) and the wall time to solved. Twice: as shipped
-   (a check after each training episode that reaches 475, or with the preset's own
-   protocol, :data:`SHIPPED_RUNS`; its time counted),
+   (a check after each training episode that reaches 475, or under the preset's own
+   protocol, ``protocol_for(config)``; its time counted),
    and checked after every episode with the checks' time left out (the
    earliest solve the trainer can see).
 2. Side by side, in the same run: Stable-Baselines3's DQN with
@@ -55,11 +55,11 @@ import numpy as np
 import torch
 
 from tutorial_lib import dqn
-from tutorial_lib.dqn import PROMPT_RUN, TUNED, TUNED_RUN, Steps, evaluate, train_dqn
+from tutorial_lib.dqn import TUNED, TUNED_RUN, Steps, evaluate, protocol_for, train_dqn
 from tutorial_lib.experiments import dqn as dqn_experiments
 from tutorial_lib.experiments import stability
 from tutorial_lib.experiments.runs import map_in_processes
-from tutorial_lib.experiments.tuning_heldout import SPEED_FILE, speed_ratio
+from tutorial_lib.experiments.tuning_heldout import SPEED_FILE, solved_seconds, speed_ratio
 
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 
@@ -79,29 +79,26 @@ ZOO_CARTPOLE = dict(
 )
 ZOO_TIMESTEPS = 50_000
 
-#: Each preset's protocol as shipped: its solved rule and when the check is tried. A preset not
-#: named here ships with TUNED_RUN (a check after each training episode that reaches 475).
-SHIPPED_RUNS = {"PROMPT": PROMPT_RUN}
-
 
 def bench_tuned(n_seeds, first_seed, every_episode=False, config=TUNED, name="TUNED"):
-    """A CartPole preset (TUNED) on each seed: seeds solved and the seconds to solved.
+    """A CartPole preset (TUNED) on each seed: whether it solved, after how many steps and
+    seconds, and the seconds of its checks (a dict of lists, one entry per seed).
 
     As shipped, a solved check runs after each training episode that reaches
-    475 (PROMPT: of at least 100 steps; :data:`SHIPPED_RUNS`), and its time counts.
+    475 (PROMPT: of at least 100 steps; ``protocol_for``), and its time counts.
     With ``every_episode``, a check runs after every episode and its time is left
     out: the earliest solve the trainer can see, timed as SB3 is below (checked
     each time its policy has changed).
     """
     seeds = range(first_seed, first_seed + n_seeds)
-    shipped = SHIPPED_RUNS.get(name, TUNED_RUN)
+    shipped = protocol_for(config)
     run = shipped.replace(eval_trigger=-math.inf) if every_episode else shipped
     how = "checked after every episode, checks left out" if every_episode else "as shipped"
     print(
         f"== preset tutorial_lib.dqn.{name} {how}, CartPole-v1, seeds {seeds.start}-"
         f"{seeds.stop - 1}, one CPU"
     )
-    times, steps, solved, cpu, bare = [], [], 0, [], []
+    cpu = []
     record = {"seeds": list(seeds), "solved": [], "steps": [], "seconds": [], "checks": []}
     for seed in seeds:
         c0 = time.process_time()
@@ -112,27 +109,25 @@ def bench_tuned(n_seeds, first_seed, every_episode=False, config=TUNED, name="TU
         record["steps"].append(r.solved_step)
         record["seconds"].append(r.solved_wall_time_s if r.solved else r.wall_time_s)
         record["checks"].append(r.eval_time_s)
-        if r.solved:
-            solved += 1
-            times.append(r.solved_wall_time_s)
-            bare.append(r.solved_wall_time_s - r.eval_time_s)  # without its solved checks
-            steps.append(r.solved_step)
         print(
             f"seed {seed:2d}: solved={r.solved} steps={r.solved_step} "
             f"time={r.solved_wall_time_s if r.solved else r.wall_time_s:.1f}s cpu={cpu[-1]:.1f}s "
             f"greedy100={mean:.1f} checks={r.eval_time_s:.2f}s",
             flush=True,
         )
+    times = solved_seconds(record)
+    bare = solved_seconds(record, without_checks=True)
+    steps = [s for s, ok in zip(record["steps"], record["solved"], strict=True) if ok]
     print(
-        f"{name} {how}: solved {solved}/{n_seeds}; median time to solved "
-        f"{np.median(times) if times else float('nan'):.1f} s "
+        f"{name} {how}: solved {len(times)}/{n_seeds}; median time to solved "
+        f"{np.median(times) if len(times) else float('nan'):.1f} s "
         f"(min {min(times, default=float('nan')):.1f}, max {max(times, default=float('nan')):.1f}, "
-        f"mean {np.mean(times) if times else float('nan'):.1f}); "
+        f"mean {np.mean(times) if len(times) else float('nan'):.1f}); "
         f"median steps {np.median(steps) if steps else float('nan'):.0f}; "
         f"median CPU time per run {np.median(cpu):.1f} s; "
-        f"median time to solved without the solved checks {np.median(bare) if bare else float('nan'):.1f} s"
+        f"median time to solved without the solved checks {np.median(bare) if len(bare) else float('nan'):.1f} s"
     )
-    return solved, times, bare, record
+    return record
 
 
 def bench_sb3(n_seeds, first_seed=0):
@@ -143,7 +138,7 @@ def bench_sb3(n_seeds, first_seed=0):
         print(
             "== Stable-Baselines3 not installed (pip install '.[bench]' in a separate venv): skipped"
         )
-        return None, [], None
+        return None
 
     class SolvedCheck(BaseCallback):
         """After each burst of training: greedy mean of 100 episodes; stop at 475.
@@ -177,7 +172,6 @@ def bench_sb3(n_seeds, first_seed=0):
         f"== Stable-Baselines3 DQN, rl-zoo CartPole-v1 hyperparameters, seeds {first_seed}-"
         f"{first_seed + n_seeds - 1}, one CPU"
     )
-    times, solved = [], 0
     record = {"seeds": list(range(first_seed, first_seed + n_seeds)), "solved": [], "steps": [],
               "seconds": []}  # fmt: skip
     for seed in record["seeds"]:
@@ -190,22 +184,20 @@ def bench_sb3(n_seeds, first_seed=0):
         record["solved"].append(check.solved_time is not None)
         record["steps"].append(check.solved_step)
         record["seconds"].append(check.solved_time if check.solved_time is not None else total)
-        if check.solved_time is not None:
-            solved += 1
-            times.append(check.solved_time)
         print(
             f"seed {seed:2d}: solved={check.solved_time is not None} steps={check.solved_step} "
             f"time={check.solved_time if check.solved_time is not None else total:.1f}s "
             f"cpu={cpu:.1f}s (time leaves the evaluations out, cpu counts them)",
             flush=True,
         )
+    times = solved_seconds(record)
     print(
-        f"SB3: solved {solved}/{n_seeds}; median time to solved "
-        f"{np.median(times) if times else float('nan'):.1f} s "
+        f"SB3: solved {len(times)}/{n_seeds}; median time to solved "
+        f"{np.median(times) if len(times) else float('nan'):.1f} s "
         f"(min {min(times, default=float('nan')):.1f}, max {max(times, default=float('nan')):.1f}, "
-        f"mean {np.mean(times) if times else float('nan'):.1f})"
+        f"mean {np.mean(times) if len(times) else float('nan'):.1f})"
     )
-    return solved, times, record
+    return record
 
 
 def bench_study():
@@ -262,7 +254,8 @@ def bench_stability(config, n_seeds, first_seed, budget, after, jobs=2, name="TU
     print(f"== stability of {name}, CartPole-v1, seeds {seeds[0]}-{seeds[-1]}, {jobs} processes: "
           f"final greedy mean of 100 fresh episodes")  # fmt: skip
     start = time.perf_counter()
-    work = [(config, seed, budget, after, SHIPPED_RUNS.get(name, TUNED_RUN)) for seed in seeds]
+    protocol = protocol_for(getattr(dqn, name))  # the preset's, also with --target-every
+    work = [(config, seed, budget, after, protocol) for seed in seeds]
     rows = list(map_in_processes(stability_job, work, jobs))
     for seed, (fixed, solved_step, on, _) in zip(seeds, rows, strict=True):
         first = "never solved" if solved_step is None else f"first solved at {solved_step} steps"
@@ -323,11 +316,11 @@ def ratios(sb3, ours):
     return "; ".join(text)
 
 
-def save_speed(name, ours, every, sb3):
+def save_speed(name, config, ours, every, sb3):
     """Write the comparison with SB3 (every seed of both sides) to the book's shipped file."""
     data = {
         "preset": name,
-        "eval_trigger": SHIPPED_RUNS.get(name, TUNED_RUN).eval_trigger,
+        "eval_trigger": protocol_for(config).eval_trigger,
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"python {platform.python_version()}, torch {torch.__version__}, "
         f"{os.cpu_count()} cpus, one used",
@@ -389,15 +382,18 @@ def main():
     if pin:
         cpus = os.sched_getaffinity(0)
         os.sched_setaffinity(0, {min(cpus)})
-    times = oracle = []
+    ours = every = None
     if not args.skip_tuned:
         name = args.preset[0]
         config = getattr(dqn, name)
-        _, times, _, ours = bench_tuned(args.seeds, args.first_seed, config=config, name=name)
-        _, _, oracle, every = bench_tuned(args.seeds, args.first_seed, True, config, name)
+        ours = bench_tuned(args.seeds, args.first_seed, config=config, name=name)
+        every = bench_tuned(args.seeds, args.first_seed, True, config, name)
     if not args.skip_sb3:
-        sb3_solved, sb3_times, sb3 = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
-        if times and sb3_times:
+        sb3 = bench_sb3(args.sb3_seeds, args.sb3_first_seed)
+        sb3_times = [] if sb3 is None else solved_seconds(sb3)
+        times = [] if ours is None else solved_seconds(ours)
+        if len(times) and len(sb3_times):
+            oracle = solved_seconds(every, without_checks=True)
             # The first pair is the least favourable to us: our checks count (they decide
             # when our run stops), SB3's do not, and SB3 is checked more often. The second is
             # like for like: each is checked whenever its policy can have changed (after each
@@ -405,7 +401,7 @@ def main():
             print(f"speed-up, {name} as shipped (with its checks): {ratios(sb3_times, times)}")
             print(f"speed-up, like for like (no check counted): {ratios(sb3_times, oracle)}")
             if args.save:
-                save_speed(name, ours, every, sb3)
+                save_speed(name, config, ours, every, sb3)
     if pin:
         os.sched_setaffinity(0, cpus)  # the study's target is for the 2-core machine
     if not args.skip_study:

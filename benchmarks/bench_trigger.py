@@ -1,10 +1,10 @@
 """When to try the solved check: a preset's seconds to solved for several check triggers.
 
-``TUNED_RUN`` tries its greedy check (a mean of 475 over 100 fresh greedy episodes) after each
-training episode whose return reaches the trigger, 475 as shipped. A lower trigger finds a
-solve sooner (a greedy policy that balances still drops some of its epsilon-greedy training
-episodes early) and costs more checks, so the best trigger is the one with the fewest seconds
-to solved, checks counted.
+A preset's protocol (``protocol_for(config)``: ``TUNED_RUN`` for most) tries its greedy check
+(a mean of 475 over 100 fresh greedy episodes) after each training episode whose return
+reaches the trigger, 475 in ``TUNED_RUN``. A lower trigger finds a solve sooner (a greedy
+policy that balances still drops some of its epsilon-greedy training episodes early) and costs
+more checks, so the best trigger is the one with the fewest seconds to solved, checks counted.
 
 Each seed trains once per trigger (the checks play on their own environment, so the training
 is the same and only the solve's step and the checks' seconds differ), the triggers in turn,
@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from tutorial_lib import dqn
-from tutorial_lib.dqn import TUNED_RUN, train_dqn
+from tutorial_lib.dqn import protocol_for, train_dqn
 from tutorial_lib.experiments.runs import map_in_processes
 
 
@@ -38,7 +38,8 @@ def seed_job(job):
     order = triggers if seed % 2 == 0 else triggers[::-1]
     rows = {}
     for trigger in order:
-        r = train_dqn("CartPole-v1", config, seed, TUNED_RUN.replace(eval_trigger=trigger), False)
+        run = protocol_for(config).replace(eval_trigger=trigger)
+        r = train_dqn("CartPole-v1", config, seed, run, progress=False)
         seconds = r.solved_wall_time_s if r.solved else r.wall_time_s
         rows[trigger] = (r.solved, r.solved_step, seconds, r.eval_time_s)
     return [rows[trigger] for trigger in triggers]

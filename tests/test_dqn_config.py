@@ -34,6 +34,7 @@ from tutorial_lib.dqn_presets import (
     TUNED,
     TUNED_RUN,
     preset_for,
+    protocol_for,
 )
 from tutorial_lib.errors import ArgumentError
 
@@ -414,6 +415,16 @@ def test_cartpoles_preset_is_prompt_the_fifth_searchs_point_around_stable():
     }
     # "halved after 2 000 updates"
     assert PROMPT.lr / (1 + PROMPT.lr_decay * 2_000) == pytest.approx(PROMPT.lr / 2)
+
+
+def test_protocol_for_gives_each_recipe_the_protocol_it_is_measured_under():
+    assert protocol_for(PROMPT) is PROMPT_RUN and protocol_for(GUIDE) is GUIDE_RUN
+    assert protocol_for(STABLE) is protocol_for(ACROBOT) is protocol_for(QUICK) is TUNED_RUN
+    # looked up by value: an equal config made anew is the same recipe
+    changes = {name: new for name, (_, new) in config_differences(STABLE, PROMPT).items()}
+    assert protocol_for(STABLE.replace(**changes)) is PROMPT_RUN
+    with pytest.raises(ArgumentError, match="config must be a DQNConfig, got 'PROMPT'"):
+        protocol_for("PROMPT")
 
 
 def test_prompts_protocol_is_the_tuned_one_tried_from_a_return_of_100():

@@ -13,7 +13,7 @@ or a student needs is importable from here:
   protocols :data:`GUIDE_RUN` and :data:`TUNED_RUN`), :data:`STABLE`, :data:`SEARCHED`,
   :data:`QUICK`, :data:`PROMPT` (with :data:`PROMPT_RUN`), :data:`GENERAL`, :data:`ACROBOT`,
   :data:`MOUNTAINCAR`, and :data:`PRESETS` with :func:`preset_for`, the recommended recipe of
-  an environment;
+  an environment, and :func:`protocol_for`, the protocol a recipe is measured under;
 - :mod:`tutorial_lib.dqn_network` -- the network (:class:`QNetwork`), acting greedily,
   and checkpoints;
 - :mod:`tutorial_lib.replay` -- the memory (:class:`ReplayBuffer`, fed through
@@ -63,12 +63,14 @@ from tutorial_lib.dqn_presets import (
     PRESETS,
     PROMPT,
     PROMPT_RUN,
+    PROTOCOLS,
     QUICK,
     SEARCHED,
     STABLE,
     TUNED,
     TUNED_RUN,
     preset_for,
+    protocol_for,
 )
 from tutorial_lib.dqn_run import TrainResult, evaluate
 from tutorial_lib.replay import Batch, NStepQueue, ReplayBuffer, sample_with_endings
@@ -85,6 +87,7 @@ __all__ = [
     "PRESETS",
     "PROMPT",
     "PROMPT_RUN",
+    "PROTOCOLS",
     "QUICK",
     "SEARCHED",
     "STABLE",
@@ -113,6 +116,7 @@ __all__ = [
     "load_checkpoint",
     "make_network",
     "preset_for",
+    "protocol_for",
     "replay_step",
     "save_checkpoint",
     "train_dqn",

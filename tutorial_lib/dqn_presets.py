@@ -3,7 +3,8 @@
 Each is a :class:`~tutorial_lib.dqn_config.DQNConfig` (or a
 :class:`~tutorial_lib.dqn_config.RunConfig`, a protocol), named after what it is for, with a
 comment that says how it was chosen and which benchmark measures it on held-out seeds.
-:func:`preset_for` gives the recommended recipe of an environment.
+:func:`preset_for` gives the recommended recipe of an environment, :func:`protocol_for` the
+protocol a recipe is measured under.
 """
 
 from tutorial_lib.dqn_config import (
@@ -25,12 +26,14 @@ __all__ = [
     "PRESETS",
     "PROMPT",
     "PROMPT_RUN",
+    "PROTOCOLS",
     "QUICK",
     "SEARCHED",
     "STABLE",
     "TUNED",
     "TUNED_RUN",
     "preset_for",
+    "protocol_for",
 ]
 
 #: The guide's recipe as its code ran it (Table 2, with the learning rate 0.01
@@ -213,3 +216,16 @@ def preset_for(env_id):
     if not isinstance(env_id, str):
         raise ArgumentError(f"env_id must be a Gymnasium id (a str), got {env_id!r}")
     return PRESETS.get(env_id, GENERAL)
+
+
+#: The protocol a recipe is measured and shipped under, where it is not :data:`TUNED_RUN`.
+PROTOCOLS = {GUIDE: GUIDE_RUN, PROMPT: PROMPT_RUN}
+
+
+def protocol_for(config):
+    """The :class:`RunConfig` that ``config`` is measured under: its entry in :data:`PROTOCOLS`
+    (:data:`GUIDE_RUN` for :data:`GUIDE`, :data:`PROMPT_RUN` for :data:`PROMPT`), else
+    :data:`TUNED_RUN`. For another environment, replace its ``env_id``."""
+    if not isinstance(config, DQNConfig):
+        raise ArgumentError(f"config must be a DQNConfig, got {config!r}")
+    return PROTOCOLS.get(config, TUNED_RUN)

@@ -49,20 +49,17 @@ def run(args):
 
     from tutorial_lib.dqn import (
         GUIDE,
-        GUIDE_RUN,
-        PROMPT,
-        PROMPT_RUN,
         TUNED_RUN,
         preset_for,
+        protocol_for,
         save_checkpoint,
         train_dqn,
     )
 
-    protocol = with_budget({"tuned": TUNED_RUN, "guide": GUIDE_RUN}[args.recipe], args)
-    # the tuned recipe is the environment's recommended preset (PROMPT on CartPole-v1)
-    config = preset_for(protocol.env_id) if args.recipe == "tuned" else GUIDE
-    if config is PROMPT:  # with its own protocol: the check tried from a return of 100
-        protocol = with_budget(PROMPT_RUN, args)
+    # the tuned recipe is the environment's recommended preset (PROMPT on CartPole-v1), trained
+    # under the protocol it is measured under (PROMPT_RUN; TUNED_RUN on other environments)
+    config = preset_for(args.env or TUNED_RUN.env_id) if args.recipe == "tuned" else GUIDE
+    protocol = with_budget(protocol_for(config), args)
     out = train_out_dir(args)
     result = train_dqn(
         protocol.env_id, config, seed=args.seed, run=protocol, progress=args.progress

@@ -32,6 +32,7 @@ __all__ = [
     "rerun_numbers",
     "rerun_seed",
     "save_heldout",
+    "solved_seconds",
     "speed_numbers",
     "speed_ratio",
     "staying_numbers",
@@ -294,7 +295,9 @@ def load_speed(path=SPEED_FILE):
     return json.loads(path.read_text())
 
 
-def _solved_seconds(side, without_checks=False):
+def solved_seconds(side, without_checks=False):
+    """The seconds to solved of the seeds of ``side`` (one side of :func:`load_speed`'s
+    comparison) that solved, as an array; ``without_checks``: less the seconds of the checks."""
     seconds = np.array(side["seconds"]) - (np.array(side["checks"]) if without_checks else 0)
     return seconds[np.array(side["solved"], dtype=bool)]
 
@@ -306,18 +309,18 @@ def speed_numbers(data, prefix="tuning_speed"):
     the same like for like (each checked whenever its policy can have changed, no check
     counted)."""
     ours, every, sb3 = data["ours"], data["ours_every_episode"], data["sb3"]
-    shipped = speed_ratio(_solved_seconds(sb3), _solved_seconds(ours))
-    like = speed_ratio(_solved_seconds(sb3), _solved_seconds(every, without_checks=True))
+    ours_s, sb3_s = solved_seconds(ours), solved_seconds(sb3)
+    shipped = speed_ratio(sb3_s, ours_s)
+    like = speed_ratio(sb3_s, solved_seconds(every, without_checks=True))
     steps = np.array(ours["steps"], dtype=float)[np.array(ours["solved"], dtype=bool)]
     numbers = {
         "seeds": len(ours["seeds"]),
-        "first_seed": ours["seeds"][0],
-        "solved": int(sum(ours["solved"])),
+        "solved": len(ours_s),
         "median_steps": float(np.median(steps)),
-        "median_s": float(np.median(_solved_seconds(ours))),
+        "median_s": float(np.median(ours_s)),
         "sb3_seeds": len(sb3["seeds"]),
-        "sb3_solved": int(sum(sb3["solved"])),
-        "sb3_median_s": float(np.median(_solved_seconds(sb3))),
+        "sb3_solved": len(sb3_s),
+        "sb3_median_s": float(np.median(sb3_s)),
         "ratio": shipped[0],
         "ratio_low": shipped[1],
         "ratio_high": shipped[2],
